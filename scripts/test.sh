@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Runs every check CI runs, on a fresh machine: installs what the tests need (Debian packages, a
+# project-local Python venv), then formatting, lints and all tests. Usage: scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# --- system packages the tests need (peers for protocol tests) -------------------------------------
+# Each entry: a command that must exist, and the Debian package that provides it.
+need_apt=()
+# (radio/flight issues add their peers here, e.g. gr-osmosdr for the rtl_tcp client test.)
+if [ "${#need_apt[@]}" -gt 0 ]; then
+  if [ "$(id -u)" = 0 ]; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need_apt[@]}"
+  else
+    echo "scripts/test.sh: need root to install: ${need_apt[*]}" >&2
+    exit 1
+  fi
+fi
+
+echo "== cargo fmt --check"
+cargo fmt --all --check
+
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+echo "== tests"
+if command -v cargo-nextest >/dev/null 2>&1; then
+  cargo nextest run --workspace --locked --no-fail-fast
+else
+  cargo test --workspace --locked --no-fail-fast
+fi
+# Doc tests are not run by nextest.
+cargo test --workspace --locked --doc

@@ -1,0 +1,53 @@
+//! The `foxhunt` command line: argument parsing and wiring only; every algorithm lives in a crate.
+
+mod cmd;
+mod plot;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "foxhunt", version, about = "Find a radio transmitter with a multirotor UAV")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Monte Carlo studies of the localization algorithm (the paper's simulations and beyond).
+    Sim(cmd::sim::SimArgs),
+    /// A full simulated hunt, no hardware needed.
+    Demo(cmd::demo::DemoArgs),
+    #[command(flatten)]
+    Radio(cmd::radio::RadioCommand),
+    #[command(flatten)]
+    Antenna(cmd::antenna::AntennaCommand),
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Sim(args) => cmd::sim::run(args),
+        Command::Demo(args) => cmd::demo::run(args),
+        Command::Radio(command) => cmd::radio::run(command),
+        Command::Antenna(command) => cmd::antenna::run(command),
+    }
+}
