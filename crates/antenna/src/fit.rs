@@ -1,0 +1,541 @@
+//! Calibration of the antenna pair from one or more rotations.
+//!
+//! 1. Pairing: the difference d = front − rear is formed at common instants (see [`pair`]), so a change of
+//!    transmitter power during the turn, which both antennas see, cancels.
+//! 2. Channel offset and mean curve: d(b) = offset + m(b) + noise, with m(b) a Fourier series without a
+//!    constant term, fitted by least squares. For identical antennas mounted back to back the curve is
+//!    antisymmetric, m(b + 180°) = −m(b), so it averages to zero over a full turn and the constant term is
+//!    the channel offset. Each rotation gets its own offset (dongle gains drift between sessions); the
+//!    harmonics are shared. The number of harmonics K minimises BIC = n ln(RSS/n) + p ln n.
+//! 3. σ: the residual standard deviation, √(RSS / (n − p)).
+//! 4. Cone width α and mistake rate μ of the paper's FOV model, two ways: maximum likelihood of the
+//!    observed bits z = [d − offset > 0] over α on a 1° grid with μ at its closed-form optimum (mistakes /
+//!    samples in the cones), and the same criterion applied to the fitted model's probabilities
+//!    P(z = 1 | b) = Φ(m(b)/σ) on a 0.5° bearing grid (the cone model closest to the soft model in
+//!    Kullback–Leibler divergence).
+
+use foxhunt_core::antenna::AntennaModel;
+
+use crate::rotation::{Antenna, Rotation, Sample};
+
+/// Largest gap between consecutive bearings a rotation may have; interpolation and the Fourier fit both
+/// need the whole turn covered.
+pub const MAX_GAP_DEG: f64 = 30.0;
+
+/// Highest harmonic BIC may choose. Eight harmonics resolve 22° features, finer than the 60° cone
+/// edges we care about, and keep at least several samples per parameter for one rotation of ~60 samples.
+pub const MAX_HARMONIC: usize = 8;
+
+/// Why a calibration could not be fitted.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error(
+        "{source_name}: {antenna:?} antenna bearings leave a {gap_deg:.1}° gap after {from_deg:.1}°; \
+         a calibration needs a full turn with gaps of at most {max_deg}°"
+    )]
+    Coverage { source_name: String, antenna: Antenna, gap_deg: f64, from_deg: f64, max_deg: f64 },
+    #[error("no rotation given")]
+    NoRotations,
+    #[error("{samples} paired samples are too few for even one harmonic and {offsets} offsets")]
+    TooFewSamples { samples: usize, offsets: usize },
+    #[error("the least-squares system is singular (bearings too clustered for {harmonics} harmonics)")]
+    Singular { harmonics: usize },
+}
+
+/// How front and rear were brought onto common instants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pairing {
+    /// Both antennas were read at the same instants (identical bearing sequences): paired row by row.
+    SameInstants,
+    /// The bearing sequences differ: the other antenna was interpolated onto this one's bearings.
+    InterpolatedOnto(Antenna),
+}
+
+/// One front/rear pair at a common bearing.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PairedSample {
+    /// Wrapped into [0, 360).
+    pub rel_bearing_deg: f64,
+    pub front_db: f64,
+    pub rear_db: f64,
+}
+
+impl PairedSample {
+    pub fn diff_db(&self) -> f64 {
+        self.front_db - self.rear_db
+    }
+}
+
+/// The paired samples of one rotation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Paired {
+    pub source: String,
+    pub pairing: Pairing,
+    /// Rows dropped because they repeat the first row of their antenna (the point that closes a polar
+    /// plot, not a new measurement).
+    pub closing_rows_dropped: usize,
+    pub samples: Vec<PairedSample>,
+}
+
+/// Wraps a bearing into [0, 360).
+pub fn wrap_360(deg: f64) -> f64 {
+    let wrapped = deg.rem_euclid(360.0);
+    // rem_euclid can round up to exactly 360 for tiny negative inputs.
+    if wrapped >= 360.0 { 0.0 } else { wrapped }
+}
+
+/// Folds a bearing into [0, 180]: the angle off the front axis.
+pub fn off_axis_deg(deg: f64) -> f64 {
+    let wrapped = wrap_360(deg);
+    if wrapped > 180.0 { 360.0 - wrapped } else { wrapped }
+}
+
+/// Drops a final row that repeats the first (same wrapped bearing and strength).
+fn without_closing_row(samples: &[Sample]) -> (&[Sample], usize) {
+    match (samples.first(), samples.last()) {
+        (Some(first), Some(last))
+            if samples.len() > 1
+                && (wrap_360(first.rel_bearing_deg) - wrap_360(last.rel_bearing_deg)).abs() < 1e-9
+                && first.strength_db == last.strength_db =>
+        {
+            (&samples[..samples.len() - 1], 1)
+        }
+        _ => (samples, 0),
+    }
+}
+
+/// The samples sorted by wrapped bearing, after checking the turn is covered.
+fn sorted_covering(samples: &[Sample], source: &str, antenna: Antenna) -> Result<Vec<(f64, f64)>, FitError> {
+    let mut sorted: Vec<(f64, f64)> =
+        samples.iter().map(|s| (wrap_360(s.rel_bearing_deg), s.strength_db)).collect();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (i, &(bearing, _)) in sorted.iter().enumerate() {
+        let next = sorted.get(i + 1).map_or(sorted[0].0 + 360.0, |s| s.0);
+        if next - bearing > MAX_GAP_DEG {
+            return Err(FitError::Coverage {
+                source_name: source.to_string(),
+                antenna,
+                gap_deg: next - bearing,
+                from_deg: bearing,
+                max_deg: MAX_GAP_DEG,
+            });
+        }
+    }
+    Ok(sorted)
+}
+
+/// Linear interpolation around the circle in samples sorted by wrapped bearing.
+fn interpolate_circular(sorted: &[(f64, f64)], bearing_deg: f64) -> f64 {
+    let b = wrap_360(bearing_deg);
+    let upper = sorted.partition_point(|s| s.0 < b);
+    let (lo, hi) = match upper {
+        0 => ((sorted[sorted.len() - 1].0 - 360.0, sorted[sorted.len() - 1].1), sorted[0]),
+        i if i == sorted.len() => (sorted[i - 1], (sorted[0].0 + 360.0, sorted[0].1)),
+        i => (sorted[i - 1], sorted[i]),
+    };
+    let width = hi.0 - lo.0;
+    if width <= 0.0 { 0.5 * (lo.1 + hi.1) } else { lo.1 + (hi.1 - lo.1) * (b - lo.0) / width }
+}
+
+/// Pairs front and rear at common instants.
+///
+/// The file has no time column, but each antenna's rows are in time order. When both antennas list the
+/// same bearing sequence they were read together, and pairing row by row pairs equal times: a
+/// transmitter whose power changes during the turn (the paper's second file) then changes both readings
+/// of a pair alike and the difference is unaffected. Otherwise the antenna with more samples is
+/// interpolated (linearly, wrapping at 360°) onto the bearings of the other; that pairs equal times only
+/// for a steady single turn with a steady transmitter, which is why the pairing is reported.
+pub fn pair(rotation: &Rotation) -> Result<Paired, FitError> {
+    let (front, front_dropped) = without_closing_row(&rotation.front);
+    let (rear, rear_dropped) = without_closing_row(&rotation.rear);
+    let front_sorted = sorted_covering(front, &rotation.source, Antenna::Front)?;
+    let rear_sorted = sorted_covering(rear, &rotation.source, Antenna::Rear)?;
+    let same_instants = front.len() == rear.len()
+        && front.iter().zip(rear).all(|(f, r)| (f.rel_bearing_deg - r.rel_bearing_deg).abs() < 1e-9);
+    let (pairing, samples) = if same_instants {
+        let samples = front
+            .iter()
+            .zip(rear)
+            .map(|(f, r)| PairedSample {
+                rel_bearing_deg: wrap_360(f.rel_bearing_deg),
+                front_db: f.strength_db,
+                rear_db: r.strength_db,
+            })
+            .collect();
+        (Pairing::SameInstants, samples)
+    } else if front.len() <= rear.len() {
+        let samples = front_sorted
+            .iter()
+            .map(|&(b, s)| PairedSample {
+                rel_bearing_deg: b,
+                front_db: s,
+                rear_db: interpolate_circular(&rear_sorted, b),
+            })
+            .collect();
+        (Pairing::InterpolatedOnto(Antenna::Front), samples)
+    } else {
+        let samples = rear_sorted
+            .iter()
+            .map(|&(b, s)| PairedSample {
+                rel_bearing_deg: b,
+                front_db: interpolate_circular(&front_sorted, b),
+                rear_db: s,
+            })
+            .collect();
+        (Pairing::InterpolatedOnto(Antenna::Rear), samples)
+    };
+    Ok(Paired {
+        source: rotation.source.clone(),
+        pairing,
+        closing_rows_dropped: front_dropped + rear_dropped,
+        samples,
+    })
+}
+
+/// A fitted cone model and how well it explains the data.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ConeFit {
+    pub alpha_deg: f64,
+    pub mu: f64,
+    /// The α values (1° grid) whose likelihood ties the best; `alpha_deg` is the middle of this run.
+    pub alpha_range_deg: (f64, f64),
+    /// Log-likelihood at the optimum (natural log; for the model-implied fit, an expectation per
+    /// bearing-grid point times the grid size).
+    pub log_likelihood: f64,
+}
+
+/// Maximum-likelihood cone fit. `points` are (bearing, probability that z = 1); observed bits give
+/// probabilities 0 or 1, which makes this the likelihood of the bits, while model probabilities make it
+/// the expected log-likelihood.
+fn fit_cones(points: &[(f64, f64)]) -> ConeFit {
+    let evaluate = |alpha_deg: f64| -> (f64, f64) {
+        let half = alpha_deg / 2.0;
+        let mut in_cones = 0.0;
+        let mut mistakes = 0.0;
+        let mut between = 0.0;
+        for &(bearing, p_one) in points {
+            let off = off_axis_deg(bearing);
+            if off <= half {
+                in_cones += 1.0;
+                mistakes += 1.0 - p_one;
+            } else if off >= 180.0 - half {
+                in_cones += 1.0;
+                mistakes += p_one;
+            } else {
+                between += 1.0;
+            }
+        }
+        // A rate above one half would mean the antennas are swapped; the model caps it at a coin flip.
+        let mu = if in_cones > 0.0 { (mistakes / in_cones).min(0.5) } else { 0.5 };
+        let xlogy = |x: f64, y: f64| if x > 0.0 { x * y.ln() } else { 0.0 };
+        let correct = in_cones - mistakes;
+        let log_likelihood = xlogy(correct, 1.0 - mu) + xlogy(mistakes, mu) + between * 0.5f64.ln();
+        (mu, log_likelihood)
+    };
+    let grid: Vec<(f64, f64, f64)> = (0..=180)
+        .map(|a| {
+            let alpha_deg = a as f64;
+            let (mu, ll) = evaluate(alpha_deg);
+            (alpha_deg, mu, ll)
+        })
+        .collect();
+    let best_ll = grid.iter().map(|g| g.2).fold(f64::NEG_INFINITY, f64::max);
+    let tolerance = 1e-9 * best_ll.abs().max(1.0);
+    let first = grid.iter().position(|g| g.2 >= best_ll - tolerance).unwrap_or(0);
+    let run = grid[first..].iter().take_while(|g| g.2 >= best_ll - tolerance).count();
+    let last = first + run - 1;
+    let alpha_deg = ((grid[first].0 + grid[last].0) / 2.0).round();
+    let (mu, log_likelihood) = evaluate(alpha_deg);
+    ConeFit { alpha_deg, mu, alpha_range_deg: (grid[first].0, grid[last].0), log_likelihood }
+}
+
+/// Fraction of paired samples inside cones of width `alpha_deg` whose bit z = [d − offset > 0] is wrong.
+pub fn mistake_rate(paired: &[Paired], offsets_db: &[f64], alpha_deg: f64) -> (f64, usize) {
+    let half = alpha_deg / 2.0;
+    let mut in_cones = 0usize;
+    let mut mistakes = 0usize;
+    for (rotation, offset) in paired.iter().zip(offsets_db) {
+        for s in &rotation.samples {
+            let front_louder = s.diff_db() - offset > 0.0;
+            let off = off_axis_deg(s.rel_bearing_deg);
+            if off <= half {
+                in_cones += 1;
+                mistakes += usize::from(!front_louder);
+            } else if off >= 180.0 - half {
+                in_cones += 1;
+                mistakes += usize::from(front_louder);
+            }
+        }
+    }
+    (if in_cones > 0 { mistakes as f64 / in_cones as f64 } else { 0.0 }, in_cones)
+}
+
+/// One row of the order-selection table.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct OrderScore {
+    pub harmonics: usize,
+    pub parameters: usize,
+    pub residual_sd_db: f64,
+    pub bic: f64,
+}
+
+/// Everything `foxhunt calibrate` reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// The mean curve and σ, with `offset_db` the sample-weighted mean of the per-rotation offsets.
+    pub model: AntennaModel,
+    pub paired: Vec<Paired>,
+    /// Channel offset of each rotation, dB, in the order given.
+    pub offsets_db: Vec<f64>,
+    pub order_scores: Vec<OrderScore>,
+    /// Cone fit to the observed bits.
+    pub cones_observed: ConeFit,
+    /// Cone fit to the soft model's P(z = 1 | b) = Φ(m(b)/σ).
+    pub cones_model: ConeFit,
+}
+
+impl Calibration {
+    pub fn sample_count(&self) -> usize {
+        self.paired.iter().map(|p| p.samples.len()).sum()
+    }
+}
+
+struct LeastSquares {
+    coefficients: Vec<f64>,
+    rss: f64,
+}
+
+/// Columns: one indicator per rotation (its offset), then cos(kb), sin(kb) for k = 1..=harmonics.
+fn design_row(rotation_index: usize, rotations: usize, bearing_deg: f64, harmonics: usize) -> Vec<f64> {
+    let b = bearing_deg.to_radians();
+    let mut row = vec![0.0; rotations + 2 * harmonics];
+    row[rotation_index] = 1.0;
+    for k in 1..=harmonics {
+        row[rotations + 2 * (k - 1)] = (k as f64 * b).cos();
+        row[rotations + 2 * (k - 1) + 1] = (k as f64 * b).sin();
+    }
+    row
+}
+
+/// Least squares by the normal equations and a Cholesky factorisation. Hand-written because the system
+/// is at most 20 × 20 and well conditioned (sines and cosines over a covered circle); a linear-algebra
+/// crate would add a large dependency for thirty lines.
+fn least_squares(paired: &[Paired], harmonics: usize) -> Result<LeastSquares, FitError> {
+    let p = paired.len() + 2 * harmonics;
+    let mut normal = vec![vec![0.0; p]; p];
+    let mut rhs = vec![0.0; p];
+    for (index, rotation) in paired.iter().enumerate() {
+        for s in &rotation.samples {
+            let row = design_row(index, paired.len(), s.rel_bearing_deg, harmonics);
+            for i in 0..p {
+                rhs[i] += row[i] * s.diff_db();
+                for j in 0..=i {
+                    normal[i][j] += row[i] * row[j];
+                }
+            }
+        }
+    }
+    // In-place Cholesky: normal = L Lᵀ, L stored in the lower triangle.
+    for j in 0..p {
+        let diagonal = normal[j][j] - (0..j).map(|k| normal[j][k] * normal[j][k]).sum::<f64>();
+        if diagonal <= 1e-9 * (1.0 + normal[j][j].abs()) {
+            return Err(FitError::Singular { harmonics });
+        }
+        normal[j][j] = diagonal.sqrt();
+        for i in j + 1..p {
+            let dot: f64 = (0..j).map(|k| normal[i][k] * normal[j][k]).sum();
+            normal[i][j] = (normal[i][j] - dot) / normal[j][j];
+        }
+    }
+    let mut y = vec![0.0; p];
+    for i in 0..p {
+        y[i] = (rhs[i] - (0..i).map(|k| normal[i][k] * y[k]).sum::<f64>()) / normal[i][i];
+    }
+    let mut coefficients = vec![0.0; p];
+    for i in (0..p).rev() {
+        coefficients[i] =
+            (y[i] - (i + 1..p).map(|k| normal[k][i] * coefficients[k]).sum::<f64>()) / normal[i][i];
+    }
+    let mut rss = 0.0;
+    for (index, rotation) in paired.iter().enumerate() {
+        for s in &rotation.samples {
+            let row = design_row(index, paired.len(), s.rel_bearing_deg, harmonics);
+            let fitted: f64 = row.iter().zip(&coefficients).map(|(x, c)| x * c).sum();
+            rss += (s.diff_db() - fitted).powi(2);
+        }
+    }
+    Ok(LeastSquares { coefficients, rss })
+}
+
+/// Standard normal cumulative distribution.
+pub fn normal_cdf(x: f64) -> f64 {
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// Fits the antenna model, the channel offsets and the cone model to one or more rotations.
+pub fn calibrate(rotations: &[Rotation]) -> Result<Calibration, FitError> {
+    if rotations.is_empty() {
+        return Err(FitError::NoRotations);
+    }
+    let paired = rotations.iter().map(pair).collect::<Result<Vec<_>, _>>()?;
+    let n: usize = paired.iter().map(|p| p.samples.len()).sum();
+    let offsets = paired.len();
+    // Keep at least three samples per parameter so σ has degrees of freedom left.
+    let max_harmonic = MAX_HARMONIC.min(n.saturating_sub(3 * offsets) / 6);
+    if max_harmonic == 0 {
+        return Err(FitError::TooFewSamples { samples: n, offsets });
+    }
+    let mut order_scores = Vec::new();
+    let mut best: Option<(f64, usize, LeastSquares)> = None;
+    for harmonics in 1..=max_harmonic {
+        let fit = least_squares(&paired, harmonics)?;
+        let parameters = offsets + 2 * harmonics;
+        let n_f = n as f64;
+        // Guard the log against an exact fit.
+        let bic = n_f * (fit.rss / n_f).max(1e-300).ln() + parameters as f64 * n_f.ln();
+        order_scores.push(OrderScore {
+            harmonics,
+            parameters,
+            residual_sd_db: (fit.rss / (n - parameters) as f64).sqrt(),
+            bic,
+        });
+        if best.as_ref().is_none_or(|(b, _, _)| bic < *b) {
+            best = Some((bic, harmonics, fit));
+        }
+    }
+    let Some((_, harmonics, fit)) = best else {
+        return Err(FitError::TooFewSamples { samples: n, offsets });
+    };
+    let parameters = offsets + 2 * harmonics;
+    let offsets_db = fit.coefficients[..offsets].to_vec();
+    let mut cos_db = vec![0.0];
+    let mut sin_db = vec![0.0];
+    for k in 0..harmonics {
+        cos_db.push(fit.coefficients[offsets + 2 * k]);
+        sin_db.push(fit.coefficients[offsets + 2 * k + 1]);
+    }
+    let offset_db =
+        paired.iter().zip(&offsets_db).map(|(p, o)| o * p.samples.len() as f64).sum::<f64>() / n as f64;
+    let sigma_db = (fit.rss / (n - parameters) as f64).sqrt();
+    let model = AntennaModel { sigma_db, offset_db, cos_db, sin_db };
+
+    let observed: Vec<(f64, f64)> = paired
+        .iter()
+        .zip(&offsets_db)
+        .flat_map(|(p, offset)| {
+            p.samples
+                .iter()
+                .map(move |s| (s.rel_bearing_deg, f64::from(u8::from(s.diff_db() - offset > 0.0))))
+        })
+        .collect();
+    let cones_observed = fit_cones(&observed);
+    let implied: Vec<(f64, f64)> = (0..720)
+        .map(|i| {
+            let bearing = i as f64 * 0.5;
+            (bearing, normal_cdf(model.mean_db(bearing) / model.sigma_db))
+        })
+        .collect();
+    let cones_model = fit_cones(&implied);
+    Ok(Calibration { model, paired, offsets_db, order_scores, cones_observed, cones_model })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rotation(front: &[(f64, f64)], rear: &[(f64, f64)]) -> Rotation {
+        let samples = |v: &[(f64, f64)]| {
+            v.iter().map(|&(rel_bearing_deg, strength_db)| Sample { rel_bearing_deg, strength_db }).collect()
+        };
+        Rotation { source: "test".into(), front: samples(front), rear: samples(rear) }
+    }
+
+    /// A synthetic pair: cardioid-like patterns, a 2 dB channel offset, and a transmitter whose power
+    /// ramps by 10 dB during the turn (seen by both antennas).
+    fn synthetic(n: usize, offset_db: f64) -> Rotation {
+        let front: Vec<(f64, f64)> = (0..n)
+            .map(|i| {
+                let b = i as f64 * 360.0 / n as f64;
+                let ramp = 10.0 * i as f64 / n as f64;
+                (b, ramp + 6.0 * b.to_radians().cos() + 1.5 * (3.0 * b.to_radians()).cos() + offset_db)
+            })
+            .collect();
+        let rear: Vec<(f64, f64)> = (0..n)
+            .map(|i| {
+                let b = i as f64 * 360.0 / n as f64;
+                let ramp = 10.0 * i as f64 / n as f64;
+                (b, ramp - 6.0 * b.to_radians().cos() - 1.5 * (3.0 * b.to_radians()).cos())
+            })
+            .collect();
+        rotation(&front, &rear)
+    }
+
+    #[test]
+    fn recovers_offset_and_curve_despite_power_ramp() {
+        let cal = calibrate(&[synthetic(72, 2.0)]).unwrap();
+        assert_eq!(cal.paired[0].pairing, Pairing::SameInstants);
+        assert!((cal.offsets_db[0] - 2.0).abs() < 1e-9, "{:?}", cal.offsets_db);
+        assert!((cal.model.cos_db[1] - 12.0).abs() < 1e-9 && (cal.model.cos_db[3] - 3.0).abs() < 1e-9);
+        assert!((cal.model.mean_db(180.0) + 15.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn closing_row_is_dropped_and_interleaved_bearings_are_interpolated() {
+        let mut rot = synthetic(36, 0.0);
+        let first = rot.front[0];
+        rot.front.push(first);
+        let first = rot.rear[0];
+        rot.rear.push(first);
+        let paired = pair(&rot).unwrap();
+        assert_eq!((paired.closing_rows_dropped, paired.samples.len()), (2, 36));
+
+        // Rear read half-way between front readings of a static transmitter: interpolation onto the
+        // front's bearings recovers the difference up to the interpolation error of a smooth curve.
+        let front: Vec<(f64, f64)> =
+            (0..72).map(|i| (i as f64 * 5.0, 6.0 * (i as f64 * 5f64).to_radians().cos())).collect();
+        let rear: Vec<(f64, f64)> = (0..72)
+            .map(|i| (i as f64 * 5.0 + 2.5, -6.0 * (i as f64 * 5.0 + 2.5).to_radians().cos()))
+            .collect();
+        let paired = pair(&rotation(&front, &rear)).unwrap();
+        assert_eq!(paired.pairing, Pairing::InterpolatedOnto(Antenna::Front));
+        for s in &paired.samples {
+            assert!((s.diff_db() - 12.0 * s.rel_bearing_deg.to_radians().cos()).abs() < 0.03, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn gap_in_the_turn_is_an_error() {
+        let front: Vec<(f64, f64)> = (0..30).map(|i| (i as f64 * 10.0, 0.0)).collect();
+        let err = pair(&rotation(&front, &front)).unwrap_err();
+        assert!(matches!(err, FitError::Coverage { antenna: Antenna::Front, .. }), "{err}");
+        assert!(err.to_string().contains("70.0° gap after 290.0°"), "{err}");
+    }
+
+    #[test]
+    fn cone_fit_recovers_a_sampled_cone_model() {
+        // Bits drawn deterministically from α = 100°, μ = 0.2: every fifth sample in a cone is wrong,
+        // samples between the cones alternate.
+        let mut points = Vec::new();
+        let mut in_cone = 0;
+        let mut between = 0;
+        for i in 0..3600 {
+            let b = i as f64 * 0.1;
+            let off = off_axis_deg(b);
+            let truth_front = off <= 50.0;
+            let truth_rear = off >= 130.0;
+            let z = if truth_front || truth_rear {
+                in_cone += 1;
+                let wrong = in_cone % 5 == 0;
+                truth_front != wrong
+            } else {
+                between += 1;
+                between % 2 == 0
+            };
+            points.push((b, f64::from(u8::from(z))));
+        }
+        let fit = fit_cones(&points);
+        assert!((fit.alpha_deg - 100.0).abs() <= 1.0, "{fit:?}");
+        assert!((fit.mu - 0.2).abs() < 0.01, "{fit:?}");
+    }
+}
