@@ -3,4 +3,21 @@
 //! planners that choose among actions. No I/O, no clock, no global random state: every stochastic
 //! function takes `&mut impl Rng`, and time arrives as arguments.
 
+pub mod action;
 pub mod antenna;
+pub mod belief;
+pub mod error;
+pub mod geometry;
+pub mod grid;
+pub mod hunt;
+pub mod planner;
+pub mod sensor;
+
+pub use action::{Action, ActionSet};
+pub use belief::{Belief, BeliefSummary};
+pub use error::{ConfigError, UpdateError};
+pub use geometry::{Ne, Pose};
+pub use grid::Grid;
+pub use hunt::Hunt;
+pub use planner::Planner;
+pub use sensor::{Observation, SensorModel};

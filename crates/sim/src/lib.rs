@@ -1,1 +1,15 @@
-//! Monte Carlo runner
+//! foxhunt-sim: Monte Carlo studies of the hunt. A study runs named cases over the same numbered
+//! trials (same targets, same random streams per trial), in parallel, deterministically for a seed
+//! whatever the thread count, and can be split into shards for a cluster and merged back.
+
+pub mod config;
+pub mod paper;
+pub mod runner;
+pub mod stats;
+pub mod study;
+pub mod studies;
+
+pub use config::{PolicyKind, Scenario, SensorKind, SimConfig};
+pub use runner::{TrialOutcome, TrialStreams, run_trial};
+pub use stats::Summary;
+pub use study::{Case, Row, Shard, Study, StudyError, StudyResult};

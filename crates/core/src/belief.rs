@@ -1,0 +1,208 @@
+//! The belief: a probability mass per grid cell over where the transmitter is, updated by Bayes' rule.
+
+use crate::error::UpdateError;
+use crate::geometry::Ne;
+use crate::grid::Grid;
+
+/// Summary statistics of a belief, for reports, termination and the dashboard.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeliefSummary {
+    pub max_norm: f64,
+    /// Centre of the most probable cell.
+    pub max_cell_centre: Ne,
+    pub entropy_nats: f64,
+    pub mean: Ne,
+    /// Covariance [[nn, ne], [ne, ee]] in m².
+    pub covariance_m2: [[f64; 2]; 2],
+    /// Area of the smallest set of cells holding 50% / 95% of the mass.
+    pub region50_area_m2: f64,
+    pub region95_area_m2: f64,
+}
+
+/// A histogram belief over the cells of a grid. Always normalised (sums to 1).
+#[derive(Debug, Clone)]
+pub struct Belief {
+    grid: Grid,
+    mass: Vec<f64>,
+}
+
+impl Belief {
+    /// The uniform prior.
+    pub fn uniform(grid: Grid) -> Self {
+        let n = grid.len();
+        Self { grid, mass: vec![1.0 / n as f64; n] }
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Probability mass per cell, row-major as `Grid` indexes cells.
+    pub fn mass(&self) -> &[f64] {
+        &self.mass
+    }
+
+    /// Bayes' rule: multiplies each cell by its likelihood and renormalises. A likelihood vector that
+    /// would leave no mass (every cell with mass has likelihood 0) is refused and the belief is kept,
+    /// so a contradictory observation can never wipe out what was learnt.
+    pub fn update(&mut self, likelihood: &[f64]) -> Result<(), UpdateError> {
+        debug_assert_eq!(likelihood.len(), self.mass.len());
+        let total: f64 = self.mass.iter().zip(likelihood).map(|(m, l)| m * l).sum();
+        if !(total.is_finite() && total > f64::MIN_POSITIVE) {
+            return Err(UpdateError::Degenerate);
+        }
+        let scale = 1.0 / total;
+        for (m, l) in self.mass.iter_mut().zip(likelihood) {
+            *m *= l * scale;
+        }
+        Ok(())
+    }
+
+    pub fn max_norm(&self) -> f64 {
+        self.mass.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// Index of the most probable cell (the first one on ties).
+    pub fn argmax(&self) -> usize {
+        let mut best = 0;
+        for (i, &m) in self.mass.iter().enumerate() {
+            if m > self.mass[best] {
+                best = i;
+            }
+        }
+        best
+    }
+
+    /// Shannon entropy in nats, with 0 log 0 = 0.
+    pub fn entropy_nats(&self) -> f64 {
+        entropy_nats(&self.mass)
+    }
+
+    /// Cell indices ordered by decreasing mass (ties by index, so the order is deterministic).
+    fn cells_by_mass(&self) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.mass.len()).collect();
+        order.sort_unstable_by(|&a, &b| self.mass[b].total_cmp(&self.mass[a]).then(a.cmp(&b)));
+        order
+    }
+
+    /// The smallest set of cells holding at least `level` of the mass (the highest-probability
+    /// region), most probable first.
+    pub fn credible_region(&self, level: f64) -> Vec<usize> {
+        let mut region = Vec::new();
+        let mut acc = 0.0;
+        for i in self.cells_by_mass() {
+            if acc >= level {
+                break;
+            }
+            acc += self.mass[i];
+            region.push(i);
+        }
+        region
+    }
+
+    pub fn summary(&self) -> BeliefSummary {
+        let mut mean = Ne::default();
+        for (i, &m) in self.mass.iter().enumerate() {
+            mean = mean + self.grid.centre(i) * m;
+        }
+        let mut cov = [[0.0; 2]; 2];
+        for (i, &m) in self.mass.iter().enumerate() {
+            let d = self.grid.centre(i) - mean;
+            cov[0][0] += m * d.north_m * d.north_m;
+            cov[0][1] += m * d.north_m * d.east_m;
+            cov[1][1] += m * d.east_m * d.east_m;
+        }
+        cov[1][0] = cov[0][1];
+        let order = self.cells_by_mass();
+        let cells_for = |level: f64| {
+            let mut acc = 0.0;
+            let mut n = 0usize;
+            for &i in &order {
+                if acc >= level {
+                    break;
+                }
+                acc += self.mass[i];
+                n += 1;
+            }
+            n as f64 * self.grid.cell_area_m2()
+        };
+        BeliefSummary {
+            max_norm: self.max_norm(),
+            max_cell_centre: self.grid.centre(self.argmax()),
+            entropy_nats: self.entropy_nats(),
+            mean,
+            covariance_m2: cov,
+            region50_area_m2: cells_for(0.5),
+            region95_area_m2: cells_for(0.95),
+        }
+    }
+}
+
+/// Shannon entropy of a probability vector in nats (0 log 0 = 0).
+pub fn entropy_nats(p: &[f64]) -> f64 {
+    -p.iter().filter(|&&x| x > 0.0).map(|&x| x * x.ln()).sum::<f64>()
+}
+
+/// Entropy of a Bernoulli(p) variable in nats.
+pub fn binary_entropy_nats(p: f64) -> f64 {
+    let term = |x: f64| if x > 0.0 { -x * x.ln() } else { 0.0 };
+    term(p) + term(1.0 - p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid() -> Grid {
+        Grid::square(20.0, 5.0).unwrap()
+    }
+
+    #[test]
+    fn uniform_prior_statistics() {
+        let b = Belief::uniform(grid());
+        let s = b.summary();
+        assert!((s.max_norm - 1.0 / 16.0).abs() < 1e-15);
+        assert!((s.entropy_nats - 16f64.ln()).abs() < 1e-12);
+        assert!((s.mean.north_m - 10.0).abs() < 1e-12 && (s.mean.east_m - 10.0).abs() < 1e-12);
+        // Var of centres 2.5, 7.5, 12.5, 17.5 is 31.25 on each axis, no cross term.
+        assert!((s.covariance_m2[0][0] - 31.25).abs() < 1e-9);
+        assert!(s.covariance_m2[0][1].abs() < 1e-9);
+        assert_eq!(s.region50_area_m2, 8.0 * 25.0);
+        assert_eq!(s.region95_area_m2, 16.0 * 25.0);
+    }
+
+    #[test]
+    fn update_is_bayes_rule() {
+        let mut b = Belief::uniform(grid());
+        let mut like = vec![1.0; 16];
+        like[5] = 3.0;
+        b.update(&like).unwrap();
+        assert!((b.mass()[5] - 3.0 / 18.0).abs() < 1e-15);
+        assert_eq!(b.argmax(), 5);
+        assert_eq!(b.credible_region(0.1), vec![5]);
+    }
+
+    #[test]
+    fn contradiction_is_refused_and_belief_kept() {
+        let mut b = Belief::uniform(grid());
+        let mut like = vec![0.0; 16];
+        like[3] = 1.0;
+        b.update(&like).unwrap();
+        let before = b.mass().to_vec();
+        let mut other = vec![1.0; 16];
+        other[3] = 0.0;
+        assert_eq!(b.update(&other), Err(UpdateError::Degenerate));
+        assert_eq!(b.mass(), &before[..]);
+    }
+
+    #[test]
+    fn tiny_likelihoods_do_not_underflow_the_posterior() {
+        let mut b = Belief::uniform(grid());
+        let like: Vec<f64> = (0..16).map(|i| 1e-300 * (1.0 + i as f64)).collect();
+        for _ in 0..10 {
+            b.update(&like).unwrap();
+        }
+        let sum: f64 = b.mass().iter().sum();
+        assert!((sum - 1.0).abs() < 1e-12);
+    }
+}

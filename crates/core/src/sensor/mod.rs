@@ -1,0 +1,124 @@
+//! Sensor models: how an observation depends on where the transmitter is, for the filter
+//! (likelihood over cells), for simulation (sampling), and for the planner (information of the next
+//! observation at a candidate pose).
+
+pub mod bearing;
+pub mod fov;
+
+use rand::Rng;
+
+use crate::belief::{Belief, entropy_nats};
+use crate::error::UpdateError;
+use crate::geometry::{Ne, Pose};
+use crate::grid::Grid;
+
+pub use bearing::{BearingLikelihood, BearingSensor};
+pub use fov::{ConeRegion, FovSensor};
+
+/// One observation as the filter receives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Observation {
+    /// Field-of-view bit: the front antenna was louder.
+    Fov { front_louder: bool },
+    /// An absolute bearing reading, degrees east of north.
+    Bearing { bearing_deg: f64 },
+}
+
+impl std::fmt::Display for Observation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Observation::Fov { front_louder } => write!(f, "fov z={}", u8::from(*front_louder)),
+            Observation::Bearing { bearing_deg } => write!(f, "bearing {bearing_deg:.1} deg"),
+        }
+    }
+}
+
+/// The sensor the filter and planner reason with. An enum rather than a trait object so every method
+/// can take a generic `&mut impl Rng` and the dispatch stays outside the per-cell loops.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SensorModel {
+    Fov(FovSensor),
+    /// A bearing every tick (the paper's "instantaneous bearing", e.g. beam steering).
+    Bearing(BearingSensor),
+}
+
+impl SensorModel {
+    pub fn name(&self) -> &'static str {
+        match self {
+            SensorModel::Fov(_) => "fov",
+            SensorModel::Bearing(_) => "bearing",
+        }
+    }
+
+    /// Draws an observation for a transmitter at `target` seen from `pose`.
+    pub fn sample(&self, pose: &Pose, target: Ne, rng: &mut impl Rng) -> Observation {
+        match self {
+            SensorModel::Fov(s) => Observation::Fov { front_louder: s.sample(pose, target, rng) },
+            SensorModel::Bearing(s) => Observation::Bearing { bearing_deg: s.sample(pose.pos, target, rng) },
+        }
+    }
+
+    /// Writes the likelihood of `obs` for every cell of `grid` into `out`.
+    pub fn likelihood(
+        &self,
+        pose: &Pose,
+        obs: &Observation,
+        grid: &Grid,
+        out: &mut [f64],
+    ) -> Result<(), UpdateError> {
+        match (self, obs) {
+            (SensorModel::Fov(s), Observation::Fov { front_louder }) => {
+                s.likelihood(pose, *front_louder, grid, out);
+                Ok(())
+            }
+            (SensorModel::Bearing(s), Observation::Bearing { bearing_deg }) => {
+                if !bearing_deg.is_finite() {
+                    return Err(UpdateError::NotFinite(*bearing_deg));
+                }
+                s.likelihood(pose.pos, *bearing_deg, grid, out);
+                Ok(())
+            }
+            _ => Err(UpdateError::WrongObservation { sensor: self.name(), observation: obs.to_string() }),
+        }
+    }
+
+    /// Mutual information I(z; θ) = H(z) − H(z | θ) of the next observation taken at `pose`, in nats.
+    pub fn information_nats(&self, pose: &Pose, belief: &Belief) -> f64 {
+        match self {
+            SensorModel::Fov(s) => s.information_nats(pose, belief.grid(), belief.mass()),
+            SensorModel::Bearing(s) => s.information_at_pose(pose, belief.grid(), belief.mass()),
+        }
+    }
+
+    /// One representative observation per planning outcome (for the FOV bit, both values; for
+    /// bearings, the centre of each bin). Brute-force and multi-step planning enumerate these.
+    pub fn outcomes(&self) -> Vec<Observation> {
+        match self {
+            SensorModel::Fov(_) => {
+                vec![Observation::Fov { front_louder: false }, Observation::Fov { front_louder: true }]
+            }
+            SensorModel::Bearing(_) => (0..bearing::BINS)
+                .map(|k| Observation::Bearing { bearing_deg: bearing::bin_centre_deg(k) })
+                .collect(),
+        }
+    }
+
+    /// The expected entropy reduction H(b) − E_z H(b | z) computed the slow, obvious way: a posterior
+    /// per outcome. The fast `information_nats` must agree with it; tests hold them together.
+    pub fn information_brute_force(&self, pose: &Pose, belief: &Belief) -> f64 {
+        let grid = belief.grid();
+        let mut like = vec![0.0; grid.len()];
+        let mut expected_posterior_entropy = 0.0;
+        for obs in self.outcomes() {
+            // Outcome bins are the filter's likelihood bins, so these likelihoods are P(outcome | θ).
+            self.likelihood(pose, &obs, grid, &mut like).expect("outcome belongs to its own sensor");
+            let joint: Vec<f64> = belief.mass().iter().zip(&like).map(|(b, l)| b * l).collect();
+            let p_z: f64 = joint.iter().sum();
+            if p_z > 0.0 {
+                let posterior: Vec<f64> = joint.iter().map(|j| j / p_z).collect();
+                expected_posterior_entropy += p_z * entropy_nats(&posterior);
+            }
+        }
+        belief.entropy_nats() - expected_posterior_entropy
+    }
+}

@@ -1,0 +1,100 @@
+//! Summary statistics of a set of trial outcomes.
+
+use serde::{Deserialize, Serialize};
+
+use crate::runner::TrialOutcome;
+
+/// What a table row reports about its trials.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub trials: usize,
+    pub mean_s: f64,
+    /// Standard error of the mean.
+    pub stderr_s: f64,
+    pub median_s: f64,
+    /// 95th percentile (nearest rank).
+    pub p95_s: f64,
+    /// Trials stopped at the time cap (their capped time is in the mean).
+    pub capped: usize,
+    /// Fraction of trials whose true transmitter lies in the most probable cell at termination.
+    pub hit_rate: f64,
+    pub mean_max_norm: f64,
+    /// Fraction of trials whose truth lies inside the reported 95% credible region.
+    pub cred95_coverage: f64,
+    /// Mean distance from the most probable cell's centre to the truth, m.
+    pub mean_error_m: f64,
+}
+
+pub fn mean(x: &[f64]) -> f64 {
+    if x.is_empty() { f64::NAN } else { x.iter().sum::<f64>() / x.len() as f64 }
+}
+
+/// Standard error of the mean (sample standard deviation / sqrt n).
+pub fn stderr(x: &[f64]) -> f64 {
+    let n = x.len();
+    if n < 2 {
+        return f64::NAN;
+    }
+    let m = mean(x);
+    let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64;
+    (var / n as f64).sqrt()
+}
+
+/// Nearest-rank quantile, `q` in (0, 1].
+pub fn quantile(x: &[f64], q: f64) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = x.to_vec();
+    s.sort_by(f64::total_cmp);
+    let rank = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len());
+    s[rank - 1]
+}
+
+/// Median: the mean of the two middle values for an even count.
+pub fn median(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = x.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+}
+
+impl Summary {
+    pub fn of(outcomes: &[TrialOutcome]) -> Self {
+        let times: Vec<f64> = outcomes.iter().map(|o| o.time_s).collect();
+        let frac = |f: fn(&TrialOutcome) -> bool| {
+            outcomes.iter().filter(|o| f(o)).count() as f64 / outcomes.len().max(1) as f64
+        };
+        Self {
+            trials: outcomes.len(),
+            mean_s: mean(&times),
+            stderr_s: stderr(&times),
+            median_s: median(&times),
+            p95_s: quantile(&times, 0.95),
+            capped: outcomes.iter().filter(|o| o.capped).count(),
+            hit_rate: frac(|o| o.hit),
+            mean_max_norm: mean(&outcomes.iter().map(|o| o.max_norm).collect::<Vec<_>>()),
+            cred95_coverage: frac(|o| o.in_cred95),
+            mean_error_m: mean(&outcomes.iter().map(|o| o.error_m).collect::<Vec<_>>()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn known_values() {
+        let x = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(mean(&x), 2.5);
+        assert_eq!(median(&x), 2.5);
+        assert_eq!(quantile(&x, 0.95), 4.0);
+        assert_eq!(quantile(&x, 0.5), 2.0);
+        // sd = sqrt(5/3), stderr = sd / 2.
+        assert!((stderr(&x) - (5.0f64 / 3.0).sqrt() / 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,90 @@
+//! The paper's studies: the comparison table, the two sweeps and the single-run trace.
+
+use foxhunt_core::{Belief, Pose};
+
+use crate::config::{PolicyKind, SensorKind, SimConfig};
+use crate::paper;
+use crate::runner::{Observer, TrialStreams, draw_target, run_trial};
+use crate::study::{Case, Study};
+
+/// Table I: FOV greedy and random, IB greedy and random, RFB greedy.
+pub fn table(base: &SimConfig, seed: u64, trials: u64) -> Study {
+    let cases = paper::TABLE
+        .iter()
+        .map(|&(sensor, policy, value)| Case {
+            label: format!("{} {}", sensor.name(), policy.name()),
+            sensor,
+            policy,
+            config: base.clone(),
+            paper_s: Some(value),
+        })
+        .collect();
+    Study { kind: "table".into(), seed, trials, cases }
+}
+
+/// A sweep of the FOV greedy hunt over parameter values; every combination of the lists given.
+pub fn sweep(
+    base: &SimConfig,
+    seed: u64,
+    trials: u64,
+    cone_widths_deg: &[f64],
+    mistake_rates: &[f64],
+    rates_hz: &[f64],
+) -> Study {
+    let or_base = |list: &[f64], v: f64| if list.is_empty() { vec![v] } else { list.to_vec() };
+    let mut cases = Vec::new();
+    for &mu in &or_base(mistake_rates, base.mistake_rate) {
+        for &alpha in &or_base(cone_widths_deg, base.cone_width_deg) {
+            for &rate in &or_base(rates_hz, base.rate_hz) {
+                let config = SimConfig { cone_width_deg: alpha, mistake_rate: mu, rate_hz: rate, ..base.clone() };
+                let paper_s = if rates_hz.len() > 1 && cone_widths_deg.len() <= 1 && mistake_rates.len() <= 1 {
+                    paper::rate_value(rate).filter(|_| alpha == 120.0 && mu == 0.1)
+                } else {
+                    paper::cone_width_value(mu, alpha).filter(|_| rate == 1.0)
+                };
+                cases.push(Case {
+                    label: format!("alpha={alpha} mu={mu} rate={rate}"),
+                    sensor: SensorKind::Fov,
+                    policy: PolicyKind::Greedy,
+                    config,
+                    paper_s,
+                });
+            }
+        }
+    }
+    Study { kind: "sweep".into(), seed, trials, cases }
+}
+
+/// One point of a max-norm trace.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TracePoint {
+    pub modality: String,
+    pub time_s: f64,
+    pub max_norm: f64,
+}
+
+struct Recorder<'a> {
+    modality: &'a str,
+    points: &'a mut Vec<TracePoint>,
+}
+
+impl Observer for Recorder<'_> {
+    fn on_observation(&mut self, time_s: f64, _pose: &Pose, belief: &Belief) {
+        self.points.push(TracePoint { modality: self.modality.into(), time_s, max_norm: belief.max_norm() });
+    }
+}
+
+/// One hunt of IB, FOV and RFB (greedy) on trial 0's target of `seed`: max-norm against time, starting
+/// from the uniform prior at t = 0 (the paper's snapshot figure).
+pub fn trace(base: &SimConfig, seed: u64) -> Result<Vec<TracePoint>, foxhunt_core::ConfigError> {
+    let scenario = base.validate()?;
+    let mut points = Vec::new();
+    for (sensor, name) in [(SensorKind::Ib, "IB"), (SensorKind::Fov, "FOV"), (SensorKind::Rfb, "RFB")] {
+        let mut streams = TrialStreams::new(seed, 0);
+        let target = draw_target(&scenario, &mut streams.target);
+        points.push(TracePoint { modality: name.into(), time_s: 0.0, max_norm: 1.0 / scenario.grid.len() as f64 });
+        let mut rec = Recorder { modality: name, points: &mut points };
+        run_trial(&scenario, sensor, PolicyKind::Greedy, target, &mut streams, &mut rec);
+    }
+    Ok(points)
+}

@@ -1,0 +1,185 @@
+//! Figures for `sim` results, with the paper's values overlaid where it has them.
+
+use std::path::Path;
+
+use anyhow::Context;
+use foxhunt_sim::StudyResult;
+use foxhunt_sim::studies::TracePoint;
+use plotters::prelude::*;
+
+const COLOURS: [RGBColor; 5] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+];
+
+fn err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("drawing figure: {e}")
+}
+
+/// A table as bars (mean ± standard error) with the paper's values as black diamonds; a sweep as
+/// lines with the paper's points.
+pub fn study(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
+    crate::plot::init_fonts();
+    if result.kind == "table" { table(result, path) } else { sweep(result, path) }
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+fn table(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let n = result.rows.len();
+    let top = result
+        .rows
+        .iter()
+        .map(|r| (r.summary.mean_s + 2.0 * r.summary.stderr_s).max(r.paper_s.unwrap_or(0.0)))
+        .fold(1.0, f64::max);
+    // Log scale: the rows span 17 s to 500 s.
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("Mean localization time, {} trials (bars: foxhunt, ◆: paper)", result.trials), ("sans-serif", 20))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, (5.0f64..top * 1.5).log_scale())
+        .map_err(err)?;
+    let labels: Vec<String> = result.rows.iter().map(|r| r.label.clone()).collect();
+    chart
+        .configure_mesh()
+        .x_labels(n)
+        .x_label_formatter(&|x| {
+            let i = x.round() as usize;
+            if (x - x.round()).abs() < 1e-6 { labels.get(i).cloned().unwrap_or_default() } else { String::new() }
+        })
+        .y_desc("time to max-norm 0.5, s (log)")
+        .disable_x_mesh()
+        .draw()
+        .map_err(err)?;
+    for (i, r) in result.rows.iter().enumerate() {
+        let x = i as f64;
+        let m = r.summary.mean_s;
+        chart
+            .draw_series(std::iter::once(Rectangle::new([(x - 0.3, 5.0), (x + 0.3, m)], COLOURS[i % 5].filled())))
+            .map_err(err)?;
+        let se = r.summary.stderr_s;
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![(x, (m - se).max(5.0)), (x, m + se)], BLACK.stroke_width(2))))
+            .map_err(err)?;
+        chart
+            .draw_series(std::iter::once(Text::new(format!("{m:.1}"), (x - 0.15, m * 1.12), ("sans-serif", 15))))
+            .map_err(err)?;
+        if let Some(p) = r.paper_s {
+            chart.draw_series(std::iter::once(Circle::new((x + 0.2, p), 6, BLACK.filled()))).map_err(err)?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+fn sweep(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let by_rate = {
+        let first = result.rows.first().map(|r| r.rate_hz);
+        result.rows.iter().any(|r| Some(r.rate_hz) != first)
+    };
+    let x_of = |r: &foxhunt_sim::Row| if by_rate { r.rate_hz } else { r.cone_width_deg };
+    // One series per mistake rate (cone sweep) or a single series (rate sweep).
+    let mut groups: Vec<(f64, Vec<&foxhunt_sim::Row>)> = Vec::new();
+    for r in &result.rows {
+        let key = if by_rate { r.cone_width_deg } else { r.mistake_rate };
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, v)) => v.push(r),
+            None => groups.push((key, vec![r])),
+        }
+    }
+    let xs: Vec<f64> = result.rows.iter().map(x_of).collect();
+    let (x0, x1) = xs.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    let pad = ((x1 - x0) * 0.05).max(1.0);
+    let y1 = result
+        .rows
+        .iter()
+        .map(|r| (r.summary.mean_s + 2.0 * r.summary.stderr_s).max(r.paper_s.unwrap_or(0.0)))
+        .fold(1.0, f64::max)
+        * 1.15;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("FOV greedy, {} trials per point (lines: foxhunt ± se, ●: paper)", result.trials),
+            ("sans-serif", 20),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0 - pad..x1 + pad, 0.0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(if by_rate { "sample rate, Hz" } else { "cone width α, degrees" })
+        .y_desc("mean localization time, s")
+        .draw()
+        .map_err(err)?;
+    for (g, (key, rows)) in groups.iter().enumerate() {
+        let colour = COLOURS[g % 5];
+        let label = if by_rate { format!("α = {key}°") } else { format!("μ = {key}") };
+        chart
+            .draw_series(LineSeries::new(rows.iter().map(|r| (x_of(r), r.summary.mean_s)), colour.stroke_width(2)))
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        for r in rows {
+            let (x, m, se) = (x_of(r), r.summary.mean_s, r.summary.stderr_s);
+            chart.draw_series(std::iter::once(PathElement::new(vec![(x, m - se), (x, m + se)], colour))).map_err(err)?;
+            if let Some(p) = r.paper_s {
+                chart.draw_series(std::iter::once(Circle::new((x, p), 5, colour.filled()))).map_err(err)?;
+            }
+        }
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Max-norm against time for each modality, the paper's snapshot dashed behind.
+pub fn trace(points: &[TracePoint], path: &Path) -> anyhow::Result<()> {
+    crate::plot::init_fonts();
+    let draw = || -> anyhow::Result<()> {
+        let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let t_max = points.iter().map(|p| p.time_s).fold(120.0, f64::max).min(400.0);
+        let mut chart = ChartBuilder::on(&root)
+            .caption("Belief max-norm during one hunt (solid: foxhunt, dashed: paper)", ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..t_max, 0.0..1.0)
+            .map_err(err)?;
+        chart.configure_mesh().x_desc("time, s").y_desc("belief max-norm").draw().map_err(err)?;
+        let paper = foxhunt_sim::paper::snapshot();
+        for (i, m) in ["IB", "FOV", "RFB"].into_iter().enumerate() {
+            let colour = COLOURS[i];
+            // RFB's max-norm only changes after a rotation: draw it as steps.
+            let mut ours: Vec<(f64, f64)> = Vec::new();
+            for p in points.iter().filter(|p| p.modality == m) {
+                if m == "RFB" {
+                    if let Some(&(_, last)) = ours.last() {
+                        ours.push((p.time_s, last));
+                    }
+                }
+                ours.push((p.time_s, p.max_norm));
+            }
+            chart
+                .draw_series(LineSeries::new(ours, colour.stroke_width(2)))
+                .map_err(err)?
+                .label(m)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            let theirs: Vec<(f64, f64)> =
+                paper.iter().filter(|(pm, _, _)| pm == m).map(|(_, t, v)| (*t, *v)).collect();
+            chart.draw_series(DashedLineSeries::new(theirs, 6, 4, colour.mix(0.6).stroke_width(1))).map_err(err)?;
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+        root.present().map_err(err)?;
+        Ok(())
+    };
+    draw().with_context(|| format!("writing {}", path.display()))
+}
