@@ -1,0 +1,309 @@
+//! Front/rear strength on the same sample-time frames, with pulse gating.
+//!
+//! Both channels are cut into the same FFT segments and the segments grouped into frames of about
+//! `frame_s`. A pulse detector runs on a per-frame statistic that sums both channels, so a frame is "on
+//! the pulse" for both channels or for neither. Strength is then the largest band bin of each channel's
+//! PSD averaged over the pulse frames only (or over every frame when the transmitter is not pulsed), so a
+//! 20 ms pulse is not diluted by the 980 ms of noise around it.
+
+use num_complex::Complex32;
+
+use crate::DspError;
+use crate::pulse::{PulseConfig, detect_pulses};
+use crate::strength::{BandBins, BandSpec, power_db};
+use crate::welch::{Welch, WelchConfig, bin_offset_hz};
+
+/// When to average over pulse frames only.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PulseGating {
+    /// Always average the whole window (a continuous carrier).
+    Off,
+    /// Gate on detected pulses when they cover less than `max_active_fraction` of the frames; otherwise
+    /// (continuous or bursty transmitter on most of the window) average every frame.
+    Auto { max_active_fraction: f32 },
+}
+
+impl Default for PulseGating {
+    fn default() -> Self {
+        Self::Auto { max_active_fraction: 0.5 }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairConfig {
+    pub welch: WelchConfig,
+    pub band: BandSpec,
+    /// Frame length for pulse detection: short against a pulse (20 ms collars), long enough to average a
+    /// few segments.
+    pub frame_s: f64,
+    pub pulse: PulseConfig,
+    pub gating: PulseGating,
+}
+
+impl Default for PairConfig {
+    fn default() -> Self {
+        Self {
+            welch: WelchConfig::default(),
+            band: BandSpec::default(),
+            frame_s: 0.002,
+            pulse: PulseConfig::default(),
+            gating: PulseGating::default(),
+        }
+    }
+}
+
+/// One channel's strength estimate, in dB relative to full scale squared (uncalibrated).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChannelStrength {
+    /// The largest band bin.
+    pub peak_db: f32,
+    /// The median band bin of the same spectrum.
+    pub floor_db: f32,
+    pub snr_db: f32,
+    /// Where the peak is, relative to the tuned centre.
+    pub peak_offset_hz: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairStrength {
+    pub front: ChannelStrength,
+    pub rear: ChannelStrength,
+    pub frames: usize,
+    /// Frames averaged when gated on pulses; `None` when the whole window was averaged.
+    pub pulse_frames: Option<usize>,
+}
+
+/// Reusable dual-channel analyser (buffers are kept between windows).
+#[derive(Debug)]
+pub struct PairAnalyzer {
+    config: PairConfig,
+    sample_rate_hz: f64,
+    welch: Welch,
+    band: BandBins,
+    segments_per_frame: usize,
+    frame_power: [Vec<f32>; 2],
+    frame_segments: Vec<usize>,
+    spectrum: Vec<f32>,
+    scratch: Vec<f32>,
+}
+
+impl PairAnalyzer {
+    pub fn new(config: PairConfig, sample_rate_hz: f64) -> Result<Self, DspError> {
+        let welch = Welch::new(config.welch)?;
+        let band = BandBins::new(config.band, welch.fft_size(), sample_rate_hz)?;
+        if !(config.frame_s.is_finite() && config.frame_s > 0.0) {
+            return Err(DspError::OutOfRange {
+                name: "frame_s",
+                expected: "a positive duration in seconds",
+                value: config.frame_s.to_string(),
+            });
+        }
+        if let PulseGating::Auto { max_active_fraction } = config.gating
+            && !(max_active_fraction > 0.0 && max_active_fraction <= 1.0)
+        {
+            return Err(DspError::OutOfRange {
+                name: "max_active_fraction",
+                expected: "a fraction in (0, 1]",
+                value: max_active_fraction.to_string(),
+            });
+        }
+        let hop_s = welch.hop() as f64 / sample_rate_hz;
+        let segments_per_frame = ((config.frame_s / hop_s).round() as usize).max(1);
+        let fft_size = welch.fft_size();
+        Ok(Self {
+            config,
+            sample_rate_hz,
+            welch,
+            band,
+            segments_per_frame,
+            frame_power: [Vec::new(), Vec::new()],
+            frame_segments: Vec::new(),
+            spectrum: vec![0.0; fft_size],
+            scratch: Vec::with_capacity(fft_size),
+        })
+    }
+
+    pub fn config(&self) -> &PairConfig {
+        &self.config
+    }
+
+    /// Fewest samples per channel that `analyze` accepts.
+    pub fn min_samples(&self) -> usize {
+        self.welch.fft_size()
+    }
+
+    /// Front and rear strength for one time-aligned window (`front[i]` and `rear[i]` sampled together).
+    pub fn analyze(&mut self, front: &[Complex32], rear: &[Complex32]) -> Result<PairStrength, DspError> {
+        if front.len() != rear.len() {
+            return Err(DspError::LengthMismatch {
+                name: "rear window",
+                expected: front.len(),
+                got: rear.len(),
+            });
+        }
+        let segments = self.welch.segment_count(front.len());
+        if segments == 0 {
+            return Err(DspError::TooFewSamples { needed: self.welch.fft_size(), got: front.len() });
+        }
+        let n = self.welch.fft_size();
+        let spf = self.segments_per_frame;
+        let frames = segments.div_ceil(spf);
+        self.frame_segments.clear();
+        self.frame_segments.extend((0..frames).map(|f| spf.min(segments - f * spf)));
+        for (samples, acc) in [front, rear].into_iter().zip(self.frame_power.iter_mut()) {
+            acc.clear();
+            acc.resize(frames * n, 0.0);
+            self.welch.for_each_segment(samples, |i, power| {
+                let frame = &mut acc[(i / spf) * n..(i / spf + 1) * n];
+                frame.iter_mut().zip(power).for_each(|(a, p)| *a += p);
+            });
+        }
+
+        let gate = self.pulse_frames(frames, segments)?;
+        let mut strengths = [None, None];
+        for (channel, strength) in strengths.iter_mut().enumerate() {
+            self.average_frames(channel, gate.as_deref());
+            let peak = self.band.peak(&self.spectrum);
+            let floor = self.band.median(&self.spectrum, &mut self.scratch);
+            let peak_db = power_db(peak.power);
+            let floor_db = power_db(floor);
+            *strength = Some(ChannelStrength {
+                peak_db,
+                floor_db,
+                snr_db: peak_db - floor_db,
+                peak_offset_hz: bin_offset_hz(peak.bin, n, self.sample_rate_hz),
+            });
+        }
+        let [Some(front), Some(rear)] = strengths else { unreachable!("both channels are analysed above") };
+        Ok(PairStrength {
+            front,
+            rear,
+            frames,
+            pulse_frames: gate.map(|active| active.iter().filter(|a| **a).count()),
+        })
+    }
+
+    /// The frames to average over when the window holds pulses, or `None` to average them all.
+    fn pulse_frames(&mut self, frames: usize, segments: usize) -> Result<Option<Vec<bool>>, DspError> {
+        let PulseGating::Auto { max_active_fraction } = self.config.gating else {
+            return Ok(None);
+        };
+        if frames < 3 {
+            return Ok(None);
+        }
+        let n = self.welch.fft_size();
+        // Normalise each channel by its whole-window floor so a dongle with more gain does not dominate.
+        let mut floors = [0.0f32; 2];
+        for (channel, floor) in floors.iter_mut().enumerate() {
+            self.average_frames(channel, None);
+            *floor = self.band.median(&self.spectrum, &mut self.scratch).max(f32::MIN_POSITIVE);
+        }
+        debug_assert_eq!(self.frame_segments.iter().sum::<usize>(), segments);
+        // Per frame: the largest bin of the floor-normalised sum of both channels. Summing before taking
+        // the maximum lets a pulse seen by both antennas stand out further than either alone.
+        let mut combined = vec![0.0f32; n];
+        let statistic: Vec<f32> = (0..frames)
+            .map(|f| {
+                let scale = [0, 1].map(|c| 1.0 / (self.frame_segments[f] as f32 * floors[c]));
+                let (front, rear) =
+                    (&self.frame_power[0][f * n..(f + 1) * n], &self.frame_power[1][f * n..(f + 1) * n]);
+                for ((s, a), b) in combined.iter_mut().zip(front).zip(rear) {
+                    *s = a * scale[0] + b * scale[1];
+                }
+                self.band.peak(&combined).power
+            })
+            .collect();
+        let detection = detect_pulses(&statistic, &self.config.pulse)?;
+        let active = detection.active_count();
+        let gated = active > 0 && (active as f32) < max_active_fraction * frames as f32;
+        Ok(gated.then_some(detection.active))
+    }
+
+    /// Averages one channel's frames (all, or those marked in `only`) into `self.spectrum`.
+    fn average_frames(&mut self, channel: usize, only: Option<&[bool]>) {
+        let n = self.welch.fft_size();
+        self.spectrum.fill(0.0);
+        let mut count = 0usize;
+        for (f, frame) in self.frame_power[channel].chunks_exact(n).enumerate() {
+            if only.is_some_and(|mask| !mask[f]) {
+                continue;
+            }
+            count += self.frame_segments[f];
+            self.spectrum.iter_mut().zip(frame).for_each(|(s, p)| *s += p);
+        }
+        let inv = 1.0 / count.max(1) as f32;
+        self.spectrum.iter_mut().for_each(|s| *s *= inv);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng, rngs::SmallRng};
+    use rand_distr::StandardNormal;
+    use std::f32::consts::PI;
+
+    const RATE_HZ: f64 = 256e3;
+
+    /// Unit-variance complex noise plus a tone at +20 kHz that is on where `on(i)`.
+    fn channel(seed: u64, n: usize, amplitude: f32, on: impl Fn(usize) -> bool) -> Vec<Complex32> {
+        let mut rng = SmallRng::seed_from_u64(seed);
+        (0..n)
+            .map(|i| {
+                let noise = Complex32::new(rng.sample(StandardNormal), rng.sample(StandardNormal))
+                    * std::f32::consts::FRAC_1_SQRT_2;
+                let phase = 2.0 * PI * (20e3 / RATE_HZ as f32) * i as f32;
+                if on(i) { noise + Complex32::from_polar(amplitude, phase) } else { noise }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_louder_channel_has_the_higher_peak_at_the_tone() {
+        let n = RATE_HZ as usize / 4;
+        // Per-bin SNR: amplitude² * N / 1.5 (Hann ENBW) -> 0.03² * 1024 / 1.5 = 0.61 -> about -2 dB rear,
+        // 0.1² * 1024 / 1.5 = 6.8 -> about 8 dB front.
+        let front = channel(1, n, 0.1, |_| true);
+        let rear = channel(2, n, 0.03, |_| true);
+        let mut analyzer = PairAnalyzer::new(PairConfig::default(), RATE_HZ).unwrap();
+        let result = analyzer.analyze(&front, &rear).unwrap();
+        assert_eq!(result.pulse_frames, None, "a continuous tone is not gated");
+        assert!((result.front.peak_offset_hz - 20e3).abs() < 300.0, "{:?}", result.front);
+        assert!((result.front.snr_db - 8.8).abs() < 1.5, "front snr {}", result.front.snr_db);
+        assert!(result.front.peak_db > result.rear.peak_db + 4.0, "{result:?}");
+        // Unit-variance noise reads 1.5 / 1024 per bin through a Hann window: -28.3 dB.
+        assert!((result.front.floor_db + 28.3).abs() < 0.5 && (result.rear.floor_db + 28.3).abs() < 0.5);
+    }
+
+    #[test]
+    fn a_short_pulse_is_measured_on_the_pulse_not_on_the_window() {
+        let n = RATE_HZ as usize;
+        // 20 ms pulse starting at 300 ms; 128-point FFT (2 kHz bins, 40 segments per pulse). Per-bin SNR
+        // amplitude² * 128 / 1.5: 10 dB on the front, 4 dB on the rear.
+        let pulse = |i: usize| (RATE_HZ as usize * 300 / 1000..RATE_HZ as usize * 320 / 1000).contains(&i);
+        let front = channel(3, n, 0.342, pulse);
+        let rear = channel(4, n, 0.171, pulse);
+        let welch = WelchConfig { fft_size: 128, ..WelchConfig::default() };
+        let config = PairConfig { welch, ..PairConfig::default() };
+        let mut gated = PairAnalyzer::new(config, RATE_HZ).unwrap();
+        let with_gate = gated.analyze(&front, &rear).unwrap();
+        let pulse_frames = with_gate.pulse_frames.expect("pulse found");
+        assert!((5..=20).contains(&pulse_frames), "{with_gate:?}");
+        assert!(with_gate.front.snr_db > 8.0, "{with_gate:?}");
+        assert!(with_gate.front.peak_db > with_gate.rear.peak_db + 3.0, "{with_gate:?}");
+
+        let config = PairConfig { gating: PulseGating::Off, ..config };
+        let whole = PairAnalyzer::new(config, RATE_HZ).unwrap().analyze(&front, &rear).unwrap();
+        assert!(whole.front.snr_db < with_gate.front.snr_db - 5.0, "diluted {whole:?}");
+    }
+
+    #[test]
+    fn misaligned_or_short_windows_are_errors() {
+        let mut analyzer = PairAnalyzer::new(PairConfig::default(), RATE_HZ).unwrap();
+        let a = vec![Complex32::default(); 4096];
+        assert!(matches!(analyzer.analyze(&a, &a[..4000]), Err(DspError::LengthMismatch { .. })));
+        assert!(matches!(analyzer.analyze(&a[..100], &a[..100]), Err(DspError::TooFewSamples { .. })));
+        let bad = PairConfig { frame_s: 0.0, ..PairConfig::default() };
+        assert!(PairAnalyzer::new(bad, RATE_HZ).is_err());
+    }
+}

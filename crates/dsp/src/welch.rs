@@ -1,0 +1,225 @@
+//! Welch's averaged periodogram on rustfft.
+
+use std::sync::Arc;
+
+use num_complex::Complex32;
+use rustfft::{Fft, FftPlanner};
+
+use crate::{DspError, Window};
+
+/// How a run of samples is cut into segments and transformed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WelchConfig {
+    /// Points per FFT segment (any size rustfft plans; powers of two are fastest).
+    pub fft_size: usize,
+    /// Fraction of a segment shared with the next one, in `[0, 1)`.
+    pub overlap: f32,
+    pub window: Window,
+}
+
+impl Default for WelchConfig {
+    /// 1024 points (2.3 kHz bins at 2.4 MS/s, narrow enough to keep a carrier well above the noise) and no
+    /// overlap: a 1 s window already averages 2343 segments, so overlap would add cost, not accuracy.
+    fn default() -> Self {
+        Self { fft_size: 1024, overlap: 0.0, window: Window::Hann }
+    }
+}
+
+/// Segments processed per rustfft call: batching amortises the call overhead over several transforms.
+const BATCH_SEGMENTS: usize = 16;
+
+/// A planned Welch estimator. Reuse it across windows: planning and buffers are paid once.
+pub struct Welch {
+    config: WelchConfig,
+    hop: usize,
+    window: Vec<f32>,
+    /// Scales |X|² so an on-bin tone of amplitude A reads A² whatever the window and size.
+    power_scale: f32,
+    fft: Arc<dyn Fft<f32>>,
+    batch: Vec<Complex32>,
+    scratch: Vec<Complex32>,
+    segment_power: Vec<f32>,
+}
+
+impl std::fmt::Debug for Welch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Welch").field("config", &self.config).field("hop", &self.hop).finish()
+    }
+}
+
+impl Welch {
+    pub fn new(config: WelchConfig) -> Result<Self, DspError> {
+        // Even sizes only, so the centred spectrum has DC exactly at bin `fft_size / 2`.
+        if config.fft_size < 8 || config.fft_size > 1 << 20 || config.fft_size % 2 != 0 {
+            return Err(DspError::OutOfRange {
+                name: "fft_size",
+                expected: "an even number in 8 ..= 1048576",
+                value: config.fft_size.to_string(),
+            });
+        }
+        if !(0.0..1.0).contains(&config.overlap) {
+            return Err(DspError::OutOfRange {
+                name: "overlap",
+                expected: "a fraction in [0, 1)",
+                value: config.overlap.to_string(),
+            });
+        }
+        let n = config.fft_size;
+        let hop = ((n as f32 * (1.0 - config.overlap)).round() as usize).clamp(1, n);
+        let window = config.window.coefficients(n);
+        let sum: f32 = window.iter().sum();
+        let fft = FftPlanner::<f32>::new().plan_fft_forward(n);
+        let scratch = vec![Complex32::default(); fft.get_inplace_scratch_len()];
+        Ok(Self {
+            config,
+            hop,
+            window,
+            power_scale: 1.0 / (sum * sum),
+            fft,
+            batch: vec![Complex32::default(); n * BATCH_SEGMENTS],
+            scratch,
+            segment_power: vec![0.0; n],
+        })
+    }
+
+    pub fn config(&self) -> WelchConfig {
+        self.config
+    }
+
+    pub fn fft_size(&self) -> usize {
+        self.config.fft_size
+    }
+
+    /// Samples between the starts of consecutive segments.
+    pub fn hop(&self) -> usize {
+        self.hop
+    }
+
+    /// Segments that fit in `n_samples` (trailing samples short of a full segment are not used).
+    pub fn segment_count(&self, n_samples: usize) -> usize {
+        if n_samples < self.config.fft_size { 0 } else { (n_samples - self.config.fft_size) / self.hop + 1 }
+    }
+
+    /// Calls `on_segment(index, power)` for every segment in order. `power` is that segment's periodogram
+    /// in centred order: bin 0 is -fs/2, bin `fft_size / 2` is DC. Returns the number of segments.
+    pub fn for_each_segment(
+        &mut self,
+        samples: &[Complex32],
+        mut on_segment: impl FnMut(usize, &[f32]),
+    ) -> usize {
+        let n = self.config.fft_size;
+        let total = self.segment_count(samples.len());
+        let half = n / 2;
+        let mut done = 0;
+        while done < total {
+            let in_batch = (total - done).min(BATCH_SEGMENTS);
+            for (k, chunk) in self.batch.chunks_exact_mut(n).take(in_batch).enumerate() {
+                let start = (done + k) * self.hop;
+                for ((dst, &x), &w) in chunk.iter_mut().zip(&samples[start..start + n]).zip(&self.window) {
+                    *dst = x * w;
+                }
+            }
+            self.fft.process_with_scratch(&mut self.batch[..in_batch * n], &mut self.scratch);
+            for (k, spectrum) in self.batch.chunks_exact(n).take(in_batch).enumerate() {
+                // Centre the spectrum: FFT bins [half, n) are the negative frequencies.
+                let (positive, negative) = spectrum.split_at(half);
+                let (low, high) = self.segment_power.split_at_mut(n - half);
+                for (p, x) in low.iter_mut().zip(negative) {
+                    *p = x.norm_sqr() * self.power_scale;
+                }
+                for (p, x) in high.iter_mut().zip(positive) {
+                    *p = x.norm_sqr() * self.power_scale;
+                }
+                on_segment(done + k, &self.segment_power);
+            }
+            done += in_batch;
+        }
+        total
+    }
+
+    /// The averaged periodogram of `samples` into `out` (centred order, linear power, an on-bin tone of
+    /// amplitude A reads A²). Returns the number of segments averaged.
+    pub fn psd(&mut self, samples: &[Complex32], out: &mut [f32]) -> Result<usize, DspError> {
+        let n = self.config.fft_size;
+        if out.len() != n {
+            return Err(DspError::LengthMismatch { name: "psd output", expected: n, got: out.len() });
+        }
+        if samples.len() < n {
+            return Err(DspError::TooFewSamples { needed: n, got: samples.len() });
+        }
+        out.fill(0.0);
+        let count = self.for_each_segment(samples, |_, power| {
+            for (acc, p) in out.iter_mut().zip(power) {
+                *acc += p;
+            }
+        });
+        let inv = 1.0 / count as f32;
+        out.iter_mut().for_each(|p| *p *= inv);
+        Ok(count)
+    }
+}
+
+/// Frequency of a centred bin relative to the tuned centre, in Hz.
+pub fn bin_offset_hz(bin: usize, fft_size: usize, sample_rate_hz: f64) -> f64 {
+    (bin as f64 - (fft_size / 2) as f64) * sample_rate_hz / fft_size as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f32::consts::PI;
+
+    fn tone(n: usize, cycles_per_sample: f32, amplitude: f32) -> Vec<Complex32> {
+        (0..n).map(|i| Complex32::from_polar(amplitude, 2.0 * PI * cycles_per_sample * i as f32)).collect()
+    }
+
+    #[test]
+    fn an_on_bin_tone_reads_its_power_at_its_bin() {
+        let n = 256;
+        let mut welch = Welch::new(WelchConfig { fft_size: n, overlap: 0.5, window: Window::Hann }).unwrap();
+        // +32 bins above centre.
+        let samples = tone(n * 8, 32.0 / n as f32, 0.5);
+        let mut psd = vec![0.0; n];
+        let segments = welch.psd(&samples, &mut psd).unwrap();
+        assert_eq!(segments, 15);
+        let (peak_bin, peak) =
+            psd.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, p)| (i, *p)).unwrap();
+        assert_eq!(peak_bin, n / 2 + 32);
+        assert!((peak - 0.25).abs() < 1e-4, "peak {peak}");
+        assert!((bin_offset_hz(peak_bin, n, 2.56e6) - 320e3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_negative_frequency_lands_below_centre() {
+        let n = 64;
+        let mut welch =
+            Welch::new(WelchConfig { fft_size: n, overlap: 0.0, window: Window::Rectangular }).unwrap();
+        let samples = tone(n, -5.0 / n as f32, 1.0);
+        let mut psd = vec![0.0; n];
+        welch.psd(&samples, &mut psd).unwrap();
+        assert!((psd[n / 2 - 5] - 1.0).abs() < 1e-4);
+        assert!(psd[n / 2 + 5] < 1e-8);
+    }
+
+    #[test]
+    fn bad_configs_and_short_input_are_errors() {
+        assert!(Welch::new(WelchConfig { fft_size: 4, ..WelchConfig::default() }).is_err());
+        assert!(Welch::new(WelchConfig { overlap: 1.0, ..WelchConfig::default() }).is_err());
+        let mut welch = Welch::new(WelchConfig::default()).unwrap();
+        let mut psd = vec![0.0; 1024];
+        assert!(matches!(
+            welch.psd(&[Complex32::default(); 100], &mut psd),
+            Err(DspError::TooFewSamples { needed: 1024, got: 100 })
+        ));
+        assert!(welch.psd(&[Complex32::default(); 2048], &mut psd[..10]).is_err());
+    }
+
+    #[test]
+    fn segment_count_follows_the_hop() {
+        let welch = Welch::new(WelchConfig { fft_size: 100, overlap: 0.5, window: Window::Hann }).unwrap();
+        assert_eq!(welch.hop(), 50);
+        assert_eq!(welch.segment_count(99), 0);
+        assert_eq!(welch.segment_count(100), 1);
+        assert_eq!(welch.segment_count(249), 3);
+    }
+}
