@@ -1,1 +1,75 @@
-fn main() {}
+//! Speed of the hot loop: one greedy planning step (24 actions) and one belief update, on the paper's
+//! 1600 cells and on a million (1 km² at 1 m). Run: `cargo bench -p foxhunt-core --bench planner`.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use foxhunt_core::sensor::{BearingLikelihood, BearingSensor, FovSensor};
+use foxhunt_core::{ActionSet, Belief, Grid, Ne, Observation, Planner, Pose, SensorModel};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn grids() -> Vec<(&'static str, Grid)> {
+    vec![("1600 cells", Grid::square(200.0, 5.0).unwrap()), ("1M cells", Grid::square(1000.0, 1.0).unwrap())]
+}
+
+/// A belief shaped by a few observations, so the sums are not over a trivially uniform vector.
+fn belief_for(grid: &Grid, sensor: &SensorModel) -> Belief {
+    let mut belief = Belief::uniform(grid.clone());
+    let mut like = vec![0.0; grid.len()];
+    let c = grid.centre_of_area();
+    for (i, z) in [true, false, true].into_iter().enumerate() {
+        let pose = Pose::new(c + Ne::new(10.0 * i as f64, 0.0), 40.0 * i as f64);
+        sensor.likelihood(&pose, &Observation::Fov { front_louder: z }, grid, &mut like).unwrap();
+        belief.update(&like).unwrap();
+    }
+    belief
+}
+
+fn greedy_step(c: &mut Criterion) {
+    let fov = SensorModel::Fov(FovSensor::paper());
+    let actions = ActionSet::paper();
+    let mut group = c.benchmark_group("greedy_step_fov_24_actions");
+    for (name, grid) in grids() {
+        let belief = belief_for(&grid, &fov);
+        let pose = Pose::new(grid.centre_of_area(), 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        group.throughput(Throughput::Elements((grid.len() * actions.len()) as u64));
+        group.bench_with_input(BenchmarkId::from_parameter(name), &belief, |b, belief| {
+            b.iter(|| Planner::Greedy.choose(belief, &pose, &fov, &actions, 1.0, &mut rng))
+        });
+    }
+    group.finish();
+
+    let ib = SensorModel::Bearing(BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap());
+    let grid = Grid::square(200.0, 5.0).unwrap();
+    let belief = belief_for(&grid, &fov);
+    let pose = Pose::new(grid.centre_of_area(), 0.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    c.bench_function("greedy_step_ib_24_actions/1600 cells", |b| {
+        b.iter(|| Planner::Greedy.choose(&belief, &pose, &ib, &actions, 1.0, &mut rng))
+    });
+}
+
+fn belief_update(c: &mut Criterion) {
+    let fov = SensorModel::Fov(FovSensor::paper());
+    let mut group = c.benchmark_group("belief_update_fov");
+    for (name, grid) in grids() {
+        let mut belief = belief_for(&grid, &fov);
+        let mut like = vec![0.0; grid.len()];
+        let pose = Pose::new(grid.centre_of_area() + Ne::new(3.0, -7.0), 75.0);
+        group.throughput(Throughput::Elements(grid.len() as u64));
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                fov.likelihood(&pose, &Observation::Fov { front_louder: true }, &grid, &mut like).unwrap();
+                belief.update(&like).unwrap();
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = greedy_step, belief_update
+}
+criterion_main!(benches);

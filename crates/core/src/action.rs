@@ -29,7 +29,12 @@ pub struct ActionSet {
 impl ActionSet {
     /// `yaw_rates_deg_s` lists the magnitudes; each non-zero one is used in both directions, so
     /// `[0, 10]` gives the paper's {−10, 0, +10}°/s.
-    pub fn new(speed_mps: f64, directions: usize, yaw_rates_deg_s: &[f64], hover: bool) -> Result<Self, ConfigError> {
+    pub fn new(
+        speed_mps: f64,
+        directions: usize,
+        yaw_rates_deg_s: &[f64],
+        hover: bool,
+    ) -> Result<Self, ConfigError> {
         let speed_mps = positive("speed-mps", speed_mps)?;
         if directions == 0 {
             return Err(ConfigError::new("directions", "at least one direction", directions));
@@ -90,7 +95,8 @@ mod tests {
     fn paper_set_has_24_actions_and_integrates() {
         let set = ActionSet::paper();
         assert_eq!(set.len(), 24);
-        let east_turning = set.actions().iter().find(|a| a.velocity_mps.east_m > 4.99 && a.yaw_rate_deg_s > 0.0).unwrap();
+        let east_turning =
+            set.actions().iter().find(|a| a.velocity_mps.east_m > 4.99 && a.yaw_rate_deg_s > 0.0).unwrap();
         let next = east_turning.apply(&Pose::new(Ne::new(100.0, 100.0), 355.0), 1.0);
         assert!((next.pos.east_m - 105.0).abs() < 1e-12 && (next.pos.north_m - 100.0).abs() < 1e-12);
         assert!((next.heading_deg - 5.0).abs() < 1e-12);

@@ -19,7 +19,11 @@ impl ConfigError {
 
 /// Checks `value` is finite and strictly positive.
 pub fn positive(name: &'static str, value: f64) -> Result<f64, ConfigError> {
-    if value.is_finite() && value > 0.0 { Ok(value) } else { Err(ConfigError::new(name, "a finite value > 0", value)) }
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ConfigError::new(name, "a finite value > 0", value))
+    }
 }
 
 /// Why a belief update was refused. The belief is left as it was.
@@ -27,7 +31,9 @@ pub fn positive(name: &'static str, value: f64) -> Result<f64, ConfigError> {
 pub enum UpdateError {
     #[error("observation {observation} does not belong to sensor {sensor}")]
     WrongObservation { sensor: &'static str, observation: String },
-    #[error("the observation has zero likelihood everywhere the belief has mass (a contradiction); belief unchanged")]
+    #[error(
+        "the observation has zero likelihood everywhere the belief has mass (a contradiction); belief unchanged"
+    )]
     Degenerate,
     #[error("observation value is not finite: {0}")]
     NotFinite(f64),

@@ -52,14 +52,8 @@ impl Grid {
         };
         let n_north = cells(north_m)?;
         let n_east = cells(east_m)?;
-        let mut grid = Self {
-            origin,
-            cell_m,
-            n_north,
-            n_east,
-            centres_north_m: Vec::new(),
-            centres_east_m: Vec::new(),
-        };
+        let mut grid =
+            Self { origin, cell_m, n_north, n_east, centres_north_m: Vec::new(), centres_east_m: Vec::new() };
         grid.cache_centres();
         Ok(grid)
     }

@@ -39,7 +39,8 @@ impl Planner {
         match self {
             Planner::Random => rng.random_range(0..actions.len()),
             Planner::Greedy => {
-                let gains = actions.actions().iter().map(|a| sensor.information_nats(&a.apply(pose, dt_s), belief));
+                let gains =
+                    actions.actions().iter().map(|a| sensor.information_nats(&a.apply(pose, dt_s), belief));
                 argmax(gains)
             }
         }

@@ -6,8 +6,8 @@ pub mod config;
 pub mod paper;
 pub mod runner;
 pub mod stats;
-pub mod study;
 pub mod studies;
+pub mod study;
 
 pub use config::{PolicyKind, Scenario, SensorKind, SimConfig};
 pub use runner::{TrialOutcome, TrialStreams, run_trial};

@@ -36,8 +36,10 @@ pub fn sweep(
     for &mu in &or_base(mistake_rates, base.mistake_rate) {
         for &alpha in &or_base(cone_widths_deg, base.cone_width_deg) {
             for &rate in &or_base(rates_hz, base.rate_hz) {
-                let config = SimConfig { cone_width_deg: alpha, mistake_rate: mu, rate_hz: rate, ..base.clone() };
-                let paper_s = if rates_hz.len() > 1 && cone_widths_deg.len() <= 1 && mistake_rates.len() <= 1 {
+                let config =
+                    SimConfig { cone_width_deg: alpha, mistake_rate: mu, rate_hz: rate, ..base.clone() };
+                let paper_s = if rates_hz.len() > 1 && cone_widths_deg.len() <= 1 && mistake_rates.len() <= 1
+                {
                     paper::rate_value(rate).filter(|_| alpha == 120.0 && mu == 0.1)
                 } else {
                     paper::cone_width_value(mu, alpha).filter(|_| rate == 1.0)
@@ -82,7 +84,11 @@ pub fn trace(base: &SimConfig, seed: u64) -> Result<Vec<TracePoint>, foxhunt_cor
     for (sensor, name) in [(SensorKind::Ib, "IB"), (SensorKind::Fov, "FOV"), (SensorKind::Rfb, "RFB")] {
         let mut streams = TrialStreams::new(seed, 0);
         let target = draw_target(&scenario, &mut streams.target);
-        points.push(TracePoint { modality: name.into(), time_s: 0.0, max_norm: 1.0 / scenario.grid.len() as f64 });
+        points.push(TracePoint {
+            modality: name.into(),
+            time_s: 0.0,
+            max_norm: 1.0 / scenario.grid.len() as f64,
+        });
         let mut rec = Recorder { modality: name, points: &mut points };
         run_trial(&scenario, sensor, PolicyKind::Greedy, target, &mut streams, &mut rec);
     }

@@ -42,9 +42,12 @@ pub struct Shard {
 impl std::str::FromStr for Shard {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        let (k, n) = s.split_once('/').ok_or_else(|| format!("shard: expected K/N such as 2/8, got {s:?}"))?;
-        let index: u64 = k.trim().parse().map_err(|_| format!("shard: K must be a whole number, got {k:?}"))?;
-        let count: u64 = n.trim().parse().map_err(|_| format!("shard: N must be a whole number, got {n:?}"))?;
+        let (k, n) =
+            s.split_once('/').ok_or_else(|| format!("shard: expected K/N such as 2/8, got {s:?}"))?;
+        let index: u64 =
+            k.trim().parse().map_err(|_| format!("shard: K must be a whole number, got {k:?}"))?;
+        let count: u64 =
+            n.trim().parse().map_err(|_| format!("shard: N must be a whole number, got {n:?}"))?;
         if count == 0 || index == 0 || index > count {
             return Err(format!("shard: expected 1 <= K <= N, got {index}/{count}"));
         }
@@ -125,7 +128,11 @@ impl Study {
     /// Runs every case on every trial of `shard` (all trials if `None`), in parallel on the current
     /// rayon pool. `on_trial_done` is called once per finished (case, trial). The result does not
     /// depend on the number of threads: each trial's random streams depend only on (seed, trial).
-    pub fn run(&self, shard: Option<Shard>, on_trial_done: &(dyn Fn() + Sync)) -> Result<StudyResult, StudyError> {
+    pub fn run(
+        &self,
+        shard: Option<Shard>,
+        on_trial_done: &(dyn Fn() + Sync),
+    ) -> Result<StudyResult, StudyError> {
         let scenarios = self.cases.iter().map(|c| c.config.validate()).collect::<Result<Vec<_>, _>>()?;
         let trials: Vec<u64> = (0..self.trials).filter(|t| shard.is_none_or(|s| s.contains(*t))).collect();
         let jobs: Vec<(usize, u64)> =
@@ -164,7 +171,11 @@ impl StudyResult {
     pub fn merge(parts: &[StudyResult]) -> Result<StudyResult, StudyError> {
         let first = parts.first().ok_or_else(|| StudyError::Merge("no inputs".into()))?;
         for (i, p) in parts.iter().enumerate() {
-            if p.kind != first.kind || p.seed != first.seed || p.trials != first.trials || p.cases != first.cases {
+            if p.kind != first.kind
+                || p.seed != first.seed
+                || p.trials != first.trials
+                || p.cases != first.cases
+            {
                 return Err(StudyError::Merge(format!(
                     "input {} is from a different study (kind {}, seed {}, {} trials) than input 1 (kind {}, seed {}, {} trials) or has other cases/options",
                     i + 1,
@@ -183,7 +194,10 @@ impl StudyResult {
             for p in parts {
                 for r in p.records.get(c).into_iter().flatten() {
                     if by_trial.insert(r.trial, *r).is_some() {
-                        return Err(StudyError::Merge(format!("trial {} appears in more than one input", r.trial)));
+                        return Err(StudyError::Merge(format!(
+                            "trial {} appears in more than one input",
+                            r.trial
+                        )));
                     }
                 }
             }

@@ -20,6 +20,9 @@ pub struct SimArgs {
 enum SimCommand {
     /// The paper's table: FOV greedy/random, IB greedy/random, RFB greedy on the same trials.
     Table {
+        /// Only these rows, e.g. `fov-greedy,ib-random` (default: all five).
+        #[arg(long, value_delimiter = ',')]
+        rows: Vec<String>,
         #[command(flatten)]
         run: RunArgs,
         #[command(flatten)]
@@ -151,7 +154,10 @@ impl ModelArgs {
             ("rate-hz", &self.rate_hz),
         ] {
             if list.len() != 1 {
-                bail!("--{name}: expected one value here (lists are for `foxhunt sim sweep`), got {}", list.len());
+                bail!(
+                    "--{name}: expected one value here (lists are for `foxhunt sim sweep`), got {}",
+                    list.len()
+                );
             }
         }
         Ok(self.config())
@@ -160,10 +166,17 @@ impl ModelArgs {
 
 pub fn run(args: SimArgs) -> anyhow::Result<()> {
     match args.command {
-        SimCommand::Table { run, model } => {
+        SimCommand::Table { rows, run, model } => {
             let config = model.single()?;
             config.validate()?;
-            let study = studies::table(&config, run.seed, run.trials);
+            let mut study = studies::table(&config, run.seed, run.trials);
+            if !rows.is_empty() {
+                let known: Vec<String> = study.cases.iter().map(|c| c.label.replace(' ', "-")).collect();
+                if let Some(bad) = rows.iter().find(|r| !known.contains(r)) {
+                    bail!("--rows: expected some of {}, got {bad:?}", known.join(","));
+                }
+                study.cases.retain(|c| rows.contains(&c.label.replace(' ', "-")));
+            }
             execute(&study, &run, "table")
         }
         SimCommand::Sweep { run, model } => {
@@ -191,9 +204,11 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             let parts = inputs
                 .iter()
                 .map(|p| {
-                    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-                    serde_json::from_str::<StudyResult>(&text)
-                        .with_context(|| format!("{}: not a foxhunt sim result (JSON written by --out)", p.display()))
+                    let text =
+                        std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+                    serde_json::from_str::<StudyResult>(&text).with_context(|| {
+                        format!("{}: not a foxhunt sim result (JSON written by --out)", p.display())
+                    })
                 })
                 .collect::<anyhow::Result<Vec<_>>>()?;
             let merged = StudyResult::merge(&parts)?;
@@ -269,7 +284,16 @@ fn text_table(result: &StudyResult) -> String {
     );
     s.push_str(&format!(
         "{:<28} {:>6} {:>9} {:>7} {:>8} {:>8} {:>6} {:>8} {:>7}  {}\n",
-        "case", "trials", "mean s", "± se", "median", "p95", "capped", "paper s", "vs pap", "hit/maxnorm/cred95/err m"
+        "case",
+        "trials",
+        "mean s",
+        "± se",
+        "median",
+        "p95",
+        "capped",
+        "paper s",
+        "vs pap",
+        "hit/maxnorm/cred95/err m"
     ));
     for r in &result.rows {
         let m = &r.summary;

@@ -38,7 +38,10 @@ fn table(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
         .fold(1.0, f64::max);
     // Log scale: the rows span 17 s to 500 s.
     let mut chart = ChartBuilder::on(&root)
-        .caption(format!("Mean localization time, {} trials (bars: foxhunt, ◆: paper)", result.trials), ("sans-serif", 20))
+        .caption(
+            format!("Mean localization time, {} trials (bars: foxhunt ± se, ●: paper)", result.trials),
+            ("sans-serif", 20),
+        )
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -50,7 +53,11 @@ fn table(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
         .x_labels(n)
         .x_label_formatter(&|x| {
             let i = x.round() as usize;
-            if (x - x.round()).abs() < 1e-6 { labels.get(i).cloned().unwrap_or_default() } else { String::new() }
+            if (x - x.round()).abs() < 1e-6 {
+                labels.get(i).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
         })
         .y_desc("time to max-norm 0.5, s (log)")
         .disable_x_mesh()
@@ -60,14 +67,24 @@ fn table(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
         let x = i as f64;
         let m = r.summary.mean_s;
         chart
-            .draw_series(std::iter::once(Rectangle::new([(x - 0.3, 5.0), (x + 0.3, m)], COLOURS[i % 5].filled())))
+            .draw_series(std::iter::once(Rectangle::new(
+                [(x - 0.3, 5.0), (x + 0.3, m)],
+                COLOURS[i % 5].filled(),
+            )))
             .map_err(err)?;
         let se = r.summary.stderr_s;
         chart
-            .draw_series(std::iter::once(PathElement::new(vec![(x, (m - se).max(5.0)), (x, m + se)], BLACK.stroke_width(2))))
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(x, (m - se).max(5.0)), (x, m + se)],
+                BLACK.stroke_width(2),
+            )))
             .map_err(err)?;
         chart
-            .draw_series(std::iter::once(Text::new(format!("{m:.1}"), (x - 0.15, m * 1.12), ("sans-serif", 15))))
+            .draw_series(std::iter::once(Text::new(
+                format!("{m:.1}"),
+                (x - 0.15, m * 1.12),
+                ("sans-serif", 15),
+            )))
             .map_err(err)?;
         if let Some(p) = r.paper_s {
             chart.draw_series(std::iter::once(Circle::new((x + 0.2, p), 6, BLACK.filled()))).map_err(err)?;
@@ -123,19 +140,29 @@ fn sweep(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
         let colour = COLOURS[g % 5];
         let label = if by_rate { format!("α = {key}°") } else { format!("μ = {key}") };
         chart
-            .draw_series(LineSeries::new(rows.iter().map(|r| (x_of(r), r.summary.mean_s)), colour.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (x_of(r), r.summary.mean_s)),
+                colour.stroke_width(2),
+            ))
             .map_err(err)?
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         for r in rows {
             let (x, m, se) = (x_of(r), r.summary.mean_s, r.summary.stderr_s);
-            chart.draw_series(std::iter::once(PathElement::new(vec![(x, m - se), (x, m + se)], colour))).map_err(err)?;
+            chart
+                .draw_series(std::iter::once(PathElement::new(vec![(x, m - se), (x, m + se)], colour)))
+                .map_err(err)?;
             if let Some(p) = r.paper_s {
                 chart.draw_series(std::iter::once(Circle::new((x, p), 5, colour.filled()))).map_err(err)?;
             }
         }
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -175,9 +202,16 @@ pub fn trace(points: &[TracePoint], path: &Path) -> anyhow::Result<()> {
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
             let theirs: Vec<(f64, f64)> =
                 paper.iter().filter(|(pm, _, _)| pm == m).map(|(_, t, v)| (*t, *v)).collect();
-            chart.draw_series(DashedLineSeries::new(theirs, 6, 4, colour.mix(0.6).stroke_width(1))).map_err(err)?;
+            chart
+                .draw_series(DashedLineSeries::new(theirs, 6, 4, colour.mix(0.6).stroke_width(1)))
+                .map_err(err)?;
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
         root.present().map_err(err)?;
         Ok(())
     };

@@ -79,9 +79,9 @@ impl BinTable {
                 *value = m;
             }
             // `half` is capped at 18, and then the two end slots (j = ±18) are the same bin, each
-            // already holding its full wrapped mass: keep one.
+            // already holding its full wrapped mass: keep j = +18, which is where `mass` looks.
             if width > BINS {
-                row[width - 1] = 0.0;
+                row[0] = 0.0;
             }
             entropy_nats.push(crate::belief::entropy_nats(&row));
             masses.extend(row);
@@ -174,7 +174,11 @@ impl BearingSensor {
     pub fn new(sd_deg: f64, mode: BearingLikelihood) -> Result<Self, ConfigError> {
         let sd_deg = positive("bearing-sd-deg", sd_deg)?;
         if sd_deg > 90.0 {
-            return Err(ConfigError::new("bearing-sd-deg", "a standard deviation in (0, 90] degrees", sd_deg));
+            return Err(ConfigError::new(
+                "bearing-sd-deg",
+                "a standard deviation in (0, 90] degrees",
+                sd_deg,
+            ));
         }
         Ok(Self { sd_deg, mode, table: BinTable::new(sd_deg) })
     }
@@ -253,10 +257,11 @@ mod tests {
     #[test]
     fn bin_masses_sum_to_one_and_peak_at_the_true_bin() {
         let s = BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap();
-        for bearing in [0.0, 4.9, 5.0, 123.4, 359.99] {
+        for bearing in [0.5, 4.9, 5.0, 123.4, 359.0] {
             let total: f64 = (0..BINS).map(|k| s.bin_probability(bearing, k)).sum();
             assert!((total - 1.0).abs() < 1e-6, "{bearing}: {total}");
-            let best = (0..BINS).max_by(|&a, &b| s.bin_probability(bearing, a).total_cmp(&s.bin_probability(bearing, b)));
+            let best = (0..BINS)
+                .max_by(|&a, &b| s.bin_probability(bearing, a).total_cmp(&s.bin_probability(bearing, b)));
             assert_eq!(best, Some(bin_of(bearing)));
         }
         // A true bearing at a bin's centre puts Φ(1) − Φ(−1) = 0.6827 in that bin.

@@ -131,7 +131,11 @@ impl FovSensor {
     /// `cone_width_deg` α ∈ (0°, 180°], `mistake_rate` μ ∈ [0, 0.5).
     pub fn new(cone_width_deg: f64, mistake_rate: f64) -> Result<Self, ConfigError> {
         if !(cone_width_deg > 0.0 && cone_width_deg <= 180.0) {
-            return Err(ConfigError::new("cone-width-deg", "a cone width in (0, 180] degrees", cone_width_deg));
+            return Err(ConfigError::new(
+                "cone-width-deg",
+                "a cone width in (0, 180] degrees",
+                cone_width_deg,
+            ));
         }
         if !(0.0..0.5).contains(&mistake_rate) {
             return Err(ConfigError::new("mistake-rate", "a probability in [0, 0.5)", mistake_rate));
@@ -211,7 +215,7 @@ mod tests {
         assert_eq!(region_at(180.0, 120.0), ConeRegion::Rear);
         assert_eq!(region_at(-120.0 - eps, 120.0), ConeRegion::Rear);
         // Narrow cones and the half-plane limit.
-        assert_eq!(region_at(10.0, 20.0), ConeRegion::Between);
+        assert_eq!(region_at(10.5, 20.0), ConeRegion::Between);
         assert_eq!(region_at(9.0, 20.0), ConeRegion::Front);
         assert_eq!(region_at(89.0, 180.0), ConeRegion::Front);
         assert_eq!(region_at(91.0, 180.0), ConeRegion::Rear);

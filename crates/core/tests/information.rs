@@ -1,0 +1,92 @@
+//! The planner's fast mutual-information paths must equal the brute-force expected entropy reduction
+//! (a posterior per outcome), on beliefs shaped by real observations.
+
+use foxhunt_core::planner::RfbPlanner;
+use foxhunt_core::sensor::{BearingLikelihood, BearingSensor, FovSensor};
+use foxhunt_core::{Belief, Grid, Ne, Pose, SensorModel};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A belief after `n` observations of a transmitter at `target` from random poses.
+fn shaped_belief(sensor: &SensorModel, grid: &Grid, target: Ne, n: usize, rng: &mut ChaCha8Rng) -> Belief {
+    let mut belief = Belief::uniform(grid.clone());
+    let mut like = vec![0.0; grid.len()];
+    for _ in 0..n {
+        let pose = Pose::new(
+            Ne::new(rng.random_range(0.0..200.0), rng.random_range(0.0..200.0)),
+            rng.random_range(0.0..360.0),
+        );
+        let obs = sensor.sample(&pose, target, rng);
+        sensor.likelihood(&pose, &obs, grid, &mut like).unwrap();
+        belief.update(&like).unwrap();
+    }
+    belief
+}
+
+/// `tolerance` is relative; `floor_nats` an absolute allowance (see the bearing test).
+fn check(sensor: SensorModel, tolerance: f64, floor_nats: f64) {
+    let grid = Grid::square(200.0, 5.0).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for n in [0, 1, 3, 10] {
+        let belief = shaped_belief(&sensor, &grid, Ne::new(40.0, 150.0), n, &mut rng);
+        for _ in 0..5 {
+            // Poses inside and outside the area, all headings.
+            let pose = Pose::new(
+                Ne::new(rng.random_range(-50.0..250.0), rng.random_range(-50.0..250.0)),
+                rng.random_range(-180.0..540.0),
+            );
+            let fast = sensor.information_nats(&pose, &belief);
+            let slow = sensor.information_brute_force(&pose, &belief);
+            assert!(
+                (fast - slow).abs() <= tolerance * slow.abs() + floor_nats,
+                "n={n} pose={pose:?}: fast {fast} vs brute force {slow}"
+            );
+        }
+    }
+}
+
+#[test]
+fn fov_fast_information_equals_brute_force() {
+    check(SensorModel::Fov(FovSensor::paper()), 1e-9, 1e-12);
+    check(SensorModel::Fov(FovSensor::new(180.0, 0.01).unwrap()), 1e-9, 1e-12);
+    check(SensorModel::Fov(FovSensor::new(35.0, 0.3).unwrap()), 1e-9, 1e-12);
+}
+
+#[test]
+fn bearing_fast_information_equals_brute_force() {
+    // The fast path interpolates a table of bin masses and of their entropy; the brute force uses the
+    // interpolated masses through the likelihood. The entropy of interpolated masses and the
+    // interpolated entropy differ by ~1e-8 nats per cell, which is what the absolute allowance covers
+    // (MI is a small difference of two ~2-nat entropies, so a relative bound alone would be unfair).
+    check(SensorModel::Bearing(BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap()), 1e-6, 5e-7);
+    check(SensorModel::Bearing(BearingSensor::new(20.0, BearingLikelihood::Binned).unwrap()), 1e-6, 5e-7);
+}
+
+#[test]
+fn rfb_offset_table_equals_direct_information() {
+    let grid = Grid::square(200.0, 5.0).unwrap();
+    let sensor = BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap();
+    let model = SensorModel::Bearing(sensor.clone());
+    let planner = RfbPlanner::new(&grid, &sensor);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let belief = shaped_belief(&model, &grid, Ne::new(120.0, 30.0), 2, &mut rng);
+    let support: Vec<(usize, f64)> = belief.mass().iter().copied().enumerate().collect();
+    for candidate in [0, 17, 820, 1599] {
+        let table = planner.information_nats(&belief, candidate, &support);
+        let direct = model.information_nats(&Pose::new(grid.centre(candidate), 0.0), &belief);
+        assert!((table - direct).abs() < 1e-6 * direct.max(1e-3), "cell {candidate}: {table} vs {direct}");
+    }
+}
+
+#[test]
+fn information_is_zero_once_the_answer_is_known() {
+    // A belief all in one cell: nothing left to learn.
+    let grid = Grid::square(20.0, 5.0).unwrap();
+    let mut belief = Belief::uniform(grid.clone());
+    let mut like = vec![0.0; 16];
+    like[5] = 1.0;
+    belief.update(&like).unwrap();
+    let pose = Pose::new(Ne::new(0.0, 0.0), 45.0);
+    let fov = SensorModel::Fov(FovSensor::paper());
+    assert!(fov.information_nats(&pose, &belief).abs() < 1e-12);
+}
