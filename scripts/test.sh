@@ -8,6 +8,7 @@ cd "$(dirname "$0")/.."
 # Each entry: a command that must exist, and the Debian package that provides it.
 need_apt=()
 # (radio/flight issues add their peers here, e.g. gr-osmosdr for the rtl_tcp client test.)
+need_apt+=(nec2c)  # antenna: runs the NEC-2 decks `foxhunt moxon --nec` writes
 if [ "${#need_apt[@]}" -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then
     apt-get update -qq

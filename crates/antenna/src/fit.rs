@@ -203,13 +203,16 @@ pub struct ConeFit {
     /// Log-likelihood at the optimum (natural log; for the model-implied fit, an expectation per
     /// bearing-grid point times the grid size).
     pub log_likelihood: f64,
+    /// Points inside the cones at `alpha_deg`, and the (expected) number of wrong bits among them.
+    pub in_cones: f64,
+    pub mistakes: f64,
 }
 
 /// Maximum-likelihood cone fit. `points` are (bearing, probability that z = 1); observed bits give
 /// probabilities 0 or 1, which makes this the likelihood of the bits, while model probabilities make it
 /// the expected log-likelihood.
 fn fit_cones(points: &[(f64, f64)]) -> ConeFit {
-    let evaluate = |alpha_deg: f64| -> (f64, f64) {
+    let evaluate = |alpha_deg: f64| -> (f64, f64, f64, f64) {
         let half = alpha_deg / 2.0;
         let mut in_cones = 0.0;
         let mut mistakes = 0.0;
@@ -231,12 +234,12 @@ fn fit_cones(points: &[(f64, f64)]) -> ConeFit {
         let xlogy = |x: f64, y: f64| if x > 0.0 { x * y.ln() } else { 0.0 };
         let correct = in_cones - mistakes;
         let log_likelihood = xlogy(correct, 1.0 - mu) + xlogy(mistakes, mu) + between * 0.5f64.ln();
-        (mu, log_likelihood)
+        (mu, log_likelihood, in_cones, mistakes)
     };
     let grid: Vec<(f64, f64, f64)> = (0..=180)
         .map(|a| {
             let alpha_deg = a as f64;
-            let (mu, ll) = evaluate(alpha_deg);
+            let (mu, ll, _, _) = evaluate(alpha_deg);
             (alpha_deg, mu, ll)
         })
         .collect();
@@ -246,8 +249,81 @@ fn fit_cones(points: &[(f64, f64)]) -> ConeFit {
     let run = grid[first..].iter().take_while(|g| g.2 >= best_ll - tolerance).count();
     let last = first + run - 1;
     let alpha_deg = ((grid[first].0 + grid[last].0) / 2.0).round();
-    let (mu, log_likelihood) = evaluate(alpha_deg);
-    ConeFit { alpha_deg, mu, alpha_range_deg: (grid[first].0, grid[last].0), log_likelihood }
+    let (mu, log_likelihood, in_cones, mistakes) = evaluate(alpha_deg);
+    ConeFit {
+        alpha_deg,
+        mu,
+        alpha_range_deg: (grid[first].0, grid[last].0),
+        log_likelihood,
+        in_cones,
+        mistakes,
+    }
+}
+
+/// One-sided 95% upper confidence bound (Clopper–Pearson) on a rate after `mistakes` in `trials`:
+/// the rate at which seeing at most that many mistakes has probability 0.05. Zero observed mistakes in
+/// 40 trials still allows a rate up to 0.072.
+pub fn rate_upper_95(mistakes: u64, trials: u64) -> f64 {
+    if trials == 0 || mistakes >= trials {
+        return 1.0;
+    }
+    let cdf = |p: f64| -> f64 {
+        // P(X <= mistakes) for X ~ Binomial(trials, p), summed in logs to stay finite for large n.
+        let (n, ln_p, ln_q) = (trials as f64, p.ln(), (1.0 - p).ln());
+        let mut ln_choose = 0.0;
+        let mut total = 0.0;
+        for k in 0..=mistakes {
+            if k > 0 {
+                ln_choose += ((n - k as f64 + 1.0) / k as f64).ln();
+            }
+            total += (ln_choose + k as f64 * ln_p + (n - k as f64) * ln_q).exp();
+        }
+        total
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if cdf(mid) > 0.05 { lo = mid } else { hi = mid }
+    }
+    hi
+}
+
+/// Mistake rate the soft model implies inside cones of width `alpha_deg` when the noise is `sigma_db`:
+/// the mean over bearings in the cones of P(wrong bit) = Φ(∓m(b)/σ).
+pub fn model_mistake_rate(model: &AntennaModel, alpha_deg: f64, sigma_db: f64) -> f64 {
+    let half = alpha_deg / 2.0;
+    let mut in_cones = 0.0;
+    let mut mistakes = 0.0;
+    for i in 0..720 {
+        let bearing = i as f64 * 0.5;
+        let off = off_axis_deg(bearing);
+        let p_one = normal_cdf(model.mean_db(bearing) / sigma_db);
+        if off <= half {
+            in_cones += 1.0;
+            mistakes += 1.0 - p_one;
+        } else if off >= 180.0 - half {
+            in_cones += 1.0;
+            mistakes += p_one;
+        }
+    }
+    if in_cones > 0.0 { mistakes / in_cones } else { 0.0 }
+}
+
+/// The noise σ (dB) at which the soft model's mistake rate in cones of `alpha_deg` equals `mu`, by
+/// bisection over 0.01–100 dB; `None` if no σ in that range reaches it. This links a rotation, whose
+/// noise is low, to the higher mistake rates seen in flight.
+pub fn sigma_for_mistake_rate(model: &AntennaModel, alpha_deg: f64, mu: f64) -> Option<f64> {
+    let (mut lo, mut hi) = (0.01f64, 100.0f64);
+    let excess = |sigma: f64| model_mistake_rate(model, alpha_deg, sigma) - mu;
+    if excess(lo) > 0.0 || excess(hi) < 0.0 {
+        return None;
+    }
+    for _ in 0..60 {
+        // Bisect in log σ: the range spans four decades.
+        let mid = (lo * hi).sqrt();
+        if excess(mid) < 0.0 { lo = mid } else { hi = mid }
+    }
+    Some((lo * hi).sqrt())
 }
 
 /// Fraction of paired samples inside cones of width `alpha_deg` whose bit z = [d − offset > 0] is wrong.
@@ -373,6 +449,30 @@ pub fn normal_cdf(x: f64) -> f64 {
     0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
 }
 
+/// The cone model closest to the soft model's P(z = 1 | b) = Φ(m(b)/σ) (maximum expected
+/// log-likelihood over a 0.5° bearing grid, the same grid as [`model_mistake_rate`]).
+pub fn cones_from_model(model: &AntennaModel) -> ConeFit {
+    let implied: Vec<(f64, f64)> = (0..720)
+        .map(|i| {
+            let bearing = i as f64 * 0.5;
+            (bearing, normal_cdf(model.mean_db(bearing) / model.sigma_db))
+        })
+        .collect();
+    fit_cones(&implied)
+}
+
+/// Raises `model.sigma_db` so that the model's mistake rate in cones of `alpha_deg` is `mu`, and
+/// returns the new σ; leaves σ alone (and returns it) when the model already makes that many mistakes.
+/// A rotation is recorded close to the transmitter with the vehicle still, so its residual σ understates
+/// the noise of a difference measured in flight; matching a mistake rate measured in flight carries the
+/// rotation's curve over to flight conditions.
+pub fn inflate_sigma_to_mistake_rate(model: &mut AntennaModel, alpha_deg: f64, mu: f64) -> f64 {
+    if let Some(sigma) = sigma_for_mistake_rate(model, alpha_deg, mu) {
+        model.sigma_db = model.sigma_db.max(sigma);
+    }
+    model.sigma_db
+}
+
 /// Fits the antenna model, the channel offsets and the cone model to one or more rotations.
 pub fn calibrate(rotations: &[Rotation]) -> Result<Calibration, FitError> {
     if rotations.is_empty() {
@@ -430,13 +530,7 @@ pub fn calibrate(rotations: &[Rotation]) -> Result<Calibration, FitError> {
         })
         .collect();
     let cones_observed = fit_cones(&observed);
-    let implied: Vec<(f64, f64)> = (0..720)
-        .map(|i| {
-            let bearing = i as f64 * 0.5;
-            (bearing, normal_cdf(model.mean_db(bearing) / model.sigma_db))
-        })
-        .collect();
-    let cones_model = fit_cones(&implied);
+    let cones_model = cones_from_model(&model);
     Ok(Calibration { model, paired, offsets_db, order_scores, cones_observed, cones_model })
 }
 
@@ -537,5 +631,25 @@ mod tests {
         let fit = fit_cones(&points);
         assert!((fit.alpha_deg - 100.0).abs() <= 1.0, "{fit:?}");
         assert!((fit.mu - 0.2).abs() < 0.01, "{fit:?}");
+    }
+
+    #[test]
+    fn upper_bound_matches_clopper_pearson() {
+        // Zero mistakes has the closed form 1 − 0.05^(1/n); 3 of 50 is the Beta(4, 47) 95% quantile,
+        // 0.147837 (checked with an independent exact binomial sum).
+        assert!((rate_upper_95(0, 40) - (1.0 - 0.05f64.powf(1.0 / 40.0))).abs() < 1e-9);
+        assert!((rate_upper_95(3, 50) - 0.147837).abs() < 1e-5, "{}", rate_upper_95(3, 50));
+        assert_eq!(rate_upper_95(5, 5), 1.0);
+    }
+
+    #[test]
+    fn sigma_for_mistake_rate_inverts_the_model() {
+        let model =
+            AntennaModel { sigma_db: 1.0, offset_db: 0.0, cos_db: vec![0.0, 10.0], sin_db: vec![0.0, 0.0] };
+        let sigma = sigma_for_mistake_rate(&model, 120.0, 0.1).unwrap();
+        assert!((model_mistake_rate(&model, 120.0, sigma) - 0.1).abs() < 1e-6);
+        // More noise, more mistakes.
+        assert!(model_mistake_rate(&model, 120.0, 2.0 * sigma) > 0.1);
+        assert!(sigma_for_mistake_rate(&model, 120.0, 0.6).is_none());
     }
 }
