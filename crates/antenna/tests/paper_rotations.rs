@@ -46,7 +46,8 @@ fn transmitter_power_change_cancels_in_the_difference() {
     let (m1, m2) = (fit_one(&first), fit_one(&second));
     let difference_rms =
         ((0..360).map(|b| (m1.mean_db(b as f64) - m2.mean_db(b as f64)).powi(2)).sum::<f64>() / 360.0).sqrt();
-    // Each rotation's front readings about their own mean, at the (shared) bearings.
+    // Each rotation's front readings about their own mean, compared sample by sample: both turns were
+    // sampled every ~6° from 0°, so the k-th samples lie within a few degrees of each other.
     let front = |r: &Rotation| -> Vec<f64> {
         let p = fit::pair(r).unwrap();
         let mean = p.samples.iter().map(|s| s.front_db).sum::<f64>() / p.samples.len() as f64;
