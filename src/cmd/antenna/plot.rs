@@ -14,6 +14,9 @@ const REAR_COLORS: [RGBColor; 3] = [RGBColor(214, 39, 40), RGBColor(255, 127, 14
 const FRONT_CONE: RGBColor = RGBColor(120, 200, 120);
 const REAR_CONE: RGBColor = RGBColor(230, 130, 130);
 
+/// (bearing in degrees, radius) points of one antenna's curve.
+type Polar = Vec<(f64, f64)>;
+
 fn to_anyhow<E: std::fmt::Display>(err: E) -> anyhow::Error {
     anyhow::anyhow!("{err}")
 }
@@ -44,7 +47,7 @@ where
 {
     let cones = calibration.cones_observed;
     // Each rotation's strengths are relative; draw them from that rotation's weakest reading.
-    let curves: Vec<(String, Vec<(f64, f64)>, Vec<(f64, f64)>)> = calibration
+    let curves: Vec<(String, Polar, Polar)> = calibration
         .paired
         .iter()
         .map(|p| {
