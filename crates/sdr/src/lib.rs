@@ -1,1 +1,35 @@
-//! placeholder, see the crate's issue
+//! IQ sources for foxhunt, opened from address strings, and the front/rear `Observer`.
+//!
+//! | address | source |
+//! |---|---|
+//! | `file:PATH[?format=cu8\|cs8\|cs16\|cf32&rate_hz=..&freq_mhz=..]` | raw IQ or SigMF recording |
+//! | `rtltcp:HOST:PORT[?freq_mhz=..&rate_hz=..&gain_db=..&ppm=..&bias_tee=1]` | rtl_tcp client |
+//! | `rtlsdr:serial=XXXX` / `rtlsdr:index=N` (same options) | RTL-SDR dongle (pure-Rust driver) |
+//! | `sim:front\|rear[?bearing_deg=..&snr_db=..&pulse_ms=..]` | synthetic antenna + transmitter |
+//!
+//! See `docs/radio.md` for every option.
+
+pub mod address;
+pub mod capture;
+pub mod file;
+pub mod format;
+pub mod observer;
+pub mod rtlsdr;
+pub mod rtltcp;
+pub mod sim;
+pub mod source;
+
+pub use address::open;
+pub use capture::{CaptureConfig, CaptureEvent, DualCapture};
+pub use observer::{NoObservation, Observation, Observer, ObserverConfig};
+pub use source::{Channel, IqSource, SdrError};
+
+/// Vehicle pose in the local north/east frame, as the synthetic source needs it.
+/// (A copy of what `foxhunt-core` will own; kept local so this crate builds on its own.)
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    pub north_m: f64,
+    pub east_m: f64,
+    /// Degrees east of north.
+    pub heading_deg: f64,
+}

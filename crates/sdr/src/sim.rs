@@ -1,0 +1,573 @@
+//! Synthetic IQ: a transmitter seen through a front or rear antenna on a moving vehicle.
+//!
+//! Each sample block is computed from the vehicle pose at that instant (through [`PoseSource`]), the
+//! antenna's gain table at the transmitter's relative bearing, free-space path loss, the transmitter's
+//! power schedule (continuous, pulsed, bursty), thermal noise, the RTL-SDR DC spike and the dongle's gain
+//! offset. Two sources built from the same [`Scenario`] (two addresses with the same options, or
+//! [`Scenario::pair`]) see the same transmitter schedule and independent noise, like two dongles.
+
+use std::f64::consts::PI;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use num_complex::{Complex32, Complex64};
+use rand::{Rng, SeedableRng, rngs::SmallRng};
+use rand_distr::StandardNormal;
+
+use crate::Pose;
+use crate::address::{Address, freq_mhz_to_hz, rate_hz};
+use crate::source::{Channel, IqSource, SdrError};
+
+/// Noise power per sample (full scale = 1): -27 dBFS leaves headroom for strong carriers in u8.
+pub const NOISE_POWER: f64 = 2e-3;
+/// Bandwidth in which `snr_db` is defined: one bin of a 1024-point FFT at 2.4 MS/s, the observer's
+/// default, so a boresight carrier at `snr_db` reads about `snr_db - 1.8 dB` (Hann noise bandwidth).
+pub const SNR_REFERENCE_BW_HZ: f64 = 2.4e6 / 1024.0;
+/// Distance at which `snr_db` holds; free-space loss (20 dB/decade) applies from there.
+pub const REFERENCE_DISTANCE_M: f64 = 100.0;
+
+/// Where the vehicle is at time `t_s` (seconds since the source started).
+pub trait PoseSource: Send + Sync {
+    fn pose_at(&self, t_s: f64) -> Pose;
+}
+
+impl<F: Fn(f64) -> Pose + Send + Sync> PoseSource for F {
+    fn pose_at(&self, t_s: f64) -> Pose {
+        self(t_s)
+    }
+}
+
+/// A vehicle standing at `pose` and turning at `rate_deg_s` (0 for still).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Turning {
+    pub pose: Pose,
+    pub rate_deg_s: f64,
+}
+
+impl PoseSource for Turning {
+    fn pose_at(&self, t_s: f64) -> Pose {
+        Pose { heading_deg: (self.pose.heading_deg + self.rate_deg_s * t_s).rem_euclid(360.0), ..self.pose }
+    }
+}
+
+/// Antenna gain in dB against bearing relative to the vehicle's nose (degrees, clockwise), linearly
+/// interpolated and wrapped at 360°.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GainPattern {
+    /// Sorted by bearing in [0, 360).
+    points: Vec<(f64, f64)>,
+}
+
+impl GainPattern {
+    pub fn from_points(mut points: Vec<(f64, f64)>) -> Result<Self, SdrError> {
+        if points.is_empty() || points.iter().any(|(b, g)| !b.is_finite() || !g.is_finite()) {
+            return Err(SdrError::out_of_range(
+                "gain pattern",
+                "at least one finite (bearing, gain) point",
+                points.len(),
+            ));
+        }
+        points.iter_mut().for_each(|(b, _)| *b = b.rem_euclid(360.0));
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Ok(Self { points })
+    }
+
+    /// A cardioid-like directional antenna pointing at `boresight_deg`: power ((1 + cos θ) / 2)², with a
+    /// 25 dB floor standing for the back lobe (front-to-back ratio of a Moxon).
+    pub fn cardioid(boresight_deg: f64) -> Self {
+        let floor = 10f64.powf(-25.0 / 10.0);
+        let points = (0..360)
+            .map(|deg| {
+                let theta = (deg as f64 - boresight_deg).to_radians();
+                let power = ((1.0 + theta.cos()) / 2.0).powi(2) * (1.0 - floor) + floor;
+                (deg as f64, 10.0 * power.log10())
+            })
+            .collect();
+        Self { points }
+    }
+
+    /// Front and rear tables from a rotation CSV (`antenna,relative_bearing_deg,strength`, as in the
+    /// paper's data), each normalised to its own maximum (0 dB): the dongle offset is modelled separately.
+    pub fn from_rotation_csv(path: &Path) -> Result<(Self, Self), SdrError> {
+        let bad =
+            |line: u64, reason: String| SdrError::BadFile { path: path.to_path_buf(), offset: line, reason };
+        let mut reader =
+            csv::Reader::from_path(path).map_err(|e| bad(0, format!("cannot read rotation CSV: {e}")))?;
+        let mut front = Vec::new();
+        let mut rear = Vec::new();
+        for record in reader.records() {
+            let record = record.map_err(|e| {
+                let offset = e.position().map_or(0, |p| p.byte());
+                bad(offset, format!("bad CSV row: {e}"))
+            })?;
+            let offset = record.position().map_or(0, |p| p.byte());
+            let field = |i: usize, name: &str| {
+                record.get(i).ok_or_else(|| bad(offset, format!("row has no {name} column")))
+            };
+            let number = |i: usize, name: &str| {
+                field(i, name)?
+                    .trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| bad(offset, format!("{name} is not a finite number")))
+            };
+            let point = (number(1, "relative_bearing_deg")?, number(2, "strength")?);
+            match field(0, "antenna")?.trim() {
+                "front" => front.push(point),
+                "rear" => rear.push(point),
+                other => return Err(bad(offset, format!("antenna {other:?}, expected front or rear"))),
+            }
+        }
+        let normalise = |mut points: Vec<(f64, f64)>, name: &str| {
+            let max = points.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+            if points.len() < 3 {
+                return Err(bad(0, format!("needs at least 3 {name} rows")));
+            }
+            points.iter_mut().for_each(|p| p.1 -= max);
+            Self::from_points(points)
+        };
+        Ok((normalise(front, "front")?, normalise(rear, "rear")?))
+    }
+
+    pub fn gain_db(&self, relative_bearing_deg: f64) -> f64 {
+        let b = relative_bearing_deg.rem_euclid(360.0);
+        let n = self.points.len();
+        let upper = self.points.partition_point(|p| p.0 <= b);
+        // Neighbours around b, wrapping past 360° at either end.
+        let (lo, hi) = match upper {
+            0 => (self.points[n - 1], (self.points[0].0, self.points[0].1)),
+            u if u == n => (self.points[n - 1], (self.points[0].0 + 360.0, self.points[0].1)),
+            u => (self.points[u - 1], self.points[u]),
+        };
+        let lo_b = if lo.0 > b { lo.0 - 360.0 } else { lo.0 };
+        let span = hi.0 - lo_b;
+        if span <= 0.0 {
+            return lo.1;
+        }
+        lo.1 + (hi.1 - lo.1) * (b - lo_b) / span
+    }
+}
+
+/// When the transmitter is on and how loud.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Emission {
+    /// No transmitter (noise only).
+    Off,
+    Continuous,
+    /// `pulse_s` on every `period_s`, the first pulse starting at `phase_s`.
+    Pulsed {
+        pulse_s: f64,
+        period_s: f64,
+        phase_s: f64,
+    },
+    /// A new level every `block_s`, uniform in [-depth_db, 0] dB (a phone on a call).
+    Bursty {
+        block_s: f64,
+        depth_db: f64,
+    },
+}
+
+/// One transmitter and the radio environment, shared by the front and rear channels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub tx_north_m: f64,
+    pub tx_east_m: f64,
+    pub tx_freq_hz: f64,
+    /// Carrier-to-noise ratio at 0 dB antenna gain, [`REFERENCE_DISTANCE_M`] away, in
+    /// [`SNR_REFERENCE_BW_HZ`].
+    pub snr_db: f64,
+    pub emission: Emission,
+    pub front_pattern: GainPattern,
+    pub rear_pattern: GainPattern,
+    /// DC spike power over the noise in [`SNR_REFERENCE_BW_HZ`].
+    pub dc_spike_db: f64,
+    /// Shared by both channels (emission schedule); each channel's noise is seeded from it too.
+    pub seed: u64,
+}
+
+impl Scenario {
+    /// A front and a rear source on the same pose, sample rate and tuning.
+    pub fn pair(
+        self: &Arc<Self>,
+        pose: Arc<dyn PoseSource>,
+        sample_rate_hz: f64,
+        center_freq_hz: f64,
+        rear_gain_offset_db: f64,
+    ) -> (SimSource, SimSource) {
+        let make = |channel, gain_db| {
+            SimSource::new(self.clone(), pose.clone(), channel, gain_db, sample_rate_hz, center_freq_hz)
+        };
+        (make(Channel::Front, 0.0), make(Channel::Rear, rear_gain_offset_db))
+    }
+
+    /// The transmitter's power factor (linear, 1 = full) at time `t_s`.
+    pub fn emission_factor(&self, t_s: f64) -> f64 {
+        match self.emission {
+            Emission::Off => 0.0,
+            Emission::Continuous => 1.0,
+            Emission::Pulsed { pulse_s, period_s, phase_s } => {
+                if (t_s - phase_s).rem_euclid(period_s) < pulse_s { 1.0 } else { 0.0 }
+            }
+            Emission::Bursty { block_s, depth_db } => {
+                let block = (t_s / block_s).floor() as i64 as u64;
+                let uniform = (splitmix64(self.seed ^ block.wrapping_mul(0x9e37_79b9)) >> 11) as f64
+                    / (1u64 << 53) as f64;
+                10f64.powf(-depth_db * uniform / 10.0)
+            }
+        }
+    }
+
+    fn pattern(&self, channel: Channel) -> &GainPattern {
+        match channel {
+            Channel::Front => &self.front_pattern,
+            Channel::Rear => &self.rear_pattern,
+        }
+    }
+}
+
+fn splitmix64(mut x: u64) -> u64 {
+    x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
+/// Samples per block sharing one pose and one emission level (0.1 ms at 2.4 MS/s).
+const BLOCK: usize = 256;
+
+/// One synthetic channel.
+pub struct SimSource {
+    scenario: Arc<Scenario>,
+    pose: Arc<dyn PoseSource>,
+    channel: Channel,
+    gain_db: f64,
+    sample_rate_hz: f64,
+    center_freq_hz: f64,
+    rng: SmallRng,
+    samples_done: u64,
+    carrier: Complex64,
+    /// End of the stream, if finite.
+    total_samples: Option<u64>,
+    /// Wall-clock start, when pacing to real time.
+    realtime_start: Option<Instant>,
+}
+
+impl SimSource {
+    pub fn new(
+        scenario: Arc<Scenario>,
+        pose: Arc<dyn PoseSource>,
+        channel: Channel,
+        gain_db: f64,
+        sample_rate_hz: f64,
+        center_freq_hz: f64,
+    ) -> Self {
+        let channel_salt = match channel {
+            Channel::Front => 0x0f0f,
+            Channel::Rear => 0xf0f0,
+        };
+        let rng = SmallRng::seed_from_u64(splitmix64(scenario.seed ^ channel_salt));
+        Self {
+            scenario,
+            pose,
+            channel,
+            gain_db,
+            sample_rate_hz,
+            center_freq_hz,
+            rng,
+            samples_done: 0,
+            carrier: Complex64::new(1.0, 0.0),
+            total_samples: None,
+            realtime_start: None,
+        }
+    }
+
+    /// Ends the stream after `duration_s`.
+    pub fn with_duration(mut self, duration_s: f64) -> Self {
+        self.total_samples = Some((duration_s * self.sample_rate_hz).round() as u64);
+        self
+    }
+
+    /// Paces reads to the sample rate, like a dongle.
+    pub fn with_realtime(mut self) -> Self {
+        self.realtime_start = Some(Instant::now());
+        self
+    }
+
+    pub(crate) fn open_address(mut address: Address) -> Result<Self, SdrError> {
+        let channel = match address.body.as_str() {
+            "front" => Channel::Front,
+            "rear" => Channel::Rear,
+            other => {
+                return Err(SdrError::BadAddress {
+                    address: address.original.clone(),
+                    reason: format!("sim: needs the antenna, sim:front or sim:rear (got {other:?})"),
+                });
+            }
+        };
+        let sample_rate_hz = rate_hz(&mut address, 2.4e6)?;
+        let tx_freq_hz = freq_mhz_to_hz(&mut address, "tx_mhz")?.unwrap_or(432.7e6);
+        let center_freq_hz = freq_mhz_to_hz(&mut address, "freq_mhz")?.unwrap_or(tx_freq_hz + 250e3);
+        let heading_deg = address.take_f64("heading_deg")?.unwrap_or(0.0);
+        let pose = Pose {
+            north_m: address.take_f64("north_m")?.unwrap_or(0.0),
+            east_m: address.take_f64("east_m")?.unwrap_or(0.0),
+            heading_deg,
+        };
+        let rate_deg_s = address.take_f64("rotate_dps")?.unwrap_or(0.0);
+        let bearing_deg = address.take_f64("bearing_deg")?;
+        let distance_m = address.take_f64("distance_m")?;
+        let tx_north = address.take_f64("tx_north_m")?;
+        let tx_east = address.take_f64("tx_east_m")?;
+        let (tx_north_m, tx_east_m) = match (tx_north, tx_east) {
+            (Some(n), Some(e)) if bearing_deg.is_none() && distance_m.is_none() => (n, e),
+            (None, None) => {
+                let d = distance_m.unwrap_or(REFERENCE_DISTANCE_M);
+                if d <= 0.0 {
+                    return Err(SdrError::out_of_range("sim option distance_m", "a positive distance", d));
+                }
+                let b = bearing_deg.unwrap_or(0.0).to_radians();
+                (pose.north_m + d * b.cos(), pose.east_m + d * b.sin())
+            }
+            _ => {
+                return Err(SdrError::BadAddress {
+                    address: address.original.clone(),
+                    reason: "give the transmitter as bearing_deg[/distance_m] or as tx_north_m and tx_east_m, not both"
+                        .into(),
+                });
+            }
+        };
+        let snr_db = address.take_f64("snr_db")?.unwrap_or(20.0);
+        let pulse_ms = address.take_f64("pulse_ms")?;
+        let burst_ms = address.take_f64("burst_ms")?;
+        let period_s = address.take_f64("period_s")?.unwrap_or(1.0);
+        let phase_s = address.take_f64("phase_s")?.unwrap_or(0.25);
+        let depth_db = address.take_f64("burst_depth_db")?.unwrap_or(20.0);
+        let emission = match (address.take_bool("tx")?.unwrap_or(true), pulse_ms, burst_ms) {
+            (false, _, _) => Emission::Off,
+            (true, None, None) => Emission::Continuous,
+            (true, Some(ms), None) if ms > 0.0 && ms / 1e3 < period_s => {
+                Emission::Pulsed { pulse_s: ms / 1e3, period_s, phase_s }
+            }
+            (true, None, Some(ms)) if ms > 0.0 => Emission::Bursty { block_s: ms / 1e3, depth_db },
+            _ => {
+                return Err(SdrError::BadAddress {
+                    address: address.original.clone(),
+                    reason: "pulse_ms (0 < pulse_ms < period_s * 1000) and burst_ms (> 0) exclude each other"
+                        .into(),
+                });
+            }
+        };
+        let (front_pattern, rear_pattern) = match address.take("pattern") {
+            None => (GainPattern::cardioid(0.0), GainPattern::cardioid(180.0)),
+            Some(name) if name == "cardioid" => (GainPattern::cardioid(0.0), GainPattern::cardioid(180.0)),
+            Some(path) => GainPattern::from_rotation_csv(Path::new(&path))?,
+        };
+        let gain_db = address.take_f64("gain_db")?.unwrap_or(0.0);
+        let dc_spike_db = address.take_f64("dc_db")?.unwrap_or(10.0);
+        let seed = address.take_f64("seed")?.unwrap_or(1.0) as u64;
+        let duration_s = address.take_f64("duration_s")?;
+        let realtime = address.take_bool("realtime")?.unwrap_or(false);
+        address.finish()?;
+        let scenario = Arc::new(Scenario {
+            tx_north_m,
+            tx_east_m,
+            tx_freq_hz,
+            snr_db,
+            emission,
+            front_pattern,
+            rear_pattern,
+            dc_spike_db,
+            seed,
+        });
+        let pose: Arc<dyn PoseSource> = Arc::new(Turning { pose, rate_deg_s });
+        let mut source = Self::new(scenario, pose, channel, gain_db, sample_rate_hz, center_freq_hz);
+        if let Some(d) = duration_s {
+            if d <= 0.0 {
+                return Err(SdrError::out_of_range("sim option duration_s", "a positive duration", d));
+            }
+            source = source.with_duration(d);
+        }
+        if realtime {
+            source = source.with_realtime();
+        }
+        Ok(source)
+    }
+
+    /// Carrier amplitude (before the dongle gain) for the block starting at `t_s`.
+    fn carrier_amplitude(&self, t_s: f64) -> f64 {
+        let factor = self.scenario.emission_factor(t_s);
+        if factor == 0.0 {
+            return 0.0;
+        }
+        let pose = self.pose.pose_at(t_s);
+        let d_north = self.scenario.tx_north_m - pose.north_m;
+        let d_east = self.scenario.tx_east_m - pose.east_m;
+        let distance_m = d_north.hypot(d_east).max(1.0);
+        let bearing_deg = d_east.atan2(d_north).to_degrees();
+        let gain_db = self.scenario.pattern(self.channel).gain_db(bearing_deg - pose.heading_deg);
+        let path_db = -20.0 * (distance_m / REFERENCE_DISTANCE_M).log10();
+        let noise_in_ref = NOISE_POWER * SNR_REFERENCE_BW_HZ / self.sample_rate_hz;
+        let power = noise_in_ref * 10f64.powf((self.scenario.snr_db + gain_db + path_db) / 10.0) * factor;
+        power.sqrt()
+    }
+}
+
+impl IqSource for SimSource {
+    fn read(&mut self, buf: &mut [Complex32], timeout: Duration) -> Result<usize, SdrError> {
+        let mut n = buf.len();
+        if let Some(total) = self.total_samples {
+            n = n.min((total - self.samples_done.min(total)) as usize);
+        }
+        if let Some(start) = self.realtime_start {
+            let due = (start.elapsed().as_secs_f64() * self.sample_rate_hz) as u64;
+            if due <= self.samples_done {
+                let wait_s = (self.samples_done + 1 - due) as f64 / self.sample_rate_hz;
+                if wait_s > timeout.as_secs_f64() {
+                    std::thread::sleep(timeout);
+                    return Err(SdrError::Timeout);
+                }
+                std::thread::sleep(Duration::from_secs_f64(wait_s));
+            }
+            let due = (start.elapsed().as_secs_f64() * self.sample_rate_hz) as u64;
+            n = n.min(due.saturating_sub(self.samples_done).max(1) as usize);
+        }
+        let offset_hz = self.scenario.tx_freq_hz - self.center_freq_hz;
+        // Out of the sampled band the tuner's filter removes the carrier.
+        let visible = offset_hz.abs() < 0.45 * self.sample_rate_hz;
+        let step = Complex64::from_polar(1.0, 2.0 * PI * offset_hz / self.sample_rate_hz);
+        let sigma = (NOISE_POWER / 2.0).sqrt() as f32;
+        let gain = 10f32.powf(self.gain_db as f32 / 20.0);
+        let noise_in_ref = NOISE_POWER * SNR_REFERENCE_BW_HZ / self.sample_rate_hz;
+        let dc =
+            Complex32::new((noise_in_ref * 10f64.powf(self.scenario.dc_spike_db / 10.0)).sqrt() as f32, 0.0);
+        for block in buf[..n].chunks_mut(BLOCK) {
+            let t_s = self.samples_done as f64 / self.sample_rate_hz;
+            let amplitude = if visible { self.carrier_amplitude(t_s) } else { 0.0 };
+            for sample in block.iter_mut() {
+                let noise = Complex32::new(
+                    self.rng.sample::<f32, _>(StandardNormal),
+                    self.rng.sample::<f32, _>(StandardNormal),
+                );
+                let carrier = self.carrier * amplitude;
+                *sample = (noise * sigma + dc + Complex32::new(carrier.re as f32, carrier.im as f32)) * gain;
+                self.carrier *= step;
+            }
+            // Keep the rotator on the unit circle against rounding drift.
+            self.carrier /= self.carrier.norm();
+            self.samples_done += block.len() as u64;
+        }
+        Ok(n)
+    }
+    fn sample_rate_hz(&self) -> f64 {
+        self.sample_rate_hz
+    }
+    fn center_freq_hz(&self) -> f64 {
+        self.center_freq_hz
+    }
+    fn set_center_freq_hz(&mut self, freq_hz: f64) -> Result<(), SdrError> {
+        self.center_freq_hz = freq_hz;
+        Ok(())
+    }
+    fn set_sample_rate_hz(&mut self, rate_hz: f64) -> Result<(), SdrError> {
+        if !(rate_hz > 0.0 && rate_hz <= 100e6) {
+            return Err(SdrError::out_of_range("sample rate", "(0, 100e6] samples/s", rate_hz));
+        }
+        // Keep the stream's clock continuous across the change.
+        let t_s = self.samples_done as f64 / self.sample_rate_hz;
+        self.sample_rate_hz = rate_hz;
+        self.samples_done = (t_s * rate_hz) as u64;
+        Ok(())
+    }
+    fn is_live(&self) -> bool {
+        self.realtime_start.is_some()
+    }
+    fn describe(&self) -> String {
+        format!("sim:{}", self.channel)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cardioid_points_forward_and_rear_back() {
+        let front = GainPattern::cardioid(0.0);
+        let rear = GainPattern::cardioid(180.0);
+        assert!(front.gain_db(0.0).abs() < 1e-9);
+        assert!((front.gain_db(180.0) + 25.0).abs() < 0.1);
+        assert!((rear.gain_db(180.0)).abs() < 1e-9);
+        // Inside the ±60° cones the facing antenna wins clearly; at 90° they tie.
+        for b in [-60.0, -30.0, 0.0, 30.0, 60.0] {
+            assert!(front.gain_db(b) > rear.gain_db(b) + 9.0, "bearing {b}");
+            assert!(rear.gain_db(b + 180.0) > front.gain_db(b + 180.0) + 9.0, "bearing {b}+180");
+        }
+        assert!((front.gain_db(90.0) - rear.gain_db(90.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn interpolation_wraps_past_360() {
+        let p = GainPattern::from_points(vec![(10.0, 0.0), (350.0, -10.0)]).unwrap();
+        assert!((p.gain_db(0.0) + 5.0).abs() < 1e-9);
+        assert!((p.gain_db(180.0) + 5.0).abs() < 1e-9);
+        assert!((p.gain_db(10.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn pulses_follow_the_schedule_on_both_channels() {
+        let scenario = Scenario {
+            tx_north_m: 100.0,
+            tx_east_m: 0.0,
+            tx_freq_hz: 1e8,
+            snr_db: 10.0,
+            emission: Emission::Pulsed { pulse_s: 0.02, period_s: 1.0, phase_s: 0.25 },
+            front_pattern: GainPattern::cardioid(0.0),
+            rear_pattern: GainPattern::cardioid(180.0),
+            dc_spike_db: 0.0,
+            seed: 7,
+        };
+        assert_eq!(scenario.emission_factor(0.26), 1.0);
+        assert_eq!(scenario.emission_factor(1.26), 1.0);
+        assert_eq!(scenario.emission_factor(0.28), 0.0);
+        let bursty = Scenario { emission: Emission::Bursty { block_s: 0.01, depth_db: 20.0 }, ..scenario };
+        let levels: Vec<f64> = (0..50).map(|k| bursty.emission_factor(k as f64 * 0.01 + 0.005)).collect();
+        assert!(levels.iter().all(|l| (0.01..=1.0).contains(l)));
+        assert!(levels.windows(2).any(|w| (w[0] / w[1]).log10().abs() > 0.5), "levels change fast");
+    }
+
+    #[test]
+    fn a_carrier_at_snr_reads_that_snr_in_the_reference_bandwidth() {
+        // Boresight at the reference distance, +250 kHz off centre, DC spike off.
+        let address = Address::parse("sim:front?snr_db=20&dc_db=-100&duration_s=0.5").unwrap();
+        let mut source = SimSource::open_address(address).unwrap();
+        let mut buf = vec![Complex32::default(); 1_200_000];
+        assert_eq!(source.read(&mut buf, Duration::from_secs(1)).unwrap(), 1_200_000);
+        assert_eq!(source.read(&mut buf, Duration::from_secs(1)).unwrap(), 0, "ends after duration_s");
+        let mut welch = foxhunt_dsp::Welch::new(foxhunt_dsp::WelchConfig::default()).unwrap();
+        let mut psd = vec![0.0; 1024];
+        welch.psd(&buf, &mut psd).unwrap();
+        let band = foxhunt_dsp::BandBins::new(foxhunt_dsp::BandSpec::default(), 1024, 2.4e6).unwrap();
+        let peak = band.peak(&psd);
+        let floor = band.median(&psd, &mut Vec::new());
+        let snr_db = 10.0 * (peak.power / floor).log10();
+        // 20 dB - 1.76 dB (Hann ENBW) - scalloping (-250 kHz is bin -106.67, 1/3 bin off: about 0.6 dB).
+        assert!((snr_db - 17.6).abs() < 0.7, "snr {snr_db}");
+        assert!((foxhunt_dsp::bin_offset_hz(peak.bin, 1024, 2.4e6) + 250e3).abs() < 2400.0);
+    }
+
+    #[test]
+    fn bad_sim_addresses_are_rejected() {
+        for bad in [
+            "sim:left",
+            "sim:front?pulse_ms=20&burst_ms=10",
+            "sim:front?pulse_ms=2000",
+            "sim:front?bearing_deg=10&tx_north_m=5&tx_east_m=1",
+            "sim:front?distance_m=-3",
+            "sim:front?pattern=/nonexistent.csv",
+        ] {
+            assert!(SimSource::open_address(Address::parse(bad).unwrap()).is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,118 @@
+//! Observation accuracy on synthetic captures (issue 3's figures): at 10 dB SNR with the transmitter
+//! inside either ±60° cone and a smooth (cardioid) pattern, z is right on >= 99% of windows; for 20 ms
+//! pulses at 1 Hz, >= 95%; with no transmitter, no window is ever reported as an observation.
+//!
+//! "10 dB SNR" here is the carrier-to-noise ratio the louder antenna receives in the simulator's
+//! reference bandwidth (2.34 kHz). The captures run at 240 kS/s with a 128-point FFT (1.9 kHz bins,
+//! about the resolution of the default 1024 points at 2.4 MS/s) to keep the suite fast.
+
+use std::sync::Arc;
+
+use foxhunt_dsp::{PairConfig, WelchConfig};
+use foxhunt_sdr::sim::{Emission, GainPattern, PoseSource, Scenario, SimSource};
+use foxhunt_sdr::{IqSource, Observer, ObserverConfig, Pose};
+use num_complex::Complex32;
+use std::time::Duration;
+
+const RATE_HZ: f64 = 240e3;
+const TX_HZ: f64 = 432.7e6;
+const CENTER_HZ: f64 = TX_HZ + 50e3;
+
+fn observer_config() -> ObserverConfig {
+    let welch = WelchConfig { fft_size: 128, ..WelchConfig::default() };
+    ObserverConfig { pair: PairConfig { welch, ..PairConfig::default() }, ..ObserverConfig::default() }
+}
+
+/// A scenario with the transmitter `bearing_deg` off the nose, 100 m away, the louder antenna at
+/// `snr_db`.
+fn scenario(bearing_deg: f64, snr_db: f64, emission: Emission, seed: u64) -> Arc<Scenario> {
+    let front = GainPattern::cardioid(0.0);
+    let rear = GainPattern::cardioid(180.0);
+    let louder_db = front.gain_db(bearing_deg).max(rear.gain_db(bearing_deg));
+    let b = bearing_deg.to_radians();
+    Arc::new(Scenario {
+        tx_north_m: 100.0 * b.cos(),
+        tx_east_m: 100.0 * b.sin(),
+        tx_freq_hz: TX_HZ,
+        snr_db: snr_db - louder_db,
+        emission,
+        front_pattern: front,
+        rear_pattern: rear,
+        dc_spike_db: 10.0,
+        seed,
+    })
+}
+
+fn window(source: &mut SimSource, n: usize) -> Vec<Complex32> {
+    let mut buf = vec![Complex32::default(); n];
+    let mut filled = 0;
+    while filled < n {
+        filled += source.read(&mut buf[filled..], Duration::from_secs(1)).expect("sim read");
+    }
+    buf
+}
+
+/// Runs one 1 s window per trial, bearings spread evenly over both cones; returns (right, observed, trials).
+fn run(trials_per_cone: usize, snr_db: f64, emission: Emission) -> (usize, usize, usize) {
+    let still: Arc<dyn PoseSource> = Arc::new(|_t: f64| Pose::default());
+    let mut observer = Observer::new(observer_config(), RATE_HZ).unwrap();
+    let (mut right, mut observed, mut trials) = (0, 0, 0);
+    for k in 0..trials_per_cone {
+        let offset_deg = -59.0 + 118.0 * k as f64 / (trials_per_cone - 1).max(1) as f64;
+        for (cone_deg, expected_z) in [(0.0, true), (180.0, false)] {
+            let bearing = cone_deg + offset_deg;
+            let s = scenario(bearing, snr_db, emission, 1000 + 2 * k as u64 + expected_z as u64);
+            let (mut front, mut rear) = s.pair(still.clone(), RATE_HZ, CENTER_HZ, 0.0);
+            let n = RATE_HZ as usize;
+            let (f, r) = (window(&mut front, n), window(&mut rear, n));
+            let obs = observer.observe(0.0, &f, &r).unwrap();
+            trials += 1;
+            if let Some(z) = obs.z {
+                observed += 1;
+                if z == expected_z {
+                    right += 1;
+                }
+            }
+        }
+    }
+    (right, observed, trials)
+}
+
+#[test]
+fn continuous_carrier_at_10_db_gives_the_right_z_on_99_percent_of_windows() {
+    let (right, observed, trials) = run(100, 10.0, Emission::Continuous);
+    eprintln!("continuous 10 dB: {right}/{trials} right, {observed} observed");
+    assert!(right as f64 >= 0.99 * trials as f64, "{right}/{trials} right ({observed} observed)");
+}
+
+#[test]
+fn pulsed_collar_at_10_db_gives_the_right_z_on_95_percent_of_windows() {
+    let pulses = Emission::Pulsed { pulse_s: 0.02, period_s: 1.0, phase_s: 0.4 };
+    let (right, observed, trials) = run(50, 10.0, pulses);
+    eprintln!("pulsed 10 dB: {right}/{trials} right, {observed} observed");
+    assert!(right as f64 >= 0.95 * trials as f64, "{right}/{trials} right ({observed} observed)");
+}
+
+#[test]
+fn noise_alone_is_never_an_observation() {
+    let (_, observed, trials) = run(25, 10.0, Emission::Off);
+    assert_eq!(observed, 0, "{observed} of {trials} noise-only windows reported as observations");
+    // The same through the pulse path: a pulse too weak to find must not become an observation either.
+    let faint = Emission::Pulsed { pulse_s: 0.02, period_s: 1.0, phase_s: 0.4 };
+    let (right, observed, _) = run(25, -15.0, faint);
+    assert_eq!(right, observed, "every observation made at -15 dB is right");
+}
+
+#[test]
+fn a_dongle_gain_offset_is_removed_by_the_calibrated_offset() {
+    // The rear dongle reads 12 dB hot; uncalibrated, a transmitter 50° off the nose looks behind.
+    let still: Arc<dyn PoseSource> = Arc::new(|_t: f64| Pose::default());
+    let s = scenario(50.0, 20.0, Emission::Continuous, 5);
+    let n = RATE_HZ as usize / 2;
+    let (mut front, mut rear) = s.pair(still, RATE_HZ, CENTER_HZ, 12.0);
+    let (f, r) = (window(&mut front, n), window(&mut rear, n));
+    let mut raw = Observer::new(observer_config(), RATE_HZ).unwrap();
+    assert_eq!(raw.observe(0.0, &f, &r).unwrap().z, Some(false));
+    let calibrated = ObserverConfig { rear_offset_db: -12.0, ..observer_config() };
+    assert_eq!(Observer::new(calibrated, RATE_HZ).unwrap().observe(0.0, &f, &r).unwrap().z, Some(true));
+}
