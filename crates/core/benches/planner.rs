@@ -57,9 +57,12 @@ fn belief_update(c: &mut Criterion) {
         let mut like = vec![0.0; grid.len()];
         let pose = Pose::new(grid.centre_of_area() + Ne::new(3.0, -7.0), 75.0);
         group.throughput(Throughput::Elements(grid.len() as u64));
+        // Alternate the observation so the belief stays a realistic mix rather than collapsing.
+        let mut front_louder = false;
         group.bench_function(name, |b| {
             b.iter(|| {
-                fov.likelihood(&pose, &Observation::Fov { front_louder: true }, &grid, &mut like).unwrap();
+                front_louder = !front_louder;
+                fov.likelihood(&pose, &Observation::Fov { front_louder }, &grid, &mut like).unwrap();
                 belief.update(&like).unwrap();
             })
         });

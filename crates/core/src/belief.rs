@@ -19,6 +19,9 @@ pub struct BeliefSummary {
     pub region95_area_m2: f64,
 }
 
+/// The least mass a cell keeps after an update (see `Belief::update`).
+pub const MASS_FLOOR: f64 = 1e-200;
+
 /// A histogram belief over the cells of a grid. Always normalised (sums to 1).
 #[derive(Debug, Clone)]
 pub struct Belief {
@@ -45,6 +48,11 @@ impl Belief {
     /// Bayes' rule: multiplies each cell by its likelihood and renormalises. A likelihood vector that
     /// would leave no mass (every cell with mass has likelihood 0) is refused and the belief is kept,
     /// so a contradictory observation can never wipe out what was learnt.
+    ///
+    /// No cell falls below `MASS_FLOOR`. Without a floor, long hunts drive cells into subnormal numbers,
+    /// which are two orders of magnitude slower to compute with, and a cell at exactly zero could never
+    /// recover if the model was wrong (a zero mistake rate, say). The floor adds at most
+    /// `cells × 1e-200` of mass, far below anything reported.
     pub fn update(&mut self, likelihood: &[f64]) -> Result<(), UpdateError> {
         debug_assert_eq!(likelihood.len(), self.mass.len());
         let total: f64 = self.mass.iter().zip(likelihood).map(|(m, l)| m * l).sum();
@@ -53,7 +61,7 @@ impl Belief {
         }
         let scale = 1.0 / total;
         for (m, l) in self.mass.iter_mut().zip(likelihood) {
-            *m *= l * scale;
+            *m = (*m * l * scale).max(MASS_FLOOR);
         }
         Ok(())
     }
@@ -185,14 +193,30 @@ mod tests {
     #[test]
     fn contradiction_is_refused_and_belief_kept() {
         let mut b = Belief::uniform(grid());
-        let mut like = vec![0.0; 16];
-        like[3] = 1.0;
+        let mut like = vec![1.0; 16];
+        like[3] = 5.0;
         b.update(&like).unwrap();
         let before = b.mass().to_vec();
-        let mut other = vec![1.0; 16];
-        other[3] = 0.0;
-        assert_eq!(b.update(&other), Err(UpdateError::Degenerate));
-        assert_eq!(b.mass(), &before[..]);
+        for nothing in [vec![0.0; 16], vec![f64::NAN; 16]] {
+            assert_eq!(b.update(&nothing), Err(UpdateError::Degenerate));
+            assert_eq!(b.mass(), &before[..]);
+        }
+    }
+
+    #[test]
+    fn a_ruled_out_cell_can_recover() {
+        // A zero likelihood (μ = 0 and a wrong model) leaves the cell at the floor, not at zero.
+        let mut b = Belief::uniform(grid());
+        let mut like = vec![1.0; 16];
+        like[3] = 0.0;
+        b.update(&like).unwrap();
+        assert_eq!(b.mass()[3], MASS_FLOOR);
+        let mut favour = vec![1e-3; 16];
+        favour[3] = 1.0;
+        for _ in 0..80 {
+            b.update(&favour).unwrap();
+        }
+        assert_eq!(b.argmax(), 3);
     }
 
     #[test]

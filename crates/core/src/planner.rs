@@ -9,7 +9,7 @@ use crate::belief::{Belief, entropy_nats};
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
 use crate::sensor::SensorModel;
-use crate::sensor::bearing::{BINS, BearingSensor, OutcomeDistribution, PLANNING_MASS_FLOOR};
+use crate::sensor::bearing::{BINS, BearingSensor, OutcomeDistribution};
 
 /// Which planner to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,8 +39,21 @@ impl Planner {
         match self {
             Planner::Random => rng.random_range(0..actions.len()),
             Planner::Greedy => {
-                let gains =
-                    actions.actions().iter().map(|a| sensor.information_nats(&a.apply(pose, dt_s), belief));
+                // A bearing's information does not depend on the heading, so actions that differ only
+                // in yaw rate share one evaluation.
+                let mut cache: Vec<(Ne, f64)> = Vec::new();
+                let gains = actions.actions().iter().map(|a| {
+                    let next = a.apply(pose, dt_s);
+                    if sensor.heading_matters() {
+                        return sensor.information_nats(&next, belief);
+                    }
+                    if let Some(&(_, g)) = cache.iter().find(|(v, _)| *v == a.velocity_mps) {
+                        return g;
+                    }
+                    let g = sensor.information_nats(&next, belief);
+                    cache.push((a.velocity_mps, g));
+                    g
+                });
                 argmax(gains)
             }
         }
@@ -66,53 +79,87 @@ pub fn argmax(values: impl IntoIterator<Item = f64>) -> usize {
 pub struct RfbPlanner {
     n_north: usize,
     n_east: usize,
-    /// Per offset (dr, dc), row-major over dr ∈ −(n_north−1)..n_north, dc likewise.
-    offsets: Vec<OutcomeDistribution>,
+    /// Outcome slots per offset (the same for every offset of one sensor).
+    width: usize,
+    /// Per offset (dr, dc), row-major over dr ∈ −(n_north−1)..n_north, dc likewise: the first outcome
+    /// bin, the entropy, and `width` masses in `masses`.
+    first_bin: Vec<usize>,
+    entropy_nats: Vec<f64>,
+    masses: Vec<f64>,
 }
+
+/// The belief mass the RFB planner may leave out: the least likely cells holding this much together.
+/// Dropping them changes the information by about 1e-9 nats and shrinks the candidates × cells loop
+/// to the cells that matter once a bearing or two are in.
+const RFB_NEGLECTED_MASS: f64 = 1e-10;
 
 impl RfbPlanner {
     pub fn new(grid: &Grid, sensor: &BearingSensor) -> Self {
         let (n_north, n_east) = (grid.n_north(), grid.n_east());
-        let mut offsets = Vec::with_capacity((2 * n_north - 1) * (2 * n_east - 1));
+        let mut first_bin = Vec::new();
+        let mut entropy_nats = Vec::new();
+        let mut masses = Vec::new();
+        let mut width = 0;
         for dr in -(n_north as isize - 1)..n_north as isize {
             for dc in -(n_east as isize - 1)..n_east as isize {
+                // Offset (0, 0), the candidate's own cell, gets bearing 0, as the filter's likelihood
+                // does for a reading taken exactly on a cell centre.
                 let bearing = Ne::default().bearing_deg_to(Ne::new(dr as f64, dc as f64));
-                offsets.push(sensor.outcome_distribution(bearing));
+                let d: OutcomeDistribution = sensor.outcome_distribution(bearing);
+                width = d.masses.len();
+                first_bin.push(d.first_bin);
+                entropy_nats.push(d.entropy_nats);
+                masses.extend(d.masses);
             }
         }
-        Self { n_north, n_east, offsets }
+        Self { n_north, n_east, width, first_bin, entropy_nats, masses }
     }
 
-    fn offset(&self, dr: isize, dc: isize) -> &OutcomeDistribution {
-        let row = (dr + self.n_north as isize - 1) as usize;
-        let col = (dc + self.n_east as isize - 1) as usize;
-        &self.offsets[row * (2 * self.n_east - 1) + col]
-    }
-
-    /// Mutual information of one bearing taken at the centre of cell `candidate`, in nats.
-    pub fn information_nats(&self, belief: &Belief, candidate: usize, support: &[(usize, f64)]) -> f64 {
+    /// Mutual information of one bearing taken at the centre of cell `candidate`, in nats, over the
+    /// `support` cells given as (row, column, mass).
+    pub fn information_nats(&self, candidate: usize, support: &[(isize, isize, f64)]) -> f64 {
         let (cr, cc) = ((candidate / self.n_east) as isize, (candidate % self.n_east) as isize);
-        let mut p_bin = [0.0f64; BINS];
+        let stride = 2 * self.n_east as isize - 1;
+        let base = (self.n_north as isize - 1 - cr) * stride + (self.n_east as isize - 1 - cc);
+        let mut ext = [0.0f64; 2 * BINS + 1];
         let mut h_given_theta = 0.0;
-        for &(cell, b) in support {
-            let (r, c) = ((cell / self.n_east) as isize, (cell % self.n_east) as isize);
-            let dist = self.offset(r - cr, c - cc);
-            // At the candidate itself the bearing is undefined; the offset table gives bearing 0
-            // there, as the filter's own likelihood does for a reading taken on top of a cell centre.
-            for (j, &m) in dist.masses.iter().enumerate() {
-                p_bin[(dist.first_bin + j) % BINS] += b * m;
+        for &(r, c, b) in support {
+            let k = (base + r * stride + c) as usize;
+            let first = self.first_bin[k];
+            let masses = &self.masses[k * self.width..(k + 1) * self.width];
+            for (o, &m) in ext[first..first + self.width].iter_mut().zip(masses) {
+                *o += b * m;
             }
-            h_given_theta += b * dist.entropy_nats;
+            h_given_theta += b * self.entropy_nats[k];
         }
-        debug_assert_eq!(belief.grid().len(), self.n_north * self.n_east);
+        let mut p_bin = [0.0f64; BINS];
+        for (k, &v) in ext.iter().enumerate() {
+            p_bin[k % BINS] += v;
+        }
         (entropy_nats(&p_bin) - h_given_theta).max(0.0)
+    }
+
+    /// The cells the planner sums over: all but the least likely `RFB_NEGLECTED_MASS`.
+    pub fn support(&self, belief: &Belief) -> Vec<(isize, isize, f64)> {
+        let mut cells: Vec<(usize, f64)> = belief.mass().iter().copied().enumerate().collect();
+        cells.sort_unstable_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        let mut kept = Vec::new();
+        let mut acc = 0.0;
+        for (i, b) in cells {
+            if acc >= 1.0 - RFB_NEGLECTED_MASS {
+                break;
+            }
+            acc += b;
+            kept.push(((i / self.n_east) as isize, (i % self.n_east) as isize, b));
+        }
+        kept
     }
 
     /// The most informative measurement point.
     pub fn choose(&self, belief: &Belief) -> Ne {
-        let support: Vec<(usize, f64)> =
-            belief.mass().iter().copied().enumerate().filter(|&(_, b)| b >= PLANNING_MASS_FLOOR).collect();
+        debug_assert_eq!(belief.grid().len(), self.n_north * self.n_east);
+        let support = self.support(belief);
         let grid = belief.grid();
-        grid.centre(argmax((0..grid.len()).map(|i| self.information_nats(belief, i, &support))))
+        grid.centre(argmax((0..grid.len()).map(|i| self.information_nats(i, &support))))
     }
 }

@@ -70,9 +70,9 @@ fn rfb_offset_table_equals_direct_information() {
     let planner = RfbPlanner::new(&grid, &sensor);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let belief = shaped_belief(&model, &grid, Ne::new(120.0, 30.0), 2, &mut rng);
-    let support: Vec<(usize, f64)> = belief.mass().iter().copied().enumerate().collect();
+    let support = planner.support(&belief);
     for candidate in [0, 17, 820, 1599] {
-        let table = planner.information_nats(&belief, candidate, &support);
+        let table = planner.information_nats(candidate, &support);
         let direct = model.information_nats(&Pose::new(grid.centre(candidate), 0.0), &belief);
         assert!((table - direct).abs() < 1e-6 * direct.max(1e-3), "cell {candidate}: {table} vs {direct}");
     }

@@ -115,6 +115,31 @@ impl BinTable {
         }
     }
 
+    /// Adds `weight` × the outcome distribution of `bearing_deg` into `ext`, an accumulator indexed by
+    /// `bin + slot` (length `BINS + width`, folded onto the circle by `fold`), and returns the
+    /// outcome entropy. One table lookup and no modulo per slot: this is the planner's inner loop.
+    #[inline]
+    fn accumulate(&self, bearing_deg: f64, weight: f64, ext: &mut [f64]) -> f64 {
+        let (bin, row, w) = Self::locate(bearing_deg);
+        let width = self.width();
+        let a = &self.masses[row * width..(row + 1) * width];
+        let b = &self.masses[(row + 1) * width..(row + 2) * width];
+        let out = &mut ext[bin..bin + width];
+        for ((o, &ma), &mb) in out.iter_mut().zip(a).zip(b) {
+            *o += weight * (ma + w * (mb - ma));
+        }
+        self.entropy_nats[row] + w * (self.entropy_nats[row + 1] - self.entropy_nats[row])
+    }
+
+    /// Folds an `accumulate` buffer onto the 36 bins.
+    fn fold(&self, ext: &[f64]) -> [f64; BINS] {
+        let mut p = [0.0; BINS];
+        for (k, &v) in ext.iter().enumerate() {
+            p[(k + BINS - self.half) % BINS] += v;
+        }
+        p
+    }
+
     fn distribution(&self, bearing_deg: f64) -> OutcomeDistribution {
         let (bin, _, _) = Self::locate(bearing_deg);
         let mut masses = Vec::with_capacity(self.width());
@@ -226,22 +251,21 @@ impl BearingSensor {
     /// Mutual information of one binned reading taken at `from`, in nats. Cells with negligible mass
     /// are skipped (see `PLANNING_MASS_FLOOR`).
     pub fn information_nats(&self, from: Ne, grid: &Grid, mass: &[f64]) -> f64 {
-        let mut p_bin = [0.0f64; BINS];
+        let mut ext = [0.0f64; 2 * BINS + 1];
         let mut h_given_theta = 0.0;
         let ne = grid.n_east();
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
             let dn = north_m - from.north_m;
-            for (col, &east_m) in grid.centres_east_m().iter().enumerate() {
-                let b = mass[row * ne + col];
+            let row_mass = &mass[row * ne..(row + 1) * ne];
+            for (&east_m, &b) in grid.centres_east_m().iter().zip(row_mass) {
                 if b < PLANNING_MASS_FLOOR {
                     continue;
                 }
                 let bearing = (east_m - from.east_m).atan2(dn).to_degrees();
-                self.table.for_each_outcome(bearing, |k, m| p_bin[k] += b * m);
-                h_given_theta += b * self.table.entropy(bearing);
+                h_given_theta += b * self.table.accumulate(bearing, b, &mut ext);
             }
         }
-        (crate::belief::entropy_nats(&p_bin) - h_given_theta).max(0.0)
+        (crate::belief::entropy_nats(&self.table.fold(&ext)) - h_given_theta).max(0.0)
     }
 
     /// Pose-independent wrapper used by sensors that only care where the reading is taken.

@@ -174,12 +174,32 @@ impl FovSensor {
         rng.random::<f64>() < p
     }
 
-    /// Likelihood of `front_louder` for every cell.
+    /// Likelihood of `front_louder` for every cell. Branch-free per row, as in `sum_row`.
     pub fn likelihood(&self, pose: &Pose, front_louder: bool, grid: &Grid, out: &mut [f64]) {
-        self.edges(pose).for_each_cell(grid, |i, region| {
-            let p = self.p_front(region);
-            out[i] = if front_louder { p } else { 1.0 - p };
-        });
+        let mu = self.mistake_rate;
+        let (l_front, l_rear) = if front_louder { (1.0 - mu, mu) } else { (mu, 1.0 - mu) };
+        let edges = self.edges(pose);
+        let ne = grid.n_east();
+        let east = grid.centres_east_m();
+        for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+            let dn = north_m - edges.origin.north_m;
+            let k1 = edges.n1.north_m * dn - edges.n1.east_m * edges.origin.east_m;
+            let k2 = edges.n2.north_m * dn - edges.n2.east_m * edges.origin.east_m;
+            let (e1, e2) = (edges.n1.east_m, edges.n2.east_m);
+            for (o, &e) in out[row * ne..(row + 1) * ne].iter_mut().zip(east) {
+                let s1 = k1 + e1 * e;
+                let s2 = k2 + e2 * e;
+                let is_front = (s1 >= 0.0) & (s2 >= 0.0);
+                let is_rear = (s1 <= 0.0) & (s2 <= 0.0);
+                *o = if is_front {
+                    l_front
+                } else if is_rear {
+                    l_rear
+                } else {
+                    0.5
+                };
+            }
+        }
     }
 
     /// Mutual information I(z; θ) of the next observation taken at `pose`, in nats.

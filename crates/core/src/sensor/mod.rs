@@ -50,6 +50,14 @@ impl SensorModel {
         }
     }
 
+    /// Whether the observation depends on the heading (antenna pattern) or only on the position.
+    pub fn heading_matters(&self) -> bool {
+        match self {
+            SensorModel::Fov(_) => true,
+            SensorModel::Bearing(_) => false,
+        }
+    }
+
     /// Draws an observation for a transmitter at `target` seen from `pose`.
     pub fn sample(&self, pose: &Pose, target: Ne, rng: &mut impl Rng) -> Observation {
         match self {
