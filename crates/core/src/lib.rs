@@ -12,6 +12,7 @@ pub mod grid;
 pub mod hunt;
 pub mod planner;
 pub mod sensor;
+pub mod two_step;
 
 pub use action::{Action, ActionSet};
 pub use belief::{Belief, BeliefSummary};
