@@ -82,3 +82,33 @@ impl AntennaModel {
         toml::to_string(self).unwrap_or_default()
     }
 }
+
+/// The shipped default: fitted by `foxhunt calibrate` from the paper's two UV-5R rotations at
+/// 432.7 MHz, σ raised to the mistake rate the paper measured in flight (see the file's header).
+pub const DEFAULT_MODEL_TOML: &str = include_str!("../data/default_antenna.toml");
+
+/// The shipped default model (see `DEFAULT_MODEL_TOML`).
+pub fn default_model() -> AntennaModel {
+    // The file is compiled in and pinned by a test, so it always parses.
+    AntennaModel::from_toml_str(DEFAULT_MODEL_TOML).expect("the shipped antenna model parses")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_model_parses_and_points_forward() {
+        let m = default_model();
+        assert!(m.mean_db(0.0) > 5.0 && m.mean_db(180.0) < -5.0);
+    }
+
+    #[test]
+    fn bad_files_name_the_field() {
+        let err = AntennaModel::from_toml_str("sigma_db = -1\noffset_db = 0\ncos_db = [0.0]\nsin_db = [0.0]")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("sigma_db"), "{err}");
+        assert!(AntennaModel::from_toml_str("sigma_db = 1\nbogus = 2").is_err());
+    }
+}

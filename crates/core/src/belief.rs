@@ -36,6 +36,16 @@ impl Belief {
         Self { grid, mass: vec![1.0 / n as f64; n] }
     }
 
+    /// A prior proportional to `weights` (non-negative, not all zero, one per cell).
+    pub fn from_weights(grid: Grid, weights: Vec<f64>) -> Result<Self, UpdateError> {
+        let mut belief = Self { mass: vec![1.0; grid.len()], grid };
+        if weights.len() != belief.mass.len() || weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+            return Err(UpdateError::Degenerate);
+        }
+        belief.update(&weights)?;
+        Ok(belief)
+    }
+
     pub fn grid(&self) -> &Grid {
         &self.grid
     }

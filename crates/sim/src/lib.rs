@@ -2,14 +2,16 @@
 //! trials (same targets, same random streams per trial), in parallel, deterministically for a seed
 //! whatever the thread count, and can be split into shards for a cluster and merged back.
 
+pub mod compare;
 pub mod config;
 pub mod paper;
 pub mod runner;
 pub mod stats;
 pub mod studies;
 pub mod study;
+pub mod truth;
 
-pub use config::{PolicyKind, Scenario, SensorKind, SimConfig};
-pub use runner::{TrialOutcome, TrialStreams, run_trial};
+pub use config::{PolicyKind, Preset, Scenario, SensorKind, SimConfig, TruthConfig};
+pub use runner::{TrialOutcome, TrialStreams, Verdict, run_trial};
 pub use stats::Summary;
 pub use study::{Case, Row, Shard, Study, StudyError, StudyResult};

@@ -15,13 +15,27 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{PolicyKind, Scenario, SensorKind};
+use crate::truth::World;
+
+/// What a hunt concluded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// One cell inside the search area reached the max-norm threshold.
+    Located,
+    /// The belief says the transmitter is outside the search area: not found.
+    Outside,
+    /// Neither before the time cap.
+    Capped,
+}
 
 /// How one trial ended, with the calibration figures of its final belief.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrialOutcome {
-    /// Localization time, or the time at which the trial was capped.
+    /// Localization time, or the time at which the trial stopped otherwise.
     pub time_s: f64,
     pub capped: bool,
+    pub verdict: Verdict,
     pub observations: u32,
     /// Belief max-norm at termination.
     pub max_norm: f64,
@@ -60,15 +74,49 @@ impl TrialStreams {
     }
 }
 
-/// The transmitter position of a trial: uniform over the search area.
+/// The transmitter position of a trial: uniform over the search area, or (robustness study) uniform
+/// over the band up to `target_outside_m` beyond its edge.
 pub fn draw_target(scenario: &Scenario, rng: &mut impl Rng) -> Ne {
-    let (lo, hi) = (scenario.grid.origin(), scenario.grid.far_corner());
-    Ne::new(rng.random_range(lo.north_m..hi.north_m), rng.random_range(lo.east_m..hi.east_m))
+    let (lo, hi) = (scenario.area.origin(), scenario.area.far_corner());
+    let inside = Ne::new(rng.random_range(lo.north_m..hi.north_m), rng.random_range(lo.east_m..hi.east_m));
+    let Some(band_m) = scenario.config.truth.target_outside_m else {
+        return inside;
+    };
+    // Rejection sampling from the enlarged square; the draw count is random but the stream is the
+    // trial's own, so it stays reproducible.
+    loop {
+        let p = Ne::new(
+            rng.random_range(lo.north_m - band_m..hi.north_m + band_m),
+            rng.random_range(lo.east_m - band_m..hi.east_m + band_m),
+        );
+        if !scenario.area.contains(p) {
+            return p;
+        }
+    }
 }
 
 /// The pose every hunt starts from: centre of the area, heading north.
 pub fn start_pose(scenario: &Scenario) -> Pose {
-    Pose::new(scenario.grid.centre_of_area(), 0.0)
+    Pose::new(scenario.area.centre_of_area(), 0.0)
+}
+
+/// Declared outside once this much of the belief is in the outside ring.
+const OUTSIDE_DECISION_MASS: f64 = 0.95;
+
+/// Whether the hunt may stop, and with what verdict.
+pub fn verdict(scenario: &Scenario, belief: &Belief) -> Option<Verdict> {
+    let best = belief.argmax();
+    if belief.mass()[best] >= scenario.config.threshold {
+        return Some(if scenario.in_area(best) { Verdict::Located } else { Verdict::Outside });
+    }
+    if scenario.config.outside_margin_m > 0.0 {
+        let outside: f64 =
+            belief.mass().iter().enumerate().filter(|&(i, _)| !scenario.in_area(i)).map(|(_, m)| m).sum();
+        if outside >= OUTSIDE_DECISION_MASS {
+            return Some(Verdict::Outside);
+        }
+    }
+    None
 }
 
 /// Receives the belief after each observation (for traces and live views).
@@ -80,13 +128,14 @@ impl Observer for () {
     fn on_observation(&mut self, _: f64, _: &Pose, _: &Belief) {}
 }
 
-fn outcome(belief: &Belief, target: Ne, time_s: f64, capped: bool, observations: u32) -> TrialOutcome {
+fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observations: u32) -> TrialOutcome {
     let grid = belief.grid();
     let best = belief.argmax();
     let truth = grid.cell_of(target);
     TrialOutcome {
         time_s,
-        capped,
+        capped: verdict == Verdict::Capped,
+        verdict,
         observations,
         max_norm: belief.max_norm(),
         hit: truth == Some(best),
@@ -106,7 +155,7 @@ pub fn run_trial(
 ) -> TrialOutcome {
     match sensor {
         SensorKind::Rfb => run_rfb(scenario, target, streams, observer),
-        SensorKind::Fov | SensorKind::Ib => run_ticks(scenario, sensor, policy, target, streams, observer),
+        _ => run_ticks(scenario, sensor, policy, target, streams, observer),
     }
 }
 
@@ -124,23 +173,25 @@ fn run_ticks(
         PolicyKind::Random => foxhunt_core::Planner::Random,
     };
     let model = scenario.sensor_model(sensor);
-    let mut hunt = Hunt::new(scenario.grid.clone(), model.clone(), planner, scenario.actions.clone());
+    let mut hunt = Hunt::with_belief(scenario.prior(), model.clone(), planner, scenario.actions.clone())
+        .with_subcells(scenario.config.subcells);
+    let mut world = World::new(scenario, sensor);
     let dt_s = scenario.dt_s();
     let mut pose = start_pose(scenario);
     let mut observations = 0u32;
     loop {
-        let obs = model.sample(&pose, target, &mut streams.observations);
+        let obs = world.observe(scenario, &model, &pose, target, &mut streams.observations);
         // A refused update (a contradiction under a zero mistake rate) leaves the belief as it was;
         // the observation still cost its period.
         let _ = hunt.observe(&pose, &obs);
         observations += 1;
         let time_s = observations as f64 * dt_s;
         observer.on_observation(time_s, &pose, hunt.belief());
-        if hunt.belief().max_norm() >= cfg.threshold {
-            return outcome(hunt.belief(), target, time_s, false, observations);
+        if let Some(v) = verdict(scenario, hunt.belief()) {
+            return outcome(hunt.belief(), target, time_s, v, observations);
         }
         if time_s >= cfg.max_time_s - 1e-9 {
-            return outcome(hunt.belief(), target, time_s, true, observations);
+            return outcome(hunt.belief(), target, time_s, Verdict::Capped, observations);
         }
         pose = hunt.next_action(&pose, dt_s, &mut streams.policy).apply(&pose, dt_s);
     }
@@ -155,12 +206,13 @@ fn run_rfb(
     let cfg = &scenario.config;
     let model = SensorModel::Bearing(scenario.bearing.clone());
     let planner = RfbPlanner::new(&scenario.grid, &scenario.bearing);
-    let mut hunt = Hunt::new(
-        scenario.grid.clone(),
+    let mut hunt = Hunt::with_belief(
+        scenario.prior(),
         model.clone(),
         foxhunt_core::Planner::Greedy,
         scenario.actions.clone(),
-    );
+    )
+    .with_subcells(scenario.config.subcells);
     let mut pose = start_pose(scenario);
     let mut time_s = 0.0;
     let mut observations = 0u32;
@@ -170,14 +222,14 @@ fn run_rfb(
         let _ = hunt.observe(&pose, &obs);
         observations += 1;
         observer.on_observation(time_s, &pose, hunt.belief());
-        if hunt.belief().max_norm() >= cfg.threshold {
-            return outcome(hunt.belief(), target, time_s, false, observations);
+        if let Some(v) = verdict(scenario, hunt.belief()) {
+            return outcome(hunt.belief(), target, time_s, v, observations);
         }
         let next = planner.choose(hunt.belief());
         let travel_s = pose.pos.distance_m(next) / cfg.speed_mps;
         // The next bearing would end after the cap: stop at the cap.
         if time_s + travel_s + cfg.rotation_s > cfg.max_time_s + 1e-9 {
-            return outcome(hunt.belief(), target, cfg.max_time_s, true, observations);
+            return outcome(hunt.belief(), target, cfg.max_time_s, Verdict::Capped, observations);
         }
         time_s += travel_s;
         pose = Pose::new(next, pose.heading_deg);

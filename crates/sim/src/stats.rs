@@ -16,6 +16,8 @@ pub struct Summary {
     pub p95_s: f64,
     /// Trials stopped at the time cap (their capped time is in the mean).
     pub capped: usize,
+    /// Trials that ended declaring the transmitter outside the search area (not found).
+    pub outside: usize,
     /// Fraction of trials whose true transmitter lies in the most probable cell at termination.
     pub hit_rate: f64,
     pub mean_max_norm: f64,
@@ -75,6 +77,7 @@ impl Summary {
             median_s: median(&times),
             p95_s: quantile(&times, 0.95),
             capped: outcomes.iter().filter(|o| o.capped).count(),
+            outside: outcomes.iter().filter(|o| o.verdict == crate::runner::Verdict::Outside).count(),
             hit_rate: frac(|o| o.hit),
             mean_max_norm: mean(&outcomes.iter().map(|o| o.max_norm).collect::<Vec<_>>()),
             cred95_coverage: frac(|o| o.in_cred95),

@@ -5,9 +5,10 @@ mod plot;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use foxhunt_core::antenna::AntennaModel;
 use foxhunt_sim::studies::{self, TracePoint};
-use foxhunt_sim::{Shard, SimConfig, Study, StudyResult};
+use foxhunt_sim::{PolicyKind, Preset, SensorKind, Shard, SimConfig, Study, StudyResult};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 #[derive(Debug, Args)]
@@ -27,13 +28,32 @@ enum SimCommand {
         run: RunArgs,
         #[command(flatten)]
         model: ModelArgs,
+        #[command(flatten)]
+        hunt: HuntArgs,
     },
-    /// FOV greedy over lists of cone widths and mistake rates, or of sample rates.
+    /// One hunt configuration over lists of cone widths and mistake rates, or of sample rates.
     Sweep {
         #[command(flatten)]
         run: RunArgs,
         #[command(flatten)]
         model: ModelArgs,
+        #[command(flatten)]
+        hunt: HuntArgs,
+    },
+    /// Named variants on the same trials: each one's mean and its paired difference to the first.
+    ///
+    /// Example: `foxhunt sim compare --preset paper --variant paper= --variant yaw30='--yaw-rates-deg-s 0,10,30'`.
+    /// Options given outside `--variant` apply to every variant; a variant's own flags override them.
+    Compare {
+        /// NAME=FLAGS, FLAGS being `sim` options (quoted, space-separated); repeat for each variant.
+        #[arg(long = "variant", required = true)]
+        variants: Vec<String>,
+        #[command(flatten)]
+        run: RunArgs,
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        hunt: HuntArgs,
     },
     /// One hunt of IB, FOV and RFB on one target: belief max-norm against time.
     Trace {
@@ -64,6 +84,15 @@ enum Format {
     Csv,
 }
 
+/// A variant's own flags, parsed like the command line's.
+#[derive(Debug, Parser)]
+struct VariantCli {
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    hunt: HuntArgs,
+}
+
 /// How many trials, where the results go, how to split the work.
 #[derive(Debug, Args)]
 struct RunArgs {
@@ -84,92 +113,239 @@ struct RunArgs {
     shard: Option<Shard>,
 }
 
-/// The model's parameters; every one defaults to the paper's value.
-#[derive(Debug, Args)]
+/// The model's parameters. Each one left out takes its value from `--preset` (default `product`, the
+/// best configuration measured; `paper` is the paper's model exactly).
+#[derive(Debug, Clone, Default, Args)]
 struct ModelArgs {
-    /// Side of the square search area, m.
-    #[arg(long, default_value_t = 200.0)]
-    area_m: f64,
-    #[arg(long, default_value_t = 5.0)]
-    cell_m: f64,
-    /// FOV cone width α, degrees (a comma-separated list in `sweep`).
-    #[arg(long, value_delimiter = ',', default_value = "120")]
-    cone_width_deg: Vec<f64>,
-    /// FOV mistake rate μ (a list in `sweep`).
-    #[arg(long, value_delimiter = ',', default_value = "0.1")]
-    mistake_rate: Vec<f64>,
-    /// Observations per second (a list in `sweep`).
-    #[arg(long, value_delimiter = ',', default_value = "1")]
-    rate_hz: Vec<f64>,
-    /// Bearing noise of the IB and RFB sensors, degrees.
-    #[arg(long, default_value_t = 5.0)]
-    bearing_sd_deg: f64,
+    /// Starting values for every option below.
+    #[arg(long, value_enum)]
+    preset: Option<PresetArg>,
+    /// Side of the square search area, m [200].
+    #[arg(long)]
+    area_m: Option<f64>,
+    /// Cell size, m [5].
+    #[arg(long)]
+    cell_m: Option<f64>,
+    /// FOV cone width α, degrees [120] (a comma-separated list in `sweep`).
+    #[arg(long, value_delimiter = ',')]
+    cone_width_deg: Option<Vec<f64>>,
+    /// FOV mistake rate μ [0.1] (a list in `sweep`).
+    #[arg(long, value_delimiter = ',')]
+    mistake_rate: Option<Vec<f64>>,
+    /// Observations per second [1] (a list in `sweep`).
+    #[arg(long, value_delimiter = ',')]
+    rate_hz: Option<Vec<f64>>,
+    /// Bearing noise of the IB and RFB sensors, degrees [5].
+    #[arg(long)]
+    bearing_sd_deg: Option<f64>,
     /// Use the exact Gaussian density for bearings instead of the paper's 10° bin mass.
     #[arg(long)]
     bearing_density: bool,
-    #[arg(long, default_value_t = 5.0)]
-    speed_mps: f64,
-    /// Yaw-rate magnitudes, each used in both directions.
-    #[arg(long, value_delimiter = ',', default_value = "0,10")]
-    yaw_rates_deg_s: Vec<f64>,
+    /// Cruise speed, m/s [5].
+    #[arg(long)]
+    speed_mps: Option<f64>,
+    /// Yaw-rate magnitudes, each used in both directions [paper 0,10; product 0,10,30].
+    #[arg(long, value_delimiter = ',')]
+    yaw_rates_deg_s: Option<Vec<f64>>,
     /// Add the three hover actions.
     #[arg(long)]
     hover: bool,
-    /// Duration of one rotate-for-bearing rotation, s.
-    #[arg(long, default_value_t = 24.0)]
-    rotation_s: f64,
-    /// Localized when the belief max-norm reaches this.
-    #[arg(long, default_value_t = 0.5)]
-    threshold: f64,
-    /// Trials still running at this time stop and are counted as capped, s.
-    #[arg(long, default_value_t = 2000.0)]
-    max_time_s: f64,
+    /// Duration of one rotate-for-bearing rotation, s [24].
+    #[arg(long)]
+    rotation_s: Option<f64>,
+    /// Localized when the belief max-norm reaches this [0.5].
+    #[arg(long)]
+    threshold: Option<f64>,
+    /// Trials still running at this time stop and are counted as capped, s [2000].
+    #[arg(long)]
+    max_time_s: Option<f64>,
+    /// Noise σ of the front-minus-rear difference for `soft` and `fov-calibrated`, dB [5].
+    #[arg(long)]
+    soft_sd_db: Option<f64>,
+    /// Antenna model file (TOML, written by `foxhunt calibrate`) [the shipped default].
+    #[arg(long)]
+    antenna_model: Option<PathBuf>,
+    /// Likelihood samples per cell side in the filter [paper 1; product 4].
+    #[arg(long)]
+    subcells: Option<usize>,
+    /// Ring around the area for the "transmitter is outside" hypothesis, m [paper 0; product 50].
+    #[arg(long)]
+    outside_margin_m: Option<f64>,
+    /// Prior probability of that hypothesis [paper 0; product 0.05].
+    #[arg(long)]
+    outside_prior: Option<f64>,
+    /// World: draw FOV bits from the antenna model's dB differences, not the cone model.
+    #[arg(long)]
+    antenna_world: bool,
+    /// World: the true cone-model mistake rate (default: the modelled one).
+    #[arg(long)]
+    true_mistake_rate: Option<f64>,
+    /// World: the true noise σ of the difference, dB (default: the modelled one).
+    #[arg(long)]
+    true_soft_sd_db: Option<f64>,
+    /// World: an uncalibrated channel offset left in every difference, dB.
+    #[arg(long)]
+    offset_error_db: Option<f64>,
+    /// World: AR(1) correlation of the noise from tick to tick.
+    #[arg(long)]
+    noise_rho: Option<f64>,
+    /// World: put the transmitter up to this far outside the search area, m.
+    #[arg(long)]
+    target_outside_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PresetArg {
+    Paper,
+    Product,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SensorArg {
+    Fov,
+    FovCalibrated,
+    Soft,
+    Ib,
+    Rfb,
+}
+
+impl From<SensorArg> for SensorKind {
+    fn from(s: SensorArg) -> Self {
+        match s {
+            SensorArg::Fov => SensorKind::Fov,
+            SensorArg::FovCalibrated => SensorKind::FovCalibrated,
+            SensorArg::Soft => SensorKind::Soft,
+            SensorArg::Ib => SensorKind::Ib,
+            SensorArg::Rfb => SensorKind::Rfb,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PlannerArg {
+    Greedy,
+    Random,
+}
+
+impl From<PlannerArg> for PolicyKind {
+    fn from(p: PlannerArg) -> Self {
+        match p {
+            PlannerArg::Greedy => PolicyKind::Greedy,
+            PlannerArg::Random => PolicyKind::Random,
+        }
+    }
+}
+
+/// Which sensor and planner (for `sweep`, `compare` and filtering `table` rows).
+#[derive(Debug, Clone, Default, Args)]
+struct HuntArgs {
+    /// Sensing modality [fov].
+    #[arg(long, value_enum)]
+    sensor: Option<SensorArg>,
+    /// Planner [greedy].
+    #[arg(long, value_enum)]
+    planner: Option<PlannerArg>,
 }
 
 impl ModelArgs {
-    /// The configuration with one value per listed parameter (the first of each list).
-    fn config(&self) -> SimConfig {
-        SimConfig {
-            area_m: self.area_m,
-            cell_m: self.cell_m,
-            cone_width_deg: self.cone_width_deg[0],
-            mistake_rate: self.mistake_rate[0],
-            bearing_sd_deg: self.bearing_sd_deg,
-            bearing_density: self.bearing_density,
-            rate_hz: self.rate_hz[0],
-            speed_mps: self.speed_mps,
-            yaw_rates_deg_s: self.yaw_rates_deg_s.clone(),
-            hover: self.hover,
-            rotation_s: self.rotation_s,
-            threshold: self.threshold,
-            max_time_s: self.max_time_s,
+    /// `base` with every option given here applied on top.
+    fn apply(&self, mut c: SimConfig) -> anyhow::Result<SimConfig> {
+        if let Some(p) = self.preset {
+            c = SimConfig::preset(match p {
+                PresetArg::Paper => Preset::Paper,
+                PresetArg::Product => Preset::Product,
+            });
         }
+        let first = |v: &Option<Vec<f64>>| v.as_ref().and_then(|l| l.first().copied());
+        macro_rules! set {
+            ($field:ident) => {
+                if let Some(v) = self.$field {
+                    c.$field = v;
+                }
+            };
+        }
+        set!(area_m);
+        set!(cell_m);
+        set!(bearing_sd_deg);
+        set!(speed_mps);
+        set!(rotation_s);
+        set!(threshold);
+        set!(max_time_s);
+        set!(soft_sd_db);
+        set!(subcells);
+        set!(outside_margin_m);
+        set!(outside_prior);
+        if let Some(v) = first(&self.cone_width_deg) {
+            c.cone_width_deg = v;
+        }
+        if let Some(v) = first(&self.mistake_rate) {
+            c.mistake_rate = v;
+        }
+        if let Some(v) = first(&self.rate_hz) {
+            c.rate_hz = v;
+        }
+        if let Some(v) = &self.yaw_rates_deg_s {
+            c.yaw_rates_deg_s = v.clone();
+        }
+        c.bearing_density |= self.bearing_density;
+        c.hover |= self.hover;
+        if let Some(path) = &self.antenna_model {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            let model = AntennaModel::from_toml_str(&text).with_context(|| format!("{}", path.display()))?;
+            c.antenna_model = Some(model);
+        }
+        c.truth.antenna_world |= self.antenna_world;
+        if self.true_mistake_rate.is_some() {
+            c.truth.mistake_rate = self.true_mistake_rate;
+        }
+        if self.true_soft_sd_db.is_some() {
+            c.truth.soft_sd_db = self.true_soft_sd_db;
+        }
+        if let Some(v) = self.offset_error_db {
+            c.truth.offset_error_db = v;
+        }
+        if let Some(v) = self.noise_rho {
+            c.truth.noise_rho = v;
+        }
+        if self.target_outside_m.is_some() {
+            c.truth.target_outside_m = self.target_outside_m;
+        }
+        c.validate()?;
+        Ok(c)
     }
 
-    /// Lists are only meaningful for `sweep`.
+    /// The configuration from the default preset; lists are only meaningful for `sweep`.
     fn single(&self) -> anyhow::Result<SimConfig> {
         for (name, list) in [
             ("cone-width-deg", &self.cone_width_deg),
             ("mistake-rate", &self.mistake_rate),
             ("rate-hz", &self.rate_hz),
         ] {
-            if list.len() != 1 {
-                bail!(
-                    "--{name}: expected one value here (lists are for `foxhunt sim sweep`), got {}",
-                    list.len()
-                );
+            if list.as_ref().is_some_and(|l| l.len() != 1) {
+                bail!("--{name}: expected one value here (lists are for `foxhunt sim sweep`)");
             }
         }
-        Ok(self.config())
+        self.apply(SimConfig::preset(Preset::Product))
     }
 }
 
 pub fn run(args: SimArgs) -> anyhow::Result<()> {
     match args.command {
-        SimCommand::Table { rows, run, model } => {
+        SimCommand::Table { rows, run, model, hunt } => {
             let config = model.single()?;
-            config.validate()?;
             let mut study = studies::table(&config, run.seed, run.trials);
+            if let Some(sensor) = hunt.sensor {
+                let sensor = SensorKind::from(sensor);
+                study.cases.retain(|c| c.sensor == sensor);
+                if study.cases.is_empty() {
+                    bail!("--sensor: the table has rows for fov, ib and rfb only");
+                }
+            }
+            if let Some(planner) = hunt.planner {
+                let planner = PolicyKind::from(planner);
+                study.cases.retain(|c| c.policy == planner);
+            }
             if !rows.is_empty() {
                 let known: Vec<String> = study.cases.iter().map(|c| c.label.replace(' ', "-")).collect();
                 if let Some(bad) = rows.iter().find(|r| !known.contains(r)) {
@@ -179,21 +355,45 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             }
             execute(&study, &run, "table")
         }
-        SimCommand::Sweep { run, model } => {
-            let config = model.config();
-            let study = studies::sweep(
-                &config,
-                run.seed,
-                run.trials,
-                &model.cone_width_deg,
-                &model.mistake_rate,
-                &model.rate_hz,
-            );
-            for case in &study.cases {
+        SimCommand::Sweep { run, model, hunt } => {
+            let config = model.apply(SimConfig::preset(Preset::Product))?;
+            let list = |v: &Option<Vec<f64>>| v.clone().unwrap_or_default();
+            let (alphas, mus, rates) =
+                (list(&model.cone_width_deg), list(&model.mistake_rate), list(&model.rate_hz));
+            let mut study = studies::sweep(&config, run.seed, run.trials, &alphas, &mus, &rates);
+            for case in &mut study.cases {
+                case.sensor = hunt.sensor.map_or(SensorKind::Fov, SensorKind::from);
+                case.policy = hunt.planner.map_or(PolicyKind::Greedy, PolicyKind::from);
                 case.config.validate()?;
             }
-            let name = if model.rate_hz.len() > 1 { "sweep-rate" } else { "sweep-cone" };
+            let name = if rates.len() > 1 { "sweep-rate" } else { "sweep-cone" };
             execute(&study, &run, name)
+        }
+        SimCommand::Compare { variants, run, model, hunt } => {
+            let base = model.single()?;
+            let mut cases = Vec::new();
+            for spec in &variants {
+                let (name, flags) = spec
+                    .split_once('=')
+                    .ok_or_else(|| anyhow::anyhow!("--variant: expected NAME=FLAGS, got {spec:?}"))?;
+                let parsed =
+                    VariantCli::try_parse_from(std::iter::once("variant").chain(flags.split_whitespace()))
+                        .map_err(|e| anyhow::anyhow!("--variant {name}: {e}"))?;
+                let config = parsed.model.apply(base.clone()).with_context(|| format!("--variant {name}"))?;
+                let pick = |v: &HuntArgs| v.sensor.map(SensorKind::from);
+                let sensor = pick(&parsed.hunt).or(pick(&hunt)).unwrap_or(SensorKind::Fov);
+                let policy =
+                    parsed.hunt.planner.or(hunt.planner).map_or(PolicyKind::Greedy, PolicyKind::from);
+                cases.push(foxhunt_sim::Case {
+                    label: name.to_string(),
+                    sensor,
+                    policy,
+                    config,
+                    paper_s: None,
+                });
+            }
+            let study = Study { kind: "compare".into(), seed: run.seed, trials: run.trials, cases };
+            execute(&study, &run, "compare")
         }
         SimCommand::Trace { seed, out, model } => {
             let config = model.single()?;
@@ -326,9 +526,57 @@ fn json_text(result: &StudyResult) -> anyhow::Result<String> {
     Ok(serde_json::to_string_pretty(result)?)
 }
 
+fn compare_text(result: &StudyResult) -> String {
+    let mut s = format!(
+        "compare — seed {}, {} trials, paired on the same targets and streams\n",
+        result.seed, result.trials
+    );
+    s.push_str(&format!(
+        "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>6} {:>7}\n",
+        "variant",
+        "mean s",
+        "± se",
+        "diff s",
+        "± se",
+        "hit",
+        "max-norm",
+        "cred95",
+        "err m",
+        "capped",
+        "outside"
+    ));
+    for v in foxhunt_sim::compare::compare(result) {
+        s.push_str(&format!(
+            "{:<22} {:>9.2} {:>7.2} {:>+10.2} {:>7.2} {:>7.3} {:>9.3} {:>7.3} {:>7.1} {:>6} {:>7}\n",
+            v.name,
+            v.mean_s,
+            v.stderr_s,
+            v.diff_s,
+            if v.diff_stderr_s.is_nan() { 0.0 } else { v.diff_stderr_s },
+            v.hit_rate,
+            v.mean_max_norm,
+            v.cred95_coverage,
+            v.mean_error_m,
+            v.capped,
+            v.outside
+        ));
+    }
+    s
+}
+
 fn report(result: &StudyResult, format: Format, out: Option<&Path>, name: &str) -> anyhow::Result<()> {
+    let compare = result.kind == "compare";
     match format {
+        Format::Text if compare => print!("{}", compare_text(result)),
         Format::Text => print!("{}", text_table(result)),
+        Format::Json if compare => println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "seed": result.seed,
+                "trials": result.trials,
+                "variants": foxhunt_sim::compare::compare(result),
+            }))?
+        ),
         Format::Json => println!("{}", json_text(result)?),
         Format::Csv => print!("{}", csv_text(result)),
     }

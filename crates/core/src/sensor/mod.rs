@@ -4,6 +4,7 @@
 
 pub mod bearing;
 pub mod fov;
+pub mod pattern;
 
 use rand::Rng;
 
@@ -14,6 +15,7 @@ use crate::grid::Grid;
 
 pub use bearing::{BearingLikelihood, BearingSensor};
 pub use fov::{ConeRegion, FovSensor};
+pub use pattern::{CalibratedFov, Pattern, SoftSensor};
 
 /// One observation as the filter receives it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,6 +24,8 @@ pub enum Observation {
     Fov { front_louder: bool },
     /// An absolute bearing reading, degrees east of north.
     Bearing { bearing_deg: f64 },
+    /// Front-minus-rear strength difference, channel offset already removed, dB.
+    Soft { diff_db: f64 },
 }
 
 impl std::fmt::Display for Observation {
@@ -29,6 +33,7 @@ impl std::fmt::Display for Observation {
         match self {
             Observation::Fov { front_louder } => write!(f, "fov z={}", u8::from(*front_louder)),
             Observation::Bearing { bearing_deg } => write!(f, "bearing {bearing_deg:.1} deg"),
+            Observation::Soft { diff_db } => write!(f, "difference {diff_db:.1} dB"),
         }
     }
 }
@@ -40,6 +45,10 @@ pub enum SensorModel {
     Fov(FovSensor),
     /// A bearing every tick (the paper's "instantaneous bearing", e.g. beam steering).
     Bearing(BearingSensor),
+    /// The FOV bit with the likelihood a calibrated antenna model gives it.
+    FovCalibrated(CalibratedFov),
+    /// The front-minus-rear difference in dB.
+    Soft(SoftSensor),
 }
 
 impl SensorModel {
@@ -47,13 +56,15 @@ impl SensorModel {
         match self {
             SensorModel::Fov(_) => "fov",
             SensorModel::Bearing(_) => "bearing",
+            SensorModel::FovCalibrated(_) => "fov-calibrated",
+            SensorModel::Soft(_) => "soft",
         }
     }
 
     /// Whether the observation depends on the heading (antenna pattern) or only on the position.
     pub fn heading_matters(&self) -> bool {
         match self {
-            SensorModel::Fov(_) => true,
+            SensorModel::Fov(_) | SensorModel::FovCalibrated(_) | SensorModel::Soft(_) => true,
             SensorModel::Bearing(_) => false,
         }
     }
@@ -63,6 +74,23 @@ impl SensorModel {
         match self {
             SensorModel::Fov(s) => Observation::Fov { front_louder: s.sample(pose, target, rng) },
             SensorModel::Bearing(s) => Observation::Bearing { bearing_deg: s.sample(pose.pos, target, rng) },
+            SensorModel::FovCalibrated(s) => {
+                let d = pattern::difference_db(
+                    s.pattern(),
+                    pose,
+                    target,
+                    pattern::white_noise_db(s.pattern(), rng),
+                );
+                Observation::Fov { front_louder: d > 0.0 }
+            }
+            SensorModel::Soft(s) => Observation::Soft {
+                diff_db: pattern::difference_db(
+                    s.pattern(),
+                    pose,
+                    target,
+                    pattern::white_noise_db(s.pattern(), rng),
+                ),
+            },
         }
     }
 
@@ -86,6 +114,17 @@ impl SensorModel {
                 s.likelihood(pose.pos, *bearing_deg, grid, out);
                 Ok(())
             }
+            (SensorModel::FovCalibrated(s), Observation::Fov { front_louder }) => {
+                s.likelihood(pose, *front_louder, grid, out);
+                Ok(())
+            }
+            (SensorModel::Soft(s), Observation::Soft { diff_db }) => {
+                if !diff_db.is_finite() {
+                    return Err(UpdateError::NotFinite(*diff_db));
+                }
+                s.likelihood(pose, *diff_db, grid, out);
+                Ok(())
+            }
             _ => Err(UpdateError::WrongObservation { sensor: self.name(), observation: obs.to_string() }),
         }
     }
@@ -95,6 +134,8 @@ impl SensorModel {
         match self {
             SensorModel::Fov(s) => s.information_nats(pose, belief.grid(), belief.mass()),
             SensorModel::Bearing(s) => s.information_at_pose(pose, belief.grid(), belief.mass()),
+            SensorModel::FovCalibrated(s) => s.information_nats(pose, belief.grid(), belief.mass()),
+            SensorModel::Soft(s) => s.information_nats(pose, belief.grid(), belief.mass()),
         }
     }
 
@@ -102,12 +143,27 @@ impl SensorModel {
     /// bearings, the centre of each bin). Brute-force and multi-step planning enumerate these.
     pub fn outcomes(&self) -> Vec<Observation> {
         match self {
-            SensorModel::Fov(_) => {
+            SensorModel::Fov(_) | SensorModel::FovCalibrated(_) => {
                 vec![Observation::Fov { front_louder: false }, Observation::Fov { front_louder: true }]
+            }
+            SensorModel::Soft(s) => {
+                (0..s.outcome_count()).map(|k| Observation::Soft { diff_db: s.outcome_db(k) }).collect()
             }
             SensorModel::Bearing(_) => (0..bearing::BINS)
                 .map(|k| Observation::Bearing { bearing_deg: bearing::bin_centre_deg(k) })
                 .collect(),
+        }
+    }
+
+    /// P(outcome k | θ) for every cell: the filter's likelihood for the bit and the bearing bins (their
+    /// outcomes are the filter's observations), the bin mass for the soft difference.
+    pub fn outcome_likelihood(&self, pose: &Pose, k: usize, obs: &Observation, grid: &Grid, out: &mut [f64]) {
+        match self {
+            SensorModel::Soft(s) => s.outcome_likelihood(pose, k, grid, out),
+            _ => {
+                // An outcome always belongs to its own sensor, so this cannot fail.
+                let _ = self.likelihood(pose, obs, grid, out);
+            }
         }
     }
 
@@ -117,9 +173,8 @@ impl SensorModel {
         let grid = belief.grid();
         let mut like = vec![0.0; grid.len()];
         let mut expected_posterior_entropy = 0.0;
-        for obs in self.outcomes() {
-            // Outcome bins are the filter's likelihood bins, so these likelihoods are P(outcome | θ).
-            self.likelihood(pose, &obs, grid, &mut like).expect("outcome belongs to its own sensor");
+        for (k, obs) in self.outcomes().into_iter().enumerate() {
+            self.outcome_likelihood(pose, k, &obs, grid, &mut like);
             let joint: Vec<f64> = belief.mass().iter().zip(&like).map(|(b, l)| b * l).collect();
             let p_z: f64 = joint.iter().sum();
             if p_z > 0.0 {

@@ -1,0 +1,318 @@
+//! Sensors built from a calibrated antenna-pair model (`AntennaModel`): the mean front-minus-rear
+//! difference m(b) over relative bearing b, and its noise σ.
+//!
+//! - `soft`: the observation is the offset-corrected difference d itself, likelihood N(d; m(b), σ²).
+//! - `fov-calibrated`: the observation is the bit z = [d > 0], likelihood P(z=1 | b) = Φ(m(b)/σ).
+//!
+//! m(b) is tabulated once on a fine grid of relative bearings, so a likelihood costs one atan2 and one
+//! table lookup per cell. The planner bins the soft difference into `SOFT_BIN_DB`-wide outcomes (a
+//! quarter of the noise σ loses well under 1% of the information of the continuous reading).
+
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::antenna::AntennaModel;
+use crate::belief::{binary_entropy_nats, entropy_nats};
+use crate::error::{ConfigError, positive};
+use crate::geometry::{Ne, Pose, wrap_360};
+use crate::grid::Grid;
+
+/// Steps per degree of the relative-bearing table.
+const STEPS_PER_DEG: usize = 20;
+const TABLE_LEN: usize = 360 * STEPS_PER_DEG;
+
+/// m(b) and the noise σ, tabulated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pattern {
+    model: AntennaModel,
+    sd_db: f64,
+    /// m(b) at b = k / STEPS_PER_DEG degrees, one extra entry closing the circle.
+    mean_db: Vec<f64>,
+    /// Smallest and largest m(b).
+    range_db: (f64, f64),
+}
+
+impl Pattern {
+    /// `sd_db` overrides the model's σ when given.
+    pub fn new(model: &AntennaModel, sd_db: Option<f64>) -> Result<Self, ConfigError> {
+        model.validate().map_err(|e| ConfigError::new("antenna-model", "a valid antenna model", e))?;
+        let sd_db = positive("soft-sd-db", sd_db.unwrap_or(model.sigma_db))?;
+        let mean_db: Vec<f64> =
+            (0..=TABLE_LEN).map(|k| model.mean_db(k as f64 / STEPS_PER_DEG as f64)).collect();
+        let range_db =
+            mean_db.iter().fold((f64::MAX, f64::MIN), |(lo, hi): (f64, f64), &m| (lo.min(m), hi.max(m)));
+        Ok(Self { model: model.clone(), sd_db, mean_db, range_db })
+    }
+
+    pub fn sd_db(&self) -> f64 {
+        self.sd_db
+    }
+
+    pub fn model(&self) -> &AntennaModel {
+        &self.model
+    }
+
+    /// m(b) for a relative bearing in degrees (any range).
+    #[inline]
+    pub fn mean_db(&self, rel_bearing_deg: f64) -> f64 {
+        let pos = wrap_360(rel_bearing_deg) * STEPS_PER_DEG as f64;
+        let k = (pos as usize).min(TABLE_LEN - 1);
+        let w = pos - k as f64;
+        self.mean_db[k] + w * (self.mean_db[k + 1] - self.mean_db[k])
+    }
+
+    /// Range of m(b) over a turn.
+    fn mean_range_db(&self) -> (f64, f64) {
+        self.range_db
+    }
+
+    /// Calls `f(index, m(b))` for every cell seen from `pose`.
+    fn for_each_cell(&self, pose: &Pose, grid: &Grid, mut f: impl FnMut(usize, f64)) {
+        let ne = grid.n_east();
+        for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+            let dn = north_m - pose.pos.north_m;
+            for (col, &east_m) in grid.centres_east_m().iter().enumerate() {
+                let bearing = (east_m - pose.pos.east_m).atan2(dn).to_degrees();
+                f(row * ne + col, self.mean_db(bearing - pose.heading_deg));
+            }
+        }
+    }
+}
+
+fn normal_cdf(x: f64) -> f64 {
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// The bit with its calibrated likelihood Φ(m(b)/σ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibratedFov {
+    pattern: Pattern,
+    /// P(z = 1) and its binary entropy on the pattern's relative-bearing table.
+    p_front: Vec<f64>,
+    entropy_nats: Vec<f64>,
+}
+
+impl CalibratedFov {
+    pub fn new(pattern: Pattern) -> Self {
+        let p_front: Vec<f64> = pattern.mean_db.iter().map(|m| normal_cdf(m / pattern.sd_db)).collect();
+        let entropy_nats = p_front.iter().map(|&p| binary_entropy_nats(p)).collect();
+        Self { pattern, p_front, entropy_nats }
+    }
+
+    pub fn pattern(&self) -> &Pattern {
+        &self.pattern
+    }
+
+    /// P(z = 1) and its entropy at a relative bearing (table lookup, linear interpolation).
+    #[inline]
+    fn at(&self, rel_bearing_deg: f64) -> (f64, f64) {
+        let pos = wrap_360(rel_bearing_deg) * STEPS_PER_DEG as f64;
+        let k = (pos as usize).min(TABLE_LEN - 1);
+        let w = pos - k as f64;
+        let lerp = |t: &[f64]| t[k] + w * (t[k + 1] - t[k]);
+        (lerp(&self.p_front), lerp(&self.entropy_nats))
+    }
+
+    pub fn likelihood(&self, pose: &Pose, front_louder: bool, grid: &Grid, out: &mut [f64]) {
+        for_each_bearing(pose, grid, |i, b| {
+            let (p, _) = self.at(b);
+            out[i] = if front_louder { p } else { 1.0 - p };
+        });
+    }
+
+    pub fn information_nats(&self, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
+        let (mut p_one, mut h_given_theta) = (0.0, 0.0);
+        for_each_bearing(pose, grid, |i, b| {
+            let (p, h) = self.at(b);
+            p_one += mass[i] * p;
+            h_given_theta += mass[i] * h;
+        });
+        (binary_entropy_nats(p_one) - h_given_theta).max(0.0)
+    }
+}
+
+/// Calls `f(index, relative bearing deg)` for every cell seen from `pose`.
+fn for_each_bearing(pose: &Pose, grid: &Grid, mut f: impl FnMut(usize, f64)) {
+    let ne = grid.n_east();
+    for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+        let dn = north_m - pose.pos.north_m;
+        for (col, &east_m) in grid.centres_east_m().iter().enumerate() {
+            let bearing = (east_m - pose.pos.east_m).atan2(dn).to_degrees();
+            f(row * ne + col, bearing - pose.heading_deg);
+        }
+    }
+}
+
+/// Width of the planner's outcome bins for the soft difference, as a fraction of σ.
+pub const SOFT_BIN_SD: f64 = 0.25;
+
+/// The dB difference with likelihood N(d; m(b), σ²).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SoftSensor {
+    pattern: Pattern,
+    /// Planning outcome bins: edges from `lo_db` in steps of `bin_db`, `bins` of them; the two end bins
+    /// are open to ±∞.
+    lo_db: f64,
+    bin_db: f64,
+    bins: usize,
+    /// The planner groups cells by m(b) on slots `SLOT_SD`·σ apart; per slot, the outcome-bin masses
+    /// (`bins` each) and their entropy, computed once here.
+    slot_db: f64,
+    slot_masses: Vec<f64>,
+    slot_entropy_nats: Vec<f64>,
+}
+
+/// Slot spacing of the soft planner's grouping of cells by m(b), as a fraction of σ. Rounding m by at
+/// most half of this changes a cell's outcome distribution by < 0.5% of σ in its mean.
+const SLOT_SD: f64 = 0.01;
+
+impl SoftSensor {
+    pub fn new(pattern: Pattern) -> Self {
+        let (lo, hi) = pattern.mean_range_db();
+        let sd = pattern.sd_db;
+        let bin_db = SOFT_BIN_SD * sd;
+        let lo_db = lo - 4.0 * sd;
+        let bins = ((((hi + 4.0 * sd) - lo_db) / bin_db).ceil() as usize).max(2);
+        let mut sensor = Self {
+            pattern,
+            lo_db,
+            bin_db,
+            bins,
+            slot_db: SLOT_SD * sd,
+            slot_masses: Vec::new(),
+            slot_entropy_nats: Vec::new(),
+        };
+        let slots = ((hi - lo) / sensor.slot_db).ceil() as usize + 1;
+        let mut row = vec![0.0; bins];
+        for k in 0..slots {
+            sensor.bin_masses(lo + k as f64 * sensor.slot_db, &mut row);
+            sensor.slot_entropy_nats.push(entropy_nats(&row));
+            sensor.slot_masses.extend_from_slice(&row);
+        }
+        sensor
+    }
+
+    pub fn pattern(&self) -> &Pattern {
+        &self.pattern
+    }
+
+    pub fn likelihood(&self, pose: &Pose, diff_db: f64, grid: &Grid, out: &mut [f64]) {
+        let inv_var = 1.0 / (self.pattern.sd_db * self.pattern.sd_db);
+        self.pattern.for_each_cell(pose, grid, |i, m| {
+            let r = diff_db - m;
+            out[i] = (-0.5 * r * r * inv_var).exp();
+        });
+    }
+
+    /// Number of planning outcomes.
+    pub fn outcome_count(&self) -> usize {
+        self.bins
+    }
+
+    /// The centre of planning outcome `k`, dB.
+    pub fn outcome_db(&self, k: usize) -> f64 {
+        self.lo_db + (k as f64 + 0.5) * self.bin_db
+    }
+
+    /// Probability of each planning outcome bin given mean m; the end bins take the tails.
+    fn bin_masses(&self, mean_db: f64, out: &mut [f64]) {
+        let sd = self.pattern.sd_db;
+        let mut prev = 0.0;
+        for (k, o) in out.iter_mut().enumerate() {
+            let cdf = if k + 1 == self.bins {
+                1.0
+            } else {
+                normal_cdf((self.lo_db + (k + 1) as f64 * self.bin_db - mean_db) / sd)
+            };
+            *o = cdf - prev;
+            prev = cdf;
+        }
+    }
+
+    /// Mutual information of the binned difference. The bin distribution depends on the cell only
+    /// through m(b), so cells are grouped by m rounded to a hundredth of σ before the bins are summed.
+    pub fn information_nats(&self, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
+        let (lo, _) = self.pattern.mean_range_db();
+        let slots = self.slot_entropy_nats.len();
+        let mut weight = vec![0.0; slots];
+        self.pattern.for_each_cell(pose, grid, |i, m| {
+            let k = (((m - lo) / self.slot_db).round() as usize).min(slots - 1);
+            weight[k] += mass[i];
+        });
+        let mut p_bins = vec![0.0; self.bins];
+        let mut h_given_theta = 0.0;
+        for (k, &w) in weight.iter().enumerate() {
+            if w == 0.0 {
+                continue;
+            }
+            let row = &self.slot_masses[k * self.bins..(k + 1) * self.bins];
+            for (p, r) in p_bins.iter_mut().zip(row) {
+                *p += w * r;
+            }
+            h_given_theta += w * self.slot_entropy_nats[k];
+        }
+        (entropy_nats(&p_bins) - h_given_theta).max(0.0)
+    }
+
+    /// Likelihood of planning outcome bin `k` for every cell (for brute-force and multi-step planning).
+    pub fn outcome_likelihood(&self, pose: &Pose, k: usize, grid: &Grid, out: &mut [f64]) {
+        let mut row = vec![0.0; self.bins];
+        self.pattern.for_each_cell(pose, grid, |i, m| {
+            self.bin_masses(m, &mut row);
+            out[i] = row[k];
+        });
+    }
+}
+
+/// Draws a front-minus-rear difference (offset-corrected) for a transmitter at `target`, with the
+/// noise sample `noise_db` supplied by the caller (so it can be correlated over ticks).
+pub fn difference_db(pattern: &Pattern, pose: &Pose, target: Ne, noise_db: f64) -> f64 {
+    pattern.mean_db(pose.relative_bearing_deg(target)) + noise_db
+}
+
+/// Independent Gaussian noise of the pattern's σ.
+pub fn white_noise_db(pattern: &Pattern, rng: &mut impl Rng) -> f64 {
+    Normal::new(0.0, pattern.sd_db).map(|n| n.sample(rng)).unwrap_or(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cardioid() -> AntennaModel {
+        AntennaModel { sigma_db: 5.0, offset_db: 0.0, cos_db: vec![0.0, 10.0], sin_db: vec![0.0, 0.0] }
+    }
+
+    #[test]
+    fn table_matches_the_series() {
+        let model = crate::antenna::default_model();
+        let p = Pattern::new(&model, None).unwrap();
+        for b in [-179.3, -90.0, 0.0, 12.34, 90.0, 179.99, 359.9] {
+            assert!((p.mean_db(b) - model.mean_db(b)).abs() < 1e-3, "{b}");
+        }
+    }
+
+    #[test]
+    fn calibrated_bit_is_phi_of_mean_over_sigma() {
+        let s = CalibratedFov::new(Pattern::new(&cardioid(), None).unwrap());
+        // Dead ahead m = 10 dB, σ = 5: Φ(2) = 0.97725.
+        assert!((s.at(0.0).0 - 0.977_25).abs() < 1e-5);
+        assert!((s.at(90.0).0 - 0.5).abs() < 1e-9);
+        assert!((s.at(-90.0).0 - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn soft_bins_cover_all_outcomes() {
+        let s = SoftSensor::new(Pattern::new(&cardioid(), None).unwrap());
+        let mut row = vec![0.0; s.outcome_count()];
+        for m in [-10.0, 0.0, 7.3, 10.0] {
+            s.bin_masses(m, &mut row);
+            assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn sd_override_is_validated() {
+        assert_eq!(Pattern::new(&cardioid(), Some(-1.0)).unwrap_err().name, "soft-sd-db");
+    }
+}

@@ -1,0 +1,74 @@
+//! The simulated world's observations. By default they come from exactly the model the filter uses;
+//! `TruthConfig` makes the world differ from the model (a wrong mistake rate or noise, an uncalibrated
+//! channel offset, noise correlated over ticks) to measure robustness.
+
+use foxhunt_core::sensor::fov::FovSensor;
+use foxhunt_core::sensor::pattern::difference_db;
+use foxhunt_core::{Ne, Observation, Pose, SensorModel};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::config::{Scenario, SensorKind};
+
+/// Generates one hunt's observations, carrying the AR(1) noise state from tick to tick.
+pub struct World {
+    sensor: SensorKind,
+    rho: f64,
+    /// Standard-normal AR(1) state: g_t = ρ g_{t−1} + √(1−ρ²) w_t, so every g_t is N(0, 1).
+    state: Option<f64>,
+}
+
+fn normal_cdf(x: f64) -> f64 {
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+impl World {
+    pub fn new(scenario: &Scenario, sensor: SensorKind) -> Self {
+        Self { sensor, rho: scenario.config.truth.noise_rho, state: None }
+    }
+
+    fn next_normal(&mut self, rng: &mut impl Rng) -> f64 {
+        let w: f64 = StandardNormal.sample(rng);
+        let g = match self.state {
+            None => w,
+            Some(prev) => self.rho * prev + (1.0 - self.rho * self.rho).sqrt() * w,
+        };
+        self.state = Some(g);
+        g
+    }
+
+    /// The observation the filter receives from `pose` with the transmitter at `target`.
+    pub fn observe(
+        &mut self,
+        scenario: &Scenario,
+        model: &SensorModel,
+        pose: &Pose,
+        target: Ne,
+        rng: &mut impl Rng,
+    ) -> Observation {
+        let truth = &scenario.config.truth;
+        let db_world = matches!(self.sensor, SensorKind::Soft | SensorKind::FovCalibrated)
+            || (self.sensor == SensorKind::Fov && truth.antenna_world);
+        match self.sensor {
+            SensorKind::Ib | SensorKind::Rfb => model.sample(pose, target, rng),
+            _ if db_world => {
+                let sd = truth.soft_sd_db.unwrap_or(scenario.config.soft_sd_db);
+                let noise = sd * self.next_normal(rng);
+                let d = difference_db(&scenario.pattern, pose, target, noise) + truth.offset_error_db;
+                if self.sensor == SensorKind::Soft {
+                    Observation::Soft { diff_db: d }
+                } else {
+                    Observation::Fov { front_louder: d > 0.0 }
+                }
+            }
+            _ => {
+                // The paper's cone model, its mistakes drawn through a Gaussian copula so that they can
+                // be correlated over ticks while each tick keeps the right marginal probability.
+                let mu = truth.mistake_rate.unwrap_or(scenario.config.mistake_rate);
+                let cones = FovSensor::new(scenario.config.cone_width_deg, mu).unwrap_or(scenario.fov);
+                let p = cones.p_front(cones.edges(pose).region(target));
+                Observation::Fov { front_louder: normal_cdf(self.next_normal(rng)) < p }
+            }
+        }
+    }
+}
