@@ -79,10 +79,13 @@ fn million_cells(c: &mut Criterion) {
         b.iter(|| planner.choose(belief, &pose, &fov, &actions, 1.0))
     });
     // Late in a hunt: a belief concentrated by observations of a transmitter plans two-step on its box.
-    let concentrated = observed_belief(&grid, &fov, 300);
+    let concentrated = observed_belief(&grid, &fov, 600);
     eprintln!("planning box of the concentrated belief: {} cells", TwoStep::planning_cells(&concentrated));
     group.bench_with_input(BenchmarkId::new("choose", "concentrated"), &concentrated, |b, belief| {
         b.iter(|| planner.choose(belief, &pose, &fov, &actions, 1.0))
+    });
+    group.bench_with_input(BenchmarkId::new("two_step_box", "concentrated"), &concentrated, |b, belief| {
+        b.iter(|| planner.values(belief, &pose, &fov, &actions, 1.0).len())
     });
     group.finish();
 }

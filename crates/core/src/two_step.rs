@@ -32,9 +32,10 @@ pub const NEGLECTED_OUTCOME_MASS: f64 = 1e-12;
 pub const NEGLECTED_CELL_MASS: f64 = 1e-12;
 
 /// Above this many cells in the planning box, `choose` falls back to greedy. Sized from the bench:
-/// two-step on the paper's FOV sensor and 24 actions costs about 0.3 µs per cell on one core, so this
-/// keeps a decision near 10 ms (see `benches/two_step.rs`).
-pub const DEFAULT_MAX_CELLS: usize = 40_000;
+/// two-step on the paper's FOV sensor and 24 actions costs about 2.5 µs per cell on one core of the
+/// (shared, busy) build machine, 4 ms for the paper's 1600 cells, so this keeps a decision near 10 ms
+/// (see `benches/two_step.rs`).
+pub const DEFAULT_MAX_CELLS: usize = 4096;
 
 /// The two-step planner with its scratch buffers, reused between decisions so that evaluating an
 /// action allocates nothing. Deterministic: the same inputs give bit-identical values.
@@ -90,11 +91,12 @@ impl TwoStep {
         actions: &ActionSet,
         dt_s: f64,
     ) -> usize {
-        if Self::planning_cells(belief) > self.max_cells {
+        let cell_box = bounding_box(belief);
+        if cell_box.map_or(belief.grid().len(), |b| b.rows * b.cols) > self.max_cells {
             let next = |a: &crate::action::Action| a.apply(pose, dt_s);
             return argmax(actions.actions().iter().map(|a| sensor.information_nats(&next(a), belief)));
         }
-        argmax(self.values(belief, pose, sensor, actions, dt_s).iter().copied())
+        argmax(self.values_in(belief, cell_box, pose, sensor, actions, dt_s).iter().copied())
     }
 
     /// The two-step value of every action in `actions`, in nats (never falls back to greedy).
@@ -106,8 +108,20 @@ impl TwoStep {
         actions: &ActionSet,
         dt_s: f64,
     ) -> &[f64] {
+        self.values_in(belief, bounding_box(belief), pose, sensor, actions, dt_s)
+    }
+
+    fn values_in(
+        &mut self,
+        belief: &Belief,
+        cell_box: Option<CellBox>,
+        pose: &Pose,
+        sensor: &SensorModel,
+        actions: &ActionSet,
+        dt_s: f64,
+    ) -> &[f64] {
         let full = belief.grid();
-        match bounding_box(belief).and_then(|b| b.grid(full).map(|g| (b, g))) {
+        match cell_box.and_then(|b| b.grid(full).map(|g| (b, g))) {
             Some((b, grid)) => {
                 self.box_mass.clear();
                 let ne = full.n_east();

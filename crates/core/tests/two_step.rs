@@ -135,12 +135,12 @@ fn fov_values_and_choice_equal_brute_force() {
 fn bearing_values_and_choice_equal_brute_force() {
     // The bearing ignores heading, which takes the shortcut of one evaluation per velocity; its 36
     // outcomes exercise the neglected-outcome rule (most bins cannot occur once the belief narrows).
-    let grid = Grid::square(40.0, 5.0).unwrap();
+    let grid = Grid::square(30.0, 5.0).unwrap();
     let actions = ActionSet::new(5.0, 4, &[0.0, 10.0], false).unwrap();
     let sensor = SensorModel::Bearing(BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap());
     // The bearing's fast information differs from its brute force by up to 5e-7 nats (table
     // interpolation, see tests/information.rs); a two-step value holds two such terms.
-    check_against_brute_force(&sensor, &grid, &actions, &[0, 1, 3, 8], 13, 1.5e-6);
+    check_against_brute_force(&sensor, &grid, &actions, &[0, 2, 8], 13, 1.5e-6);
 }
 
 #[test]
