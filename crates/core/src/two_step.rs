@@ -11,7 +11,8 @@
 //! Cost: |A|² · |Z| information evaluations over the cells, i.e. 24 · 24 · 2 cone-mass sweeps for the
 //! paper's FOV bit, which is linear in the cells. Two things keep it small: the sums run over the
 //! bounding box of the cells that still hold mass (late in a hunt a few hundred cells), and above
-//! `max_cells` cells in that box the planner falls back to greedy (the first step alone).
+//! `max_work` cell-outcomes in that box (cells × outcomes of one observation) the planner falls back
+//! to greedy (the first step alone).
 
 use crate::action::ActionSet;
 use crate::belief::Belief;
@@ -31,17 +32,18 @@ pub const NEGLECTED_OUTCOME_MASS: f64 = 1e-12;
 /// nats; the box is what makes a concentrated belief on a big grid cheap.
 pub const NEGLECTED_CELL_MASS: f64 = 1e-12;
 
-/// Above this many cells in the planning box, `choose` falls back to greedy. Sized from the bench:
-/// two-step on the paper's FOV sensor and 24 actions costs about 2.5 µs per cell on one core of the
-/// (shared, busy) build machine, 4 ms for the paper's 1600 cells, so this keeps a decision near 10 ms
-/// (see `benches/two_step.rs`).
-pub const DEFAULT_MAX_CELLS: usize = 4096;
+/// Above this many cell-outcomes (planning-box cells × outcomes per observation), `choose` falls back
+/// to greedy. Sized from the bench: two-step on the paper's FOV bit (2 outcomes) and 24 actions costs
+/// about 2.5 µs per cell on one core of the (shared, busy) build machine, 4 ms for the paper's 1600
+/// cells, so this allows 4096 cells, near 10 ms. Counting outcomes keeps sensors with many of them
+/// (the soft difference's ~50 bins, the bearing's 36) from taking seconds per decision.
+pub const DEFAULT_MAX_WORK: usize = 8192;
 
 /// The two-step planner with its scratch buffers, reused between decisions so that evaluating an
 /// action allocates nothing. Deterministic: the same inputs give bit-identical values.
 #[derive(Debug, Clone)]
 pub struct TwoStep {
-    max_cells: usize,
+    max_work: usize,
     /// Normalised masses of the planning box, when it is smaller than the grid.
     box_mass: Vec<f64>,
     scratch: Scratch,
@@ -61,28 +63,28 @@ struct Scratch {
 
 impl Default for TwoStep {
     fn default() -> Self {
-        Self::new(DEFAULT_MAX_CELLS)
+        Self::new(DEFAULT_MAX_WORK)
     }
 }
 
 impl TwoStep {
-    /// A planner that falls back to greedy when the planning box holds more than `max_cells` cells.
-    pub fn new(max_cells: usize) -> Self {
-        Self { max_cells, box_mass: Vec::new(), scratch: Scratch::default() }
+    /// A planner that falls back to greedy when planning-box cells × outcomes exceeds `max_work`.
+    pub fn new(max_work: usize) -> Self {
+        Self { max_work, box_mass: Vec::new(), scratch: Scratch::default() }
     }
 
-    pub fn max_cells(&self) -> usize {
-        self.max_cells
+    pub fn max_work(&self) -> usize {
+        self.max_work
     }
 
     /// Number of cells the two-step sums run over for `belief`: the bounding box of the cells that
-    /// hold more than their share of `NEGLECTED_CELL_MASS`. `choose` plans greedily above `max_cells`.
+    /// hold more than their share of `NEGLECTED_CELL_MASS`. See `max_work`.
     pub fn planning_cells(belief: &Belief) -> usize {
         bounding_box(belief).map_or(belief.grid().len(), |b| b.rows * b.cols)
     }
 
     /// Index into `actions` of the best first action (the first on ties); the greedy choice when the
-    /// planning box has more than `max_cells` cells.
+    /// planning box's cells × the sensor's outcomes exceed `max_work`.
     pub fn choose(
         &mut self,
         belief: &Belief,
@@ -92,7 +94,8 @@ impl TwoStep {
         dt_s: f64,
     ) -> usize {
         let cell_box = bounding_box(belief);
-        if cell_box.map_or(belief.grid().len(), |b| b.rows * b.cols) > self.max_cells {
+        let cells = cell_box.map_or(belief.grid().len(), |b| b.rows * b.cols);
+        if cells.saturating_mul(sensor.outcomes().len()) > self.max_work {
             let next = |a: &crate::action::Action| a.apply(pose, dt_s);
             return argmax(actions.actions().iter().map(|a| sensor.information_nats(&next(a), belief)));
         }

@@ -172,7 +172,7 @@ fn two_step_beats_greedy_by_its_own_objective() {
 }
 
 #[test]
-fn falls_back_to_greedy_above_max_cells() {
+fn falls_back_to_greedy_above_max_work() {
     let grid = Grid::square(100.0, 5.0).unwrap();
     let sensor = SensorModel::Fov(FovSensor::paper());
     let actions = ActionSet::paper();
@@ -191,6 +191,13 @@ fn falls_back_to_greedy_above_max_cells() {
     }
     // Otherwise the assertion above would not tell the fallback from the two-step.
     assert!(differ > 0);
+    // The default budget counts outcomes: 36 bearing bins over 400 cells is over it, 2 bits is not.
+    let bearing = SensorModel::Bearing(BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap());
+    let belief = shaped_belief(&bearing, &grid, Ne::new(30.0, 70.0), 1, &mut rng);
+    let pose = Pose::new(Ne::new(50.0, 50.0), 0.0);
+    let greedy = Planner::Greedy.choose(&belief, &pose, &bearing, &actions, 1.0, &mut rng);
+    assert_eq!(TwoStep::default().choose(&belief, &pose, &bearing, &actions, 1.0), greedy);
+    assert!(400 * 2 <= TwoStep::default().max_work() && 400 * 36 > TwoStep::default().max_work());
 }
 
 #[test]
