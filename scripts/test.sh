@@ -9,6 +9,15 @@ cd "$(dirname "$0")/.."
 need_apt=()
 # (radio/flight issues add their peers here, e.g. gr-osmosdr for the rtl_tcp client test.)
 need_apt+=(nec2c)  # antenna: runs the NEC-2 decks `foxhunt moxon --nec` writes
+# radio: GNU Radio's osmosdr rtl_tcp source, the real client for `rtltcp-serve` (tests/radio_gnuradio.rs);
+# about 180 packages, 2.5 min to install on a fresh machine.
+need_apt+=(gr-osmosdr gnuradio)
+# Install only what is missing, so a second run (or a machine that has them) skips apt entirely.
+missing_apt=()
+for pkg in "${need_apt[@]}"; do
+  dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing_apt+=("$pkg")
+done
+need_apt=("${missing_apt[@]+"${missing_apt[@]}"}")
 if [ "${#need_apt[@]}" -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then
     apt-get update -qq

@@ -17,6 +17,7 @@ pub mod window;
 pub use pair::{ChannelStrength, PairAnalyzer, PairConfig, PairStrength, PulseGating};
 pub use pulse::{PulseConfig, PulseDetection, detect_pulses};
 pub use strength::{BandBins, BandSpec, Peak, median_in_place, power_db};
+pub use waterfall::waterfall_row;
 pub use welch::{Welch, WelchConfig, bin_offset_hz};
 pub use window::Window;
 

@@ -29,7 +29,8 @@ impl Default for CaptureConfig {
 pub enum CaptureEvent {
     /// A time-aligned window: `front[i]` and `rear[i]` are sample `start + i` of each stream.
     Window { t_s: f64, front: Vec<Complex32>, rear: Vec<Complex32> },
-    /// A channel has been silent for `silent_s`; repeated every `window_s` while it stays silent.
+    /// A live channel (dongle, rtl_tcp) has been silent for `silent_s`; repeated every `window_s` while
+    /// it stays silent.
     /// When it resumes, buffered samples of both channels are dropped to realign.
     Stalled { t_s: f64, channel: Channel, silent_s: f64 },
     /// A channel ended (`Ok(0)`) or failed; the capture is over.
@@ -37,20 +38,28 @@ pub enum CaptureEvent {
 }
 
 enum Message {
-    Samples(Channel, Vec<Complex32>),
-    End(Channel, Option<SdrError>),
+    Samples(Vec<Complex32>),
+    End(Option<SdrError>),
 }
 
 /// Reads two sources concurrently and yields aligned windows (an iterator of [`CaptureEvent`]).
+///
+/// Each channel has its own bounded queue and the capture only pulls from the channel that is behind,
+/// so a recording or simulation that reads faster than the other channel is held back rather than
+/// buffered without bound.
 pub struct DualCapture {
     config: CaptureConfig,
     window_len: usize,
     sample_rate_hz: f64,
-    rx: Receiver<Message>,
+    queues: [Receiver<Message>; 2],
     buffers: [Vec<Complex32>; 2],
-    last_seen: [Instant; 2],
+    /// When the channel being waited for last delivered (or when waiting began).
+    waiting_since: Instant,
     stalled: [bool; 2],
-    last_stall_report: [Option<Instant>; 2],
+    /// Only hardware-paced channels can stall; a recording or simulation that is slow to produce a
+    /// window is not a dead dongle.
+    live: [bool; 2],
+    last_stall_report: Option<Instant>,
     samples_taken: u64,
     finished: bool,
 }
@@ -74,29 +83,35 @@ impl DualCapture {
             return Err(SdrError::out_of_range("window_s", "a positive duration", config.window_s));
         }
         let window_len = (config.window_s * rate).round() as usize;
-        // Bounded: a healthy channel cannot run more than a few windows ahead of a stalled one.
-        let depth = (4 * window_len / config.chunk.max(1)).max(8);
-        let (tx, rx) = sync_channel(depth);
+        let live = [front.is_live(), rear.is_live()];
+        let depth = (2 * window_len / config.chunk.max(1)).max(4);
         let poll = config.stall_timeout.min(Duration::from_millis(250));
+        let mut queues = Vec::new();
         // Readers are detached: each stops at its next send once the capture is dropped, and a reader
         // stuck in a dead device's read must not block the caller.
         for (channel, source) in [(Channel::Front, front), (Channel::Rear, rear)] {
-            let tx = tx.clone();
+            let (tx, rx) = sync_channel(depth);
+            queues.push(rx);
             std::thread::Builder::new()
                 .name(format!("capture-{channel}"))
-                .spawn(move || read_loop(channel, source, tx, config.chunk, poll))
+                .spawn(move || read_loop(source, tx, config.chunk, poll))
                 .map_err(|source| SdrError::Io { context: "starting a capture thread".into(), source })?;
         }
-        let now = Instant::now();
+        let [front_queue, rear_queue]: [Receiver<Message>; 2] =
+            queues.try_into().map_err(|_| SdrError::Io {
+                context: "starting the capture".into(),
+                source: std::io::Error::other("reader queues"),
+            })?;
         Ok(Self {
             config,
             window_len,
             sample_rate_hz: rate,
-            rx,
+            queues: [front_queue, rear_queue],
             buffers: [Vec::new(), Vec::new()],
-            last_seen: [now; 2],
+            waiting_since: Instant::now(),
             stalled: [false; 2],
-            last_stall_report: [None; 2],
+            live,
+            last_stall_report: None,
             samples_taken: 0,
             finished: false,
         })
@@ -111,41 +126,30 @@ impl DualCapture {
     }
 }
 
-fn read_loop(
-    channel: Channel,
-    mut source: Box<dyn IqSource>,
-    tx: SyncSender<Message>,
-    chunk: usize,
-    poll: Duration,
-) {
+fn read_loop(mut source: Box<dyn IqSource>, tx: SyncSender<Message>, chunk: usize, poll: Duration) {
     loop {
         let mut buf = vec![Complex32::default(); chunk];
         match source.read(&mut buf, poll) {
             Ok(0) => {
-                let _ = tx.send(Message::End(channel, None));
+                let _ = tx.send(Message::End(None));
                 return;
             }
             Ok(n) => {
                 buf.truncate(n);
-                if tx.send(Message::Samples(channel, buf)).is_err() {
+                if tx.send(Message::Samples(buf)).is_err() {
                     return; // capture dropped
                 }
             }
             Err(SdrError::Timeout) => continue,
             Err(e) => {
-                let _ = tx.send(Message::End(channel, Some(e)));
+                let _ = tx.send(Message::End(Some(e)));
                 return;
             }
         }
     }
 }
 
-fn index(channel: Channel) -> usize {
-    match channel {
-        Channel::Front => 0,
-        Channel::Rear => 1,
-    }
-}
+const CHANNELS: [Channel; 2] = [Channel::Front, Channel::Rear];
 
 impl Iterator for DualCapture {
     type Item = CaptureEvent;
@@ -164,50 +168,48 @@ impl Iterator for DualCapture {
                 self.samples_taken += self.window_len as u64;
                 return Some(CaptureEvent::Window { t_s, front, rear });
             }
+            // Wait on the channel that is behind.
+            let c = if self.buffers[0].len() <= self.buffers[1].len() { 0 } else { 1 };
             let now = Instant::now();
-            for channel in [Channel::Front, Channel::Rear] {
-                let c = index(channel);
-                let silent = now.duration_since(self.last_seen[c]);
-                let due = self.last_stall_report[c]
-                    .is_none_or(|last| now.duration_since(last).as_secs_f64() >= self.config.window_s);
-                if silent >= self.config.stall_timeout && due {
-                    self.stalled[c] = true;
-                    self.last_stall_report[c] = Some(now);
-                    return Some(CaptureEvent::Stalled {
-                        t_s: self.t_s(),
-                        channel,
-                        silent_s: silent.as_secs_f64(),
-                    });
-                }
+            let silent = now.duration_since(self.waiting_since);
+            let due = self
+                .last_stall_report
+                .is_none_or(|last| now.duration_since(last).as_secs_f64() >= self.config.window_s);
+            if self.live[c] && silent >= self.config.stall_timeout && due {
+                self.stalled[c] = true;
+                self.last_stall_report = Some(now);
+                return Some(CaptureEvent::Stalled {
+                    t_s: self.t_s(),
+                    channel: CHANNELS[c],
+                    silent_s: silent.as_secs_f64(),
+                });
             }
-            match self.rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(Message::Samples(channel, samples)) => {
-                    let c = index(channel);
-                    self.last_seen[c] = Instant::now();
+            match self.queues[c].recv_timeout(Duration::from_millis(50)) {
+                Ok(Message::Samples(samples)) => {
+                    self.waiting_since = Instant::now();
                     if self.stalled[c] {
-                        // The streams lost their common sample clock: start both afresh.
+                        // The streams lost their common sample clock: drop what the other channel
+                        // buffered meanwhile and start both afresh.
                         self.stalled[c] = false;
-                        self.last_stall_report[c] = None;
-                        self.samples_taken += self.buffers[1 - c].len().max(self.buffers[c].len()) as u64;
+                        self.last_stall_report = None;
+                        let other = &self.queues[1 - c];
+                        let mut dropped = self.buffers[1 - c].len();
+                        while let Ok(Message::Samples(old)) = other.try_recv() {
+                            dropped += old.len();
+                        }
+                        self.samples_taken += dropped as u64;
                         self.buffers.iter_mut().for_each(Vec::clear);
-                        continue;
                     }
                     self.buffers[c].extend_from_slice(&samples);
-                    if self.buffers[c].len() > 8 * self.window_len {
-                        // The other channel is far behind without having stalled (a dongle dropping
-                        // samples): alignment is lost, so realign as after a stall.
-                        self.samples_taken += self.buffers[c].len() as u64;
-                        self.buffers.iter_mut().for_each(Vec::clear);
-                    }
                 }
-                Ok(Message::End(channel, error)) => {
+                Ok(Message::End(error)) => {
                     self.finished = true;
-                    return Some(CaptureEvent::Ended { t_s: self.t_s(), channel, error });
+                    return Some(CaptureEvent::Ended { t_s: self.t_s(), channel: CHANNELS[c], error });
                 }
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => {
                     self.finished = true;
-                    return None;
+                    return Some(CaptureEvent::Ended { t_s: self.t_s(), channel: CHANNELS[c], error: None });
                 }
             }
         }

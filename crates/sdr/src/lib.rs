@@ -21,6 +21,8 @@ pub mod source;
 
 pub use address::open;
 pub use capture::{CaptureConfig, CaptureEvent, DualCapture};
+/// The sample type of every source, re-exported so users need not depend on num-complex themselves.
+pub use num_complex::Complex32;
 pub use observer::{NoObservation, Observation, Observer, ObserverConfig};
 pub use source::{Channel, IqSource, SdrError};
 

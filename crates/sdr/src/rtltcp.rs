@@ -326,14 +326,16 @@ impl RtlTcpServer {
             return Ok(ServeEnd::ClientLeft);
         }
         let (tx, commands) = mpsc::channel();
+        let (closed_tx, client_closed) = mpsc::channel::<()>();
         let mut command_stream = stream.try_clone().map_err(io("cloning the socket"))?;
         std::thread::spawn(move || {
             let mut bytes = [0u8; 5];
             while command_stream.read_exact(&mut bytes).is_ok() {
                 if tx.send(Command::parse(&bytes)).is_err() {
-                    return;
+                    break;
                 }
             }
+            let _ = closed_tx.send(());
         });
         let mut samples = vec![Complex32::default(); 16_384];
         let mut bytes = Vec::with_capacity(samples.len() * 2);
@@ -352,7 +354,10 @@ impl RtlTcpServer {
             }
             let n = match self.source.read(&mut samples, Duration::from_millis(200)) {
                 Ok(0) => {
-                    let _ = stream.shutdown(std::net::Shutdown::Both);
+                    // Close our half only, so commands the client is still sending do not hit a reset
+                    // socket, and give the client a moment to read the end and hang up.
+                    let _ = stream.shutdown(std::net::Shutdown::Write);
+                    let _ = client_closed.recv_timeout(Duration::from_secs(5));
                     return Ok(ServeEnd::SourceEnded);
                 }
                 Ok(n) => n,

@@ -308,7 +308,10 @@ impl SimSource {
         };
         let sample_rate_hz = rate_hz(&mut address, 2.4e6)?;
         let tx_freq_hz = freq_mhz_to_hz(&mut address, "tx_mhz")?.unwrap_or(432.7e6);
-        let center_freq_hz = freq_mhz_to_hz(&mut address, "freq_mhz")?.unwrap_or(tx_freq_hz + 250e3);
+        // By default tuned 250 kHz above the transmitter (a quarter of the rate for slow rates), like
+        // `observe --freq-mhz`, so the carrier sits clear of the DC spike.
+        let center_freq_hz = freq_mhz_to_hz(&mut address, "freq_mhz")?
+            .unwrap_or(tx_freq_hz + (sample_rate_hz / 4.0).min(250e3));
         let heading_deg = address.take_f64("heading_deg")?.unwrap_or(0.0);
         let pose = Pose {
             north_m: address.take_f64("north_m")?.unwrap_or(0.0),

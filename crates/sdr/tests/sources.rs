@@ -1,0 +1,223 @@
+//! Files, rtl_tcp client against our server (port 0), and the dual capture's stall detection.
+
+use std::io::Write;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use foxhunt_sdr::format::{SampleFormat, encode_cu8};
+use foxhunt_sdr::rtltcp::{Command, RtlTcpServer, RtlTcpSource, ServeEnd, TunerSettings};
+use foxhunt_sdr::{CaptureConfig, CaptureEvent, Channel, DualCapture, IqSource, SdrError, open};
+use num_complex::Complex32;
+
+fn read_all(source: &mut dyn IqSource) -> Vec<Complex32> {
+    let mut out = Vec::new();
+    let mut buf = vec![Complex32::default(); 1000];
+    loop {
+        match source.read(&mut buf, Duration::from_secs(5)) {
+            Ok(0) => return out,
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(e) => panic!("read failed: {e}"),
+        }
+    }
+}
+
+#[test]
+fn raw_files_decode_and_truncated_files_name_the_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("capture.cs16");
+    let samples: Vec<i16> = (0..200).map(|i| (i * 100) as i16).collect();
+    let bytes: Vec<u8> = samples.iter().flat_map(|s| s.to_le_bytes()).collect();
+    std::fs::write(&path, &bytes).unwrap();
+    let mut source = open(&format!("file:{}?rate_hz=1e6&freq_mhz=433", path.display())).unwrap();
+    assert_eq!((source.sample_rate_hz(), source.center_freq_hz()), (1e6, 433e6));
+    let got = read_all(&mut source);
+    assert_eq!(got.len(), 100);
+    assert_eq!(got[3], Complex32::new(600.0 / 32768.0, 700.0 / 32768.0));
+
+    // Three stray bytes after 100 whole cs16 samples: the error names the file and byte 400.
+    let mut file = std::fs::OpenOptions::new().append(true).open(&path).unwrap();
+    file.write_all(&[1, 2, 3]).unwrap();
+    let err = open(&format!("file:{}", path.display())).err().expect("truncated file opened");
+    let message = err.to_string();
+    assert!(message.contains("capture.cs16") && message.contains("byte offset 400"), "{message}");
+    assert!(matches!(err, SdrError::BadFile { offset: 400, .. }));
+
+    let unknown = dir.path().join("capture.bin");
+    std::fs::write(&unknown, [0u8; 8]).unwrap();
+    assert!(open(&format!("file:{}", unknown.display())).err().unwrap().to_string().contains("extension"));
+    let forced = open(&format!("file:{}?format=cf32", unknown.display())).unwrap();
+    assert_eq!(forced.sample_rate_hz(), 2.4e6);
+    assert!(open("file:/nonexistent/x.cu8").err().unwrap().to_string().contains("/nonexistent/x.cu8"));
+}
+
+#[test]
+fn sigmf_takes_rate_frequency_and_type_from_the_meta_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("hunt");
+    let data: Vec<u8> = [0.5f32, -0.25, 0.125, 1.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    foxhunt_sdr::file::write_sigmf(&base, SampleFormat::Cf32, 1.2e6, 217.335e6, &data).unwrap();
+    let mut source = open(&format!("file:{}", base.with_extension("sigmf-meta").display())).unwrap();
+    assert_eq!((source.sample_rate_hz(), source.center_freq_hz()), (1.2e6, 217.335e6));
+    assert_eq!(read_all(&mut source), vec![Complex32::new(0.5, -0.25), Complex32::new(0.125, 1.0)]);
+    assert!(source.set_center_freq_hz(1e8).is_err(), "a recording cannot retune");
+
+    // Meta data that does not fit the data file.
+    std::fs::write(base.with_extension("sigmf-data"), &data[..12]).unwrap();
+    let message =
+        open(&format!("file:{}", base.with_extension("sigmf-data").display())).err().unwrap().to_string();
+    assert!(message.contains("hunt.sigmf-data") && message.contains("byte offset 8"), "{message}");
+    std::fs::write(base.with_extension("sigmf-meta"), r#"{"global":{"core:datatype":"cf32_le"}}"#).unwrap();
+    let message =
+        open(&format!("file:{}", base.with_extension("sigmf-meta").display())).err().unwrap().to_string();
+    assert!(message.contains("hunt.sigmf-meta") && message.contains("core:sample_rate"), "{message}");
+    let overridden = format!("file:{}?rate_hz=1", base.with_extension("sigmf-meta").display());
+    assert!(open(&overridden).err().unwrap().to_string().contains("SigMF meta"));
+}
+
+/// A source that records the retuning it is asked for, for checking the server applies commands.
+struct Recorder {
+    inner: Box<dyn IqSource>,
+    tuned: Arc<Mutex<Vec<f64>>>,
+}
+
+impl IqSource for Recorder {
+    fn read(&mut self, buf: &mut [Complex32], timeout: Duration) -> Result<usize, SdrError> {
+        self.inner.read(buf, timeout)
+    }
+    fn sample_rate_hz(&self) -> f64 {
+        self.inner.sample_rate_hz()
+    }
+    fn center_freq_hz(&self) -> f64 {
+        self.inner.center_freq_hz()
+    }
+    fn set_center_freq_hz(&mut self, freq_hz: f64) -> Result<(), SdrError> {
+        self.tuned.lock().unwrap().push(freq_hz);
+        self.inner.set_center_freq_hz(freq_hz)
+    }
+    fn is_live(&self) -> bool {
+        false
+    }
+    fn describe(&self) -> String {
+        "recorder".into()
+    }
+}
+
+#[test]
+fn rtltcp_client_reads_exactly_what_the_server_serves() {
+    let address = "sim:front?rate_hz=250e3&snr_db=30&duration_s=0.2&seed=9";
+    let expected = read_all(&mut open(address).unwrap());
+    let tuned = Arc::new(Mutex::new(Vec::new()));
+    let recorder = Recorder { inner: open(address).unwrap(), tuned: tuned.clone() };
+    let mut server = RtlTcpServer::bind("127.0.0.1:0", Box::new(recorder)).unwrap().without_throttle();
+    let port = server.local_addr().unwrap().port();
+    let serving = std::thread::spawn(move || server.serve_one());
+
+    let settings = TunerSettings {
+        center_freq_hz: 432.7625e6,
+        sample_rate_hz: 250e3,
+        gain_db: Some(20.0),
+        ppm: 0,
+        bias_tee: false,
+    };
+    let mut client = RtlTcpSource::connect(&format!("127.0.0.1:{port}"), settings).unwrap();
+    assert_eq!(client.greeting().tuner_type, foxhunt_sdr::rtltcp::TUNER_R820T);
+    let got = read_all(&mut client);
+    drop(client);
+    assert_eq!(serving.join().unwrap().unwrap(), ServeEnd::SourceEnded);
+
+    // The stream is the sim's samples quantised to u8, byte for byte.
+    let (mut want_bytes, mut got_bytes) = (Vec::new(), Vec::new());
+    encode_cu8(&expected, &mut want_bytes);
+    encode_cu8(&got, &mut got_bytes);
+    assert_eq!(got.len(), expected.len());
+    assert!(want_bytes == got_bytes, "rtl_tcp stream differs from the source");
+    assert!(tuned.lock().unwrap().contains(&432.7625e6), "server applied the client's SetFrequency");
+}
+
+#[test]
+fn rtltcp_client_rejects_a_peer_that_is_not_rtl_tcp() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let peer = std::thread::spawn(move || {
+        let (mut stream, _) = listener.accept().unwrap();
+        stream.write_all(b"SSH-2.0-OpenSSH\r\n").unwrap();
+    });
+    let err = open(&format!("rtltcp:127.0.0.1:{port}")).err().expect("connected to a non-rtl_tcp peer");
+    assert!(err.to_string().contains("RTL0"), "{err}");
+    peer.join().unwrap();
+    // A peer that is gone.
+    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    assert!(open(&format!("rtltcp:127.0.0.1:{closed}")).is_err());
+    assert!(Command::SetFrequency(1).encode()[0] == 1);
+}
+
+/// Delivers `good` samples, then nothing (reads time out), like an unplugged dongle.
+struct Stalls {
+    inner: Box<dyn IqSource>,
+    left: usize,
+}
+
+impl IqSource for Stalls {
+    fn read(&mut self, buf: &mut [Complex32], timeout: Duration) -> Result<usize, SdrError> {
+        if self.left == 0 {
+            // Blocking for the timeout is what a silent device does; the capture must not depend on it.
+            std::thread::sleep(timeout);
+            return Err(SdrError::Timeout);
+        }
+        let n = buf.len().min(self.left);
+        let got = self.inner.read(&mut buf[..n], timeout)?;
+        self.left -= got;
+        Ok(got)
+    }
+    fn sample_rate_hz(&self) -> f64 {
+        self.inner.sample_rate_hz()
+    }
+    fn center_freq_hz(&self) -> f64 {
+        self.inner.center_freq_hz()
+    }
+    fn is_live(&self) -> bool {
+        true
+    }
+    fn describe(&self) -> String {
+        "stalls".into()
+    }
+}
+
+#[test]
+fn dual_capture_aligns_windows_and_reports_a_stalled_channel() {
+    let front = open("sim:front?rate_hz=100e3").unwrap();
+    let rear = Box::new(Stalls { inner: open("sim:rear?rate_hz=100e3").unwrap(), left: 250_000 });
+    let config = CaptureConfig { window_s: 1.0, stall_timeout: Duration::from_millis(300), chunk: 4096 };
+    let mut capture = DualCapture::start(front, rear, config).unwrap();
+    for k in 0..2 {
+        match capture.next() {
+            Some(CaptureEvent::Window { t_s, front, rear }) => {
+                assert_eq!(t_s, k as f64);
+                assert_eq!((front.len(), rear.len()), (100_000, 100_000));
+            }
+            other => panic!("window {k}: {other:?}"),
+        }
+    }
+    match capture.next() {
+        Some(CaptureEvent::Stalled { channel, silent_s, t_s }) => {
+            assert_eq!(channel, Channel::Rear);
+            assert!(silent_s >= 0.3, "{silent_s}");
+            assert_eq!(t_s, 2.0);
+        }
+        other => panic!("expected a stall, got {other:?}"),
+    }
+}
+
+#[test]
+fn dual_capture_ends_with_the_channel_that_ended() {
+    let front = open("sim:front?rate_hz=50e3&duration_s=10").unwrap();
+    let rear = open("sim:rear?rate_hz=50e3&duration_s=1.5").unwrap();
+    let config = CaptureConfig { window_s: 0.5, ..CaptureConfig::default() };
+    let events: Vec<CaptureEvent> = DualCapture::start(front, rear, config).unwrap().collect();
+    let windows = events.iter().filter(|e| matches!(e, CaptureEvent::Window { .. })).count();
+    assert_eq!(windows, 3);
+    assert!(matches!(events.last(), Some(CaptureEvent::Ended { channel: Channel::Rear, error: None, .. })));
+    let mismatched =
+        DualCapture::start(open("sim:front").unwrap(), open("sim:rear?rate_hz=1e6").unwrap(), config);
+    assert!(mismatched.is_err());
+}
