@@ -229,25 +229,26 @@ impl IqSource for RtlTcpSource {
             .map_err(|source| SdrError::Io { context: context(), source })?;
         self.bytes.clear();
         self.bytes.extend(self.pending.take());
-        let have = self.bytes.len();
+        let mut have = self.bytes.len();
         self.bytes.resize(buf.len() * 2, 0);
-        let got = match self.stream.read(&mut self.bytes[have..]) {
-            Ok(0) => return Ok(0),
-            Ok(n) => n,
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                self.pending = self.bytes.first().copied().filter(|_| have == 1);
-                return Err(SdrError::Timeout);
+        // A lone byte is half a sample: keep reading until a whole pair is here.
+        while have < 2 {
+            match self.stream.read(&mut self.bytes[have..]) {
+                // Peer closed; a dangling half sample is dropped with the stream.
+                Ok(0) => return Ok(0),
+                Ok(n) => have += n,
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                    self.pending = (have == 1).then_some(self.bytes[0]);
+                    return Err(SdrError::Timeout);
+                }
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(source) => return Err(SdrError::Io { context: context(), source }),
             }
-            Err(source) => return Err(SdrError::Io { context: context(), source }),
-        };
-        let total = have + got;
-        if total % 2 == 1 {
-            self.pending = Some(self.bytes[total - 1]);
         }
-        if total < 2 {
-            return Err(SdrError::Timeout);
+        if have % 2 == 1 {
+            self.pending = Some(self.bytes[have - 1]);
         }
-        Ok(SampleFormat::Cu8.decode(&self.bytes[..total - total % 2], buf))
+        Ok(SampleFormat::Cu8.decode(&self.bytes[..have - have % 2], buf))
     }
     fn sample_rate_hz(&self) -> f64 {
         self.settings.sample_rate_hz
@@ -358,6 +359,10 @@ impl RtlTcpServer {
                     // socket, and give the client a moment to read the end and hang up.
                     let _ = stream.shutdown(std::net::Shutdown::Write);
                     let _ = client_closed.recv_timeout(Duration::from_secs(5));
+                    // Apply what arrived meanwhile, so every command the client sent is handled.
+                    while let Ok(command) = commands.try_recv() {
+                        self.apply(command);
+                    }
                     return Ok(ServeEnd::SourceEnded);
                 }
                 Ok(n) => n,

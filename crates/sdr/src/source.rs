@@ -8,8 +8,9 @@ use num_complex::Complex32;
 /// A stream of complex baseband samples, scaled so full scale is magnitude 1.
 pub trait IqSource: Send {
     /// Fills the front of `buf` and returns how many samples were written. Blocks at most about
-    /// `timeout`; returns `Err(SdrError::Timeout)` if no sample came in that time. `Ok(0)` means the
-    /// stream has ended (end of a recording, peer closed) and no more samples will come.
+    /// `timeout`; returns `Err(SdrError::Timeout)` if no sample came in that time. `Ok(0)` for a
+    /// non-empty `buf` means the stream has ended (end of a recording, peer closed) and no more samples
+    /// will come.
     fn read(&mut self, buf: &mut [Complex32], timeout: Duration) -> Result<usize, SdrError>;
 
     fn sample_rate_hz(&self) -> f64;

@@ -26,8 +26,22 @@ fn observer_config() -> ObserverConfig {
 /// A scenario with the transmitter `bearing_deg` off the nose, 100 m away, the louder antenna at
 /// `snr_db`.
 fn scenario(bearing_deg: f64, snr_db: f64, emission: Emission, seed: u64) -> Arc<Scenario> {
-    let front = GainPattern::cardioid(0.0);
-    let rear = GainPattern::cardioid(180.0);
+    scenario_with(
+        bearing_deg,
+        snr_db,
+        emission,
+        seed,
+        (GainPattern::cardioid(0.0), GainPattern::cardioid(180.0)),
+    )
+}
+
+fn scenario_with(
+    bearing_deg: f64,
+    snr_db: f64,
+    emission: Emission,
+    seed: u64,
+    (front, rear): (GainPattern, GainPattern),
+) -> Arc<Scenario> {
     let louder_db = front.gain_db(bearing_deg).max(rear.gain_db(bearing_deg));
     let b = bearing_deg.to_radians();
     Arc::new(Scenario {
@@ -54,6 +68,15 @@ fn window(source: &mut SimSource, n: usize) -> Vec<Complex32> {
 
 /// Runs one 1 s window per trial, bearings spread evenly over both cones; returns (right, observed, trials).
 fn run(trials_per_cone: usize, snr_db: f64, emission: Emission) -> (usize, usize, usize) {
+    run_with(trials_per_cone, snr_db, emission, || (GainPattern::cardioid(0.0), GainPattern::cardioid(180.0)))
+}
+
+fn run_with(
+    trials_per_cone: usize,
+    snr_db: f64,
+    emission: Emission,
+    patterns: impl Fn() -> (GainPattern, GainPattern),
+) -> (usize, usize, usize) {
     let still: Arc<dyn PoseSource> = Arc::new(|_t: f64| Pose::default());
     let mut observer = Observer::new(observer_config(), RATE_HZ).unwrap();
     let (mut right, mut observed, mut trials) = (0, 0, 0);
@@ -61,7 +84,8 @@ fn run(trials_per_cone: usize, snr_db: f64, emission: Emission) -> (usize, usize
         let offset_deg = -59.0 + 118.0 * k as f64 / (trials_per_cone - 1).max(1) as f64;
         for (cone_deg, expected_z) in [(0.0, true), (180.0, false)] {
             let bearing = cone_deg + offset_deg;
-            let s = scenario(bearing, snr_db, emission, 1000 + 2 * k as u64 + expected_z as u64);
+            let s =
+                scenario_with(bearing, snr_db, emission, 1000 + 2 * k as u64 + expected_z as u64, patterns());
             let (mut front, mut rear) = s.pair(still.clone(), RATE_HZ, CENTER_HZ, 0.0);
             let n = RATE_HZ as usize;
             let (f, r) = (window(&mut front, n), window(&mut rear, n));
@@ -115,4 +139,26 @@ fn a_dongle_gain_offset_is_removed_by_the_calibrated_offset() {
     assert_eq!(raw.observe(0.0, &f, &r).unwrap().z, Some(false));
     let calibrated = ObserverConfig { rear_offset_db: -12.0, ..observer_config() };
     assert_eq!(Observer::new(calibrated, RATE_HZ).unwrap().observe(0.0, &f, &r).unwrap().z, Some(true));
+}
+
+#[test]
+fn bursty_phone_power_changes_hit_both_channels_alike() {
+    // A new level every 10 ms, up to 20 dB down: both channels are analysed on the same frames, so the
+    // comparison holds although the power moves much faster than the window.
+    let bursty = Emission::Bursty { block_s: 0.01, depth_db: 20.0 };
+    let (right, observed, trials) = run(25, 15.0, bursty);
+    eprintln!("bursty 15 dB: {right}/{trials} right, {observed} observed");
+    assert!(right as f64 >= 0.98 * trials as f64, "{right}/{trials} right ({observed} observed)");
+}
+
+#[test]
+fn the_papers_measured_patterns_give_mostly_right_z_inside_the_cones() {
+    // The UV-5R rotation data, each antenna normalised to its own peak. Unlike the cardioid it has
+    // lobes and a near-tie at the cone edge (237°), the kind of antenna error the paper's μ stands for.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../antenna/data/paper/rotation_uv5r_432MHz.csv");
+    let patterns =
+        || GainPattern::from_rotation_csv(std::path::Path::new(path)).expect("paper rotation data");
+    let (right, observed, trials) = run_with(30, 10.0, Emission::Continuous, patterns);
+    eprintln!("paper pattern 10 dB: {right}/{trials} right, {observed} observed");
+    assert!(right as f64 >= 0.9 * trials as f64, "{right}/{trials} right ({observed} observed)");
 }

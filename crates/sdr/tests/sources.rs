@@ -221,3 +221,72 @@ fn dual_capture_ends_with_the_channel_that_ended() {
         DualCapture::start(open("sim:front").unwrap(), open("sim:rear?rate_hz=1e6").unwrap(), config);
     assert!(mismatched.is_err());
 }
+
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+        /// A peer sending a valid greeting, then arbitrary bytes in arbitrary pieces: the client decodes
+        /// exactly the whole u8 pairs, whatever the split, and never panics.
+        #[test]
+        fn rtltcp_stream_decodes_the_same_however_it_is_split(
+            bytes in proptest::collection::vec(any::<u8>(), 0..3000),
+            cuts in proptest::collection::vec(1usize..700, 1..12),
+        ) {
+            let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+            let port = listener.local_addr().unwrap().port();
+            let payload = bytes.clone();
+            let peer = std::thread::spawn(move || {
+                let (mut stream, _) = listener.accept().unwrap();
+                stream.set_nodelay(true).unwrap();
+                stream.write_all(b"RTL0\0\0\0\x05\0\0\0\x1d").unwrap();
+                let mut rest = &payload[..];
+                for cut in cuts.iter().cycle() {
+                    if rest.is_empty() {
+                        break;
+                    }
+                    let (piece, tail) = rest.split_at((*cut).min(rest.len()));
+                    stream.write_all(piece).unwrap();
+                    rest = tail;
+                }
+                // Half-close and drain the client's commands until it hangs up: closing with unread
+                // commands would reset the connection (as a real rtl_tcp never does mid-stream).
+                stream.shutdown(std::net::Shutdown::Write).unwrap();
+                let _ = std::io::copy(&mut stream, &mut std::io::sink());
+            });
+            let mut client = open(&format!("rtltcp:127.0.0.1:{port}")).unwrap();
+            let got = read_all(&mut client);
+            drop(client);
+            peer.join().unwrap();
+            let mut want = vec![Complex32::default(); bytes.len() / 2];
+            SampleFormat::Cu8.decode(&bytes, &mut want);
+            prop_assert_eq!(got, want);
+        }
+
+        /// Any bytes under any raw format's name: either an error naming the byte offset where the last
+        /// partial sample starts, or exactly the whole samples.
+        #[test]
+        fn raw_files_of_any_length_open_or_name_the_offset(
+            bytes in proptest::collection::vec(any::<u8>(), 0..200),
+            ext in prop::sample::select(vec!["cu8", "cs8", "cs16", "cf32"]),
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join(format!("x.{ext}"));
+            std::fs::write(&path, &bytes).unwrap();
+            let size = SampleFormat::from_name(ext).unwrap().sample_bytes();
+            match open(&format!("file:{}", path.display())) {
+                Ok(mut source) => {
+                    prop_assert_eq!(bytes.len() % size, 0);
+                    prop_assert_eq!(read_all(&mut source).len(), bytes.len() / size);
+                }
+                Err(SdrError::BadFile { offset, .. }) => {
+                    prop_assert_eq!(offset as usize, bytes.len() / size * size);
+                }
+                Err(other) => prop_assert!(false, "unexpected error {other}"),
+            }
+        }
+    }
+}
