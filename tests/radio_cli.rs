@@ -147,3 +147,31 @@ fn observe_over_rtl_tcp_from_two_servers() {
     front_server.wait().unwrap();
     rear_server.wait().unwrap();
 }
+
+#[test]
+fn observe_reports_a_dead_rtl_tcp_peer_and_fails() {
+    // The servers' source ends after 0.6 s, so the peers hang up during the second 0.5 s window.
+    let scenario = format!("{FAST}&bearing_deg=10&snr_db=15&duration_s=0.6");
+    let (mut front_server, front_addr) = serve(&format!("sim:front?{scenario}"));
+    let (mut rear_server, rear_addr) = serve(&format!("sim:rear?{scenario}"));
+    let tuning = "?rate_hz=240e3&freq_mhz=432.76";
+    let output = foxhunt()
+        .args(["observe", "--fft-size", "128", "--window-s", "0.5", "--max-windows", "5"])
+        .args([
+            "--front",
+            &format!("rtltcp:{front_addr}{tuning}"),
+            "--rear",
+            &format!("rtltcp:{rear_addr}{tuning}"),
+        ])
+        .output()
+        .unwrap();
+    assert!(!output.status.success(), "a dead peer must fail observe");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("stream ended") && !stderr.contains("panicked"), "{stderr}");
+    let text = String::from_utf8(output.stdout).unwrap();
+    let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    assert!(last["z"].is_null() && last["reason"].as_str().unwrap().contains("channel failed"), "{last}");
+    assert_eq!(text.lines().next().map(|l| l.contains("\"z\":1")), Some(true), "{text}");
+    front_server.wait().unwrap();
+    rear_server.wait().unwrap();
+}

@@ -33,7 +33,8 @@ pub enum CaptureEvent {
     /// it stays silent.
     /// When it resumes, buffered samples of both channels are dropped to realign.
     Stalled { t_s: f64, channel: Channel, silent_s: f64 },
-    /// A channel ended (`Ok(0)`) or failed; the capture is over.
+    /// A channel ended or failed; the capture is over. `error` is `None` only for a recording or
+    /// simulation reaching its end; a live stream that ends reports `SdrError::StreamEnded`.
     Ended { t_s: f64, channel: Channel, error: Option<SdrError> },
 }
 
@@ -59,6 +60,7 @@ pub struct DualCapture {
     /// Only hardware-paced channels can stall; a recording or simulation that is slow to produce a
     /// window is not a dead dongle.
     live: [bool; 2],
+    describe: [String; 2],
     last_stall_report: Option<Instant>,
     samples_taken: u64,
     finished: bool,
@@ -84,6 +86,7 @@ impl DualCapture {
         }
         let window_len = (config.window_s * rate).round() as usize;
         let live = [front.is_live(), rear.is_live()];
+        let describe = [front.describe(), rear.describe()];
         let depth = (2 * window_len / config.chunk.max(1)).max(4);
         let poll = config.stall_timeout.min(Duration::from_millis(250));
         let mut queues = Vec::new();
@@ -111,6 +114,7 @@ impl DualCapture {
             waiting_since: Instant::now(),
             stalled: [false; 2],
             live,
+            describe,
             last_stall_report: None,
             samples_taken: 0,
             finished: false,
@@ -204,6 +208,10 @@ impl Iterator for DualCapture {
                 }
                 Ok(Message::End(error)) => {
                     self.finished = true;
+                    // A recording simply ends; a live stream that ends has lost its dongle or peer.
+                    let error = error.or_else(|| {
+                        self.live[c].then(|| SdrError::StreamEnded { source_kind: self.describe[c].clone() })
+                    });
                     return Some(CaptureEvent::Ended { t_s: self.t_s(), channel: CHANNELS[c], error });
                 }
                 Err(RecvTimeoutError::Timeout) => {}

@@ -51,8 +51,10 @@ impl RtlSdrSource {
 
     pub fn open(selector: Selector, settings: TunerSettings) -> Result<Self, SdrError> {
         let device_error = |reason: String| SdrError::Device { device: selector.to_string(), reason };
-        let found =
-            RtlSdr::list_devices().map_err(|e| device_error(format!("cannot list USB devices: {e}")))?;
+        let found = RtlSdr::list_devices().map_err(|e| SdrError::NoDevice {
+            wanted: selector.to_string(),
+            found: format!("nothing (cannot list USB devices: {e})"),
+        })?;
         let matches = found.iter().any(|d| match &selector {
             Selector::Serial(s) => &d.serial == s,
             Selector::Index(i) => d.index == *i,
@@ -203,7 +205,6 @@ mod tests {
                 assert_eq!(wanted, "serial=NO-SUCH-DONGLE-7f3a");
                 assert!(!found.is_empty());
             }
-            Err(SdrError::Device { reason, .. }) => assert!(reason.contains("USB"), "{reason}"),
             Err(other) => panic!("unexpected error {other}"),
             Ok(_) => panic!("opened a dongle that does not exist"),
         }

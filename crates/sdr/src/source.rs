@@ -91,14 +91,17 @@ pub enum SdrError {
     OutOfRange { name: String, expected: String, value: String },
     #[error("{}: {reason} (at byte offset {offset})", path.display())]
     BadFile { path: PathBuf, offset: u64, reason: String },
-    #[error("{}: {source}", path.display())]
+    // The I/O error is the `source`, not repeated in the message: `{:#}` (anyhow) prints the chain.
+    #[error("{}", path.display())]
     FileIo { path: PathBuf, source: std::io::Error },
     #[error("rtl_tcp peer {peer}: {reason}")]
     Protocol { peer: String, reason: String },
-    #[error("{context}: {source}")]
+    #[error("{context}")]
     Io { context: String, source: std::io::Error },
     #[error("no samples within the timeout")]
     Timeout,
+    #[error("{source_kind}: stream ended (peer closed or device gone)")]
+    StreamEnded { source_kind: String },
     #[error("{source_kind} does not support {what}")]
     Unsupported { source_kind: String, what: &'static str },
     #[error("no RTL-SDR matches {wanted}; found: {found}")]
