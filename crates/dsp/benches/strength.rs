@@ -40,14 +40,19 @@ fn main() {
     criterion.final_summary();
 
     // Real-time factor from a plain timing loop, so the figure is printed however criterion is invoked.
-    let rounds = 10;
-    let start = Instant::now();
-    for _ in 0..rounds {
-        std::hint::black_box(analyzer.analyze(&front, &rear).expect("analyze"));
-    }
-    let per_window_s = start.elapsed().as_secs_f64() / rounds as f64;
+    // The median round, so a burst of other work on a shared machine does not set the figure.
+    let mut rounds_s: Vec<f64> = (0..30)
+        .map(|_| {
+            let start = Instant::now();
+            std::hint::black_box(analyzer.analyze(&front, &rear).expect("analyze"));
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    rounds_s.sort_by(f64::total_cmp);
+    let per_window_s = rounds_s[rounds_s.len() / 2];
     println!(
-        "dual-channel strength, 2 x 2.4 MS/s, 1 s windows: {:.1} ms per window, real-time factor {:.0}x (one core)",
+        "dual-channel strength, 2 x 2.4 MS/s, 1 s windows: median {:.1} ms per window, real-time factor {:.0}x \
+         (one core)",
         per_window_s * 1e3,
         1.0 / per_window_s
     );

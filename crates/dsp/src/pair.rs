@@ -83,6 +83,8 @@ pub struct PairAnalyzer {
     segments_per_frame: usize,
     frame_power: [Vec<f32>; 2],
     frame_segments: Vec<usize>,
+    /// Each channel's PSD over the whole window.
+    whole: [Vec<f32>; 2],
     spectrum: Vec<f32>,
     scratch: Vec<f32>,
 }
@@ -118,6 +120,7 @@ impl PairAnalyzer {
             segments_per_frame,
             frame_power: [Vec::new(), Vec::new()],
             frame_segments: Vec::new(),
+            whole: [Vec::new(), Vec::new()],
             spectrum: vec![0.0; fft_size],
             scratch: Vec::with_capacity(fft_size),
         })
@@ -153,16 +156,20 @@ impl PairAnalyzer {
         for (samples, acc) in [front, rear].into_iter().zip(self.frame_power.iter_mut()) {
             acc.clear();
             acc.resize(frames * n, 0.0);
-            self.welch.for_each_segment(samples, |i, power| {
-                let frame = &mut acc[(i / spf) * n..(i / spf + 1) * n];
-                frame.iter_mut().zip(power).for_each(|(a, p)| *a += p);
-            });
+            self.welch.accumulate_groups(samples, spf, acc)?;
+        }
+        for channel in 0..2 {
+            self.average_frames(channel, None);
+            self.whole[channel].clone_from(&self.spectrum);
         }
 
         let gate = self.pulse_frames(frames, segments)?;
         let mut strengths = [None, None];
         for (channel, strength) in strengths.iter_mut().enumerate() {
-            self.average_frames(channel, gate.as_deref());
+            match gate.as_deref() {
+                Some(mask) => self.average_frames(channel, Some(mask)),
+                None => self.spectrum.clone_from(&self.whole[channel]),
+            }
             let peak = self.band.peak(&self.spectrum);
             let floor = self.band.median(&self.spectrum, &mut self.scratch);
             let peak_db = power_db(peak.power);
@@ -195,8 +202,7 @@ impl PairAnalyzer {
         // Normalise each channel by its whole-window floor so a dongle with more gain does not dominate.
         let mut floors = [0.0f32; 2];
         for (channel, floor) in floors.iter_mut().enumerate() {
-            self.average_frames(channel, None);
-            *floor = self.band.median(&self.spectrum, &mut self.scratch).max(f32::MIN_POSITIVE);
+            *floor = self.band.median(&self.whole[channel], &mut self.scratch).max(f32::MIN_POSITIVE);
         }
         debug_assert_eq!(self.frame_segments.iter().sum::<usize>(), segments);
         // Per frame: the largest bin of the floor-normalised sum of both channels. Summing before taking

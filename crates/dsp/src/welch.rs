@@ -107,9 +107,50 @@ impl Welch {
         samples: &[Complex32],
         mut on_segment: impl FnMut(usize, &[f32]),
     ) -> usize {
+        let mut power = std::mem::take(&mut self.segment_power);
+        let scale = self.power_scale;
+        let total = self.for_each_spectrum(samples, |index, spectrum| {
+            centred_power(spectrum, scale, &mut power, |p, x| *p = x);
+            on_segment(index, &power);
+        });
+        self.segment_power = power;
+        total
+    }
+
+    /// Adds each segment's centred periodogram into `out`, `segments_per_group` consecutive segments per
+    /// `fft_size`-long slot of `out` (the last group may hold fewer). One pass, no intermediate copy: the
+    /// fast path for framing a window. Returns the number of segments.
+    pub fn accumulate_groups(
+        &mut self,
+        samples: &[Complex32],
+        segments_per_group: usize,
+        out: &mut [f32],
+    ) -> Result<usize, DspError> {
+        let n = self.config.fft_size;
+        let groups = self.segment_count(samples.len()).div_ceil(segments_per_group.max(1));
+        if out.len() != groups * n {
+            return Err(DspError::LengthMismatch {
+                name: "group output",
+                expected: groups * n,
+                got: out.len(),
+            });
+        }
+        let scale = self.power_scale;
+        let spg = segments_per_group.max(1);
+        Ok(self.for_each_spectrum(samples, |index, spectrum| {
+            let slot = &mut out[(index / spg) * n..(index / spg + 1) * n];
+            centred_power(spectrum, scale, slot, |p, x| *p += x);
+        }))
+    }
+
+    /// Windows and transforms every segment, handing each raw spectrum (FFT order) to `on_spectrum`.
+    fn for_each_spectrum(
+        &mut self,
+        samples: &[Complex32],
+        mut on_spectrum: impl FnMut(usize, &[Complex32]),
+    ) -> usize {
         let n = self.config.fft_size;
         let total = self.segment_count(samples.len());
-        let half = n / 2;
         let mut done = 0;
         while done < total {
             let in_batch = (total - done).min(BATCH_SEGMENTS);
@@ -121,16 +162,7 @@ impl Welch {
             }
             self.fft.process_with_scratch(&mut self.batch[..in_batch * n], &mut self.scratch);
             for (k, spectrum) in self.batch.chunks_exact(n).take(in_batch).enumerate() {
-                // Centre the spectrum: FFT bins [half, n) are the negative frequencies.
-                let (positive, negative) = spectrum.split_at(half);
-                let (low, high) = self.segment_power.split_at_mut(n - half);
-                for (p, x) in low.iter_mut().zip(negative) {
-                    *p = x.norm_sqr() * self.power_scale;
-                }
-                for (p, x) in high.iter_mut().zip(positive) {
-                    *p = x.norm_sqr() * self.power_scale;
-                }
-                on_segment(done + k, &self.segment_power);
+                on_spectrum(done + k, spectrum);
             }
             done += in_batch;
         }
@@ -156,6 +188,20 @@ impl Welch {
         let inv = 1.0 / count as f32;
         out.iter_mut().for_each(|p| *p *= inv);
         Ok(count)
+    }
+}
+
+/// Writes |X|² * scale of an FFT-order spectrum into `out` in centred order, combining with `op`.
+fn centred_power(spectrum: &[Complex32], scale: f32, out: &mut [f32], op: impl Fn(&mut f32, f32)) {
+    // FFT bins [n/2, n) are the negative frequencies; they go first.
+    let half = spectrum.len() / 2;
+    let (positive, negative) = spectrum.split_at(half);
+    let (low, high) = out.split_at_mut(spectrum.len() - half);
+    for (p, x) in low.iter_mut().zip(negative) {
+        op(p, x.norm_sqr() * scale);
+    }
+    for (p, x) in high.iter_mut().zip(positive) {
+        op(p, x.norm_sqr() * scale);
     }
 }
 
@@ -212,6 +258,22 @@ mod tests {
             Err(DspError::TooFewSamples { needed: 1024, got: 100 })
         ));
         assert!(welch.psd(&[Complex32::default(); 2048], &mut psd[..10]).is_err());
+    }
+
+    #[test]
+    fn grouped_accumulation_matches_per_segment_sums() {
+        let n = 64;
+        let mut welch = Welch::new(WelchConfig { fft_size: n, overlap: 0.0, window: Window::Hann }).unwrap();
+        let samples: Vec<Complex32> =
+            (0..n * 5).map(|i| Complex32::new((i % 7) as f32, (i % 3) as f32)).collect();
+        let mut grouped = vec![0.0; 3 * n];
+        assert_eq!(welch.accumulate_groups(&samples, 2, &mut grouped).unwrap(), 5);
+        let mut by_hand = vec![0.0; 3 * n];
+        welch.for_each_segment(&samples, |i, p| {
+            by_hand[(i / 2) * n..(i / 2 + 1) * n].iter_mut().zip(p).for_each(|(a, b)| *a += b);
+        });
+        assert_eq!(grouped, by_hand);
+        assert!(welch.accumulate_groups(&samples, 2, &mut grouped[..n]).is_err());
     }
 
     #[test]
