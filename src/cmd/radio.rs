@@ -181,21 +181,32 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// One observation as printed, fields in the documented order.
+#[derive(serde::Serialize)]
+struct Record {
+    t_s: f64,
+    front_db: Option<f64>,
+    rear_db: Option<f64>,
+    snr_db: Option<f64>,
+    z: Option<u8>,
+    reason: Option<String>,
+}
+
 fn write_record(out: &mut impl Write, format: RecordFormat, obs: &Observation) -> anyhow::Result<()> {
     let reason = obs.reason.as_ref().map(|r| r.to_string());
     let z = obs.z.map(u8::from);
     match format {
         RecordFormat::Json => {
             let round = |v: Option<f32>| v.map(|v| (v as f64 * 100.0).round() / 100.0);
-            let record = serde_json::json!({
-                "t_s": obs.t_s,
-                "front_db": round(obs.front_db),
-                "rear_db": round(obs.rear_db),
-                "snr_db": round(obs.snr_db),
-                "z": z,
-                "reason": reason,
-            });
-            writeln!(out, "{record}")?;
+            let record = Record {
+                t_s: obs.t_s,
+                front_db: round(obs.front_db),
+                rear_db: round(obs.rear_db),
+                snr_db: round(obs.snr_db),
+                z,
+                reason,
+            };
+            writeln!(out, "{}", serde_json::to_string(&record)?)?;
         }
         RecordFormat::Csv => {
             let num = |v: Option<f32>| v.map(|v| format!("{v:.2}")).unwrap_or_default();
