@@ -152,8 +152,7 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     if args.format == RecordFormat::Csv {
         writeln!(out, "t_s,front_db,rear_db,snr_db,z,reason")?;
     }
-    let mut windows = 0;
-    for event in capture {
+    for (index, event) in capture.enumerate() {
         let observation = match event {
             CaptureEvent::Window { t_s, front, rear } => observer.observe(t_s, &front, &rear)?,
             CaptureEvent::Stalled { t_s, channel, silent_s } => {
@@ -173,8 +172,7 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
             }
         };
         write_record(&mut out, args.format, &observation)?;
-        windows += 1;
-        if args.max_windows.is_some_and(|max| windows >= max) {
+        if args.max_windows.is_some_and(|max| index + 1 >= max) {
             break;
         }
     }
