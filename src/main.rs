@@ -17,7 +17,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Monte Carlo studies of the localization algorithm (the paper's simulations and beyond).
-    Sim(cmd::sim::SimArgs),
+    Sim(Box<cmd::sim::SimArgs>),
     /// A full simulated hunt, no hardware needed.
     Demo(cmd::demo::DemoArgs),
     #[command(flatten)]
@@ -45,7 +45,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Sim(args) => cmd::sim::run(args),
+        Command::Sim(args) => cmd::sim::run(*args),
         Command::Demo(args) => cmd::demo::run(args),
         Command::Radio(command) => cmd::radio::run(command),
         Command::Antenna(command) => cmd::antenna::run(command),

@@ -41,7 +41,7 @@ impl ActionSet {
         }
         let mut rates: Vec<f64> = Vec::new();
         for &r in yaw_rates_deg_s {
-            if !r.is_finite() || r < 0.0 || r > 360.0 {
+            if !(0.0..=360.0).contains(&r) {
                 return Err(ConfigError::new("yaw-rates-deg-s", "magnitudes in [0, 360] deg/s", r));
             }
             for signed in if r == 0.0 { vec![0.0] } else { vec![-r, r] } {

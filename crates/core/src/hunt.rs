@@ -11,6 +11,7 @@ use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
 use crate::planner::Planner;
 use crate::sensor::{Observation, SensorModel};
+use crate::two_step::TwoStep;
 
 /// A hunt in progress.
 #[derive(Debug, Clone)]
@@ -19,6 +20,8 @@ pub struct Hunt {
     sensor: SensorModel,
     planner: Planner,
     actions: ActionSet,
+    /// The two-step planner's reusable buffers.
+    two_step: TwoStep,
     /// Likelihood samples per cell along each axis (see `with_subcells`).
     subcells: usize,
     /// Scratch buffers for likelihoods, reused so the hot loop does not allocate.
@@ -34,7 +37,16 @@ impl Hunt {
     /// A hunt starting from a given prior.
     pub fn with_belief(belief: Belief, sensor: SensorModel, planner: Planner, actions: ActionSet) -> Self {
         let n = belief.grid().len();
-        Self { belief, sensor, planner, actions, subcells: 1, likelihood: vec![0.0; n], sample: vec![0.0; n] }
+        Self {
+            belief,
+            sensor,
+            planner,
+            actions,
+            two_step: TwoStep::default(),
+            subcells: 1,
+            likelihood: vec![0.0; n],
+            sample: vec![0.0; n],
+        }
     }
 
     /// Integrate each observation's likelihood over the cell with `n × n` samples instead of taking it
@@ -89,8 +101,11 @@ impl Hunt {
     }
 
     /// The action to hold for the next `dt_s` seconds.
-    pub fn next_action(&self, pose: &Pose, dt_s: f64, rng: &mut impl Rng) -> Action {
-        let i = self.planner.choose(&self.belief, pose, &self.sensor, &self.actions, dt_s, rng);
+    pub fn next_action(&mut self, pose: &Pose, dt_s: f64, rng: &mut impl Rng) -> Action {
+        let i = match self.planner {
+            Planner::TwoStep => self.two_step.choose(&self.belief, pose, &self.sensor, &self.actions, dt_s),
+            other => other.choose(&self.belief, pose, &self.sensor, &self.actions, dt_s, rng),
+        };
         self.actions.actions()[i]
     }
 }

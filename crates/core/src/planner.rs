@@ -15,6 +15,8 @@ use crate::sensor::bearing::{BINS, BearingSensor, OutcomeDistribution};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Planner {
     Greedy,
+    /// Exact two-step expected information gain (see `two_step`).
+    TwoStep,
     Random,
 }
 
@@ -22,6 +24,7 @@ impl Planner {
     pub fn name(&self) -> &'static str {
         match self {
             Planner::Greedy => "greedy",
+            Planner::TwoStep => "two-step",
             Planner::Random => "random",
         }
     }
@@ -38,6 +41,10 @@ impl Planner {
     ) -> usize {
         match self {
             Planner::Random => rng.random_range(0..actions.len()),
+            // A one-off decision; `Hunt` keeps a `TwoStep` so its buffers are reused across ticks.
+            Planner::TwoStep => {
+                crate::two_step::TwoStep::default().choose(belief, pose, sensor, actions, dt_s)
+            }
             Planner::Greedy => {
                 // A bearing's information does not depend on the heading, so actions that differ only
                 // in yaw rate share one evaluation.

@@ -38,6 +38,7 @@ impl SensorKind {
 #[serde(rename_all = "kebab-case")]
 pub enum PolicyKind {
     Greedy,
+    TwoStep,
     Random,
 }
 
@@ -45,6 +46,7 @@ impl PolicyKind {
     pub fn name(&self) -> &'static str {
         match self {
             PolicyKind::Greedy => "greedy",
+            PolicyKind::TwoStep => "two-step",
             PolicyKind::Random => "random",
         }
     }

@@ -170,6 +170,7 @@ fn run_ticks(
     let cfg = &scenario.config;
     let planner = match policy {
         PolicyKind::Greedy => foxhunt_core::Planner::Greedy,
+        PolicyKind::TwoStep => foxhunt_core::Planner::TwoStep,
         PolicyKind::Random => foxhunt_core::Planner::Random,
     };
     let model = scenario.sensor_model(sensor);

@@ -224,6 +224,7 @@ impl From<SensorArg> for SensorKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum PlannerArg {
     Greedy,
+    TwoStep,
     Random,
 }
 
@@ -231,6 +232,7 @@ impl From<PlannerArg> for PolicyKind {
     fn from(p: PlannerArg) -> Self {
         match p {
             PlannerArg::Greedy => PolicyKind::Greedy,
+            PlannerArg::TwoStep => PolicyKind::TwoStep,
             PlannerArg::Random => PolicyKind::Random,
         }
     }
