@@ -46,6 +46,18 @@ impl Belief {
         Ok(belief)
     }
 
+    /// Sets this belief to `fine` summed over blocks of `n × n` cells (`fine`'s grid is this grid
+    /// refined `n` times).
+    pub fn assign_aggregate(&mut self, fine: &Belief, n: usize) {
+        let fine_east = fine.grid.n_east();
+        let coarse_east = self.grid.n_east();
+        self.mass.fill(0.0);
+        for (i, &m) in fine.mass.iter().enumerate() {
+            let (r, c) = (i / fine_east / n, (i % fine_east) / n);
+            self.mass[r * coarse_east + c] += m;
+        }
+    }
+
     pub fn grid(&self) -> &Grid {
         &self.grid
     }

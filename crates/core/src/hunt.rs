@@ -7,7 +7,7 @@ use rand::Rng;
 use crate::action::{Action, ActionSet};
 use crate::belief::Belief;
 use crate::error::UpdateError;
-use crate::geometry::{Ne, Pose};
+use crate::geometry::Pose;
 use crate::grid::Grid;
 use crate::planner::Planner;
 use crate::sensor::{Observation, SensorModel};
@@ -22,11 +22,17 @@ pub struct Hunt {
     actions: ActionSet,
     /// The two-step planner's reusable buffers.
     two_step: TwoStep,
-    /// Likelihood samples per cell along each axis (see `with_subcells`).
-    subcells: usize,
-    /// Scratch buffers for likelihoods, reused so the hot loop does not allocate.
+    /// The filter's own finer belief, when the hunt tracks position within cells (`with_subcells`).
+    fine: Option<FineBelief>,
+    /// Scratch buffer for likelihoods, reused so the hot loop does not allocate.
     likelihood: Vec<f64>,
-    sample: Vec<f64>,
+}
+
+/// A belief on a grid `n` times finer than the hunt's, which the reported belief aggregates.
+#[derive(Debug, Clone)]
+struct FineBelief {
+    belief: Belief,
+    n: usize,
 }
 
 impl Hunt {
@@ -43,22 +49,53 @@ impl Hunt {
             planner,
             actions,
             two_step: TwoStep::default(),
-            subcells: 1,
+            fine: None,
             likelihood: vec![0.0; n],
-            sample: vec![0.0; n],
         }
     }
 
-    /// Integrate each observation's likelihood over the cell with `n × n` samples instead of taking it
-    /// at the cell centre (the paper's choice, `n = 1`). The transmitter can be anywhere in its cell, so
-    /// a centre-only likelihood is too sharp near cone edges and makes the belief overconfident. Only
-    /// the filter integrates; the planner still scores actions at cell centres, which is all a
-    /// heuristic needs and keeps it fast.
+    /// Track the transmitter's position within each cell on an `n × n` finer grid, and report (and
+    /// plan on) that belief summed back into the hunt's cells. The paper evaluates the likelihood at
+    /// cell centres only (`n = 1`), which makes the belief overconfident: the transmitter can be
+    /// anywhere in its cell, and near a cone edge half of the cell says one thing and half the other.
+    /// Averaging each observation's likelihood over the cell is not enough either, because it forgets
+    /// between observations which part of the cell the evidence pointed to; a finer filter grid keeps
+    /// that, and is exact as `n` grows. Planning stays on the coarse cells, which is all a heuristic needs.
     pub fn with_subcells(mut self, n: usize) -> Self {
-        self.subcells = n.max(1);
+        if n <= 1 {
+            self.fine = None;
+            return self;
+        }
+        let g = self.belief.grid();
+        let fine_grid = match Grid::new(
+            g.origin(),
+            g.n_north() as f64 * g.cell_m(),
+            g.n_east() as f64 * g.cell_m(),
+            g.cell_m() / n as f64,
+        ) {
+            Ok(grid) => grid,
+            // Too many fine cells: keep centre-only likelihoods rather than fail the hunt.
+            Err(_) => return self,
+        };
+        let fine_east = fine_grid.n_east();
+        let coarse_east = g.n_east();
+        let weights = (0..fine_grid.len())
+            .map(|i| {
+                let (r, c) = (i / fine_east / n, (i % fine_east) / n);
+                self.belief.mass()[r * coarse_east + c]
+            })
+            .collect();
+        match Belief::from_weights(fine_grid, weights) {
+            Ok(belief) => {
+                self.likelihood = vec![0.0; belief.grid().len()];
+                self.fine = Some(FineBelief { belief, n });
+            }
+            Err(_) => self.fine = None,
+        }
         self
     }
 
+    /// The belief over the hunt's cells (with `with_subcells`, the fine belief summed into them).
     pub fn belief(&self) -> &Belief {
         &self.belief
     }
@@ -73,38 +110,33 @@ impl Hunt {
 
     /// Folds in one observation taken at `pose`. A refused observation leaves the belief unchanged.
     pub fn observe(&mut self, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
-        let grid = self.belief.grid();
-        if self.subcells == 1 {
-            self.sensor.likelihood(pose, obs, grid, &mut self.likelihood)?;
-        } else {
-            // Sampling the cell at centre + δ is sampling the centre from a pose moved by −δ.
-            let n = self.subcells;
-            let cell_m = grid.cell_m();
-            self.likelihood.fill(0.0);
-            for i in 0..n {
-                for j in 0..n {
-                    let delta = Ne::new(
-                        cell_m * ((i as f64 + 0.5) / n as f64 - 0.5),
-                        cell_m * ((j as f64 + 0.5) / n as f64 - 0.5),
-                    );
-                    let shifted = Pose { pos: pose.pos - delta, heading_deg: pose.heading_deg };
-                    self.sensor.likelihood(&shifted, obs, grid, &mut self.sample)?;
-                    for (l, s) in self.likelihood.iter_mut().zip(&self.sample) {
-                        *l += s;
-                    }
-                }
+        match &mut self.fine {
+            None => {
+                self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
+                self.belief.update(&self.likelihood)
             }
-            let scale = 1.0 / (n * n) as f64;
-            self.likelihood.iter_mut().for_each(|l| *l *= scale);
+            Some(fine) => {
+                self.sensor.likelihood(pose, obs, fine.belief.grid(), &mut self.likelihood)?;
+                fine.belief.update(&self.likelihood)?;
+                self.belief.assign_aggregate(&fine.belief, fine.n);
+                Ok(())
+            }
         }
-        self.belief.update(&self.likelihood)
     }
 
     /// The action to hold for the next `dt_s` seconds.
     pub fn next_action(&mut self, pose: &Pose, dt_s: f64, rng: &mut impl Rng) -> Action {
+        // The paper's FOV sensor plans on the fine belief: its information is two cone-mass sums, cheap
+        // on any grid, and a coarse view of a fine belief misleads it (it keeps cutting between cell
+        // centres that the fine belief has already told apart). Sensors with a per-cell bearing lookup
+        // plan on the coarse cells, which keeps them fast and works well.
+        let plan_on = match (&self.fine, &self.sensor) {
+            (Some(fine), SensorModel::Fov(_)) => &fine.belief,
+            _ => &self.belief,
+        };
         let i = match self.planner {
-            Planner::TwoStep => self.two_step.choose(&self.belief, pose, &self.sensor, &self.actions, dt_s),
-            other => other.choose(&self.belief, pose, &self.sensor, &self.actions, dt_s, rng),
+            Planner::TwoStep => self.two_step.choose(plan_on, pose, &self.sensor, &self.actions, dt_s),
+            other => other.choose(plan_on, pose, &self.sensor, &self.actions, dt_s, rng),
         };
         self.actions.actions()[i]
     }

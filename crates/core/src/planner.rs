@@ -61,10 +61,31 @@ impl Planner {
                     cache.push((a.velocity_mps, g));
                     g
                 });
-                argmax(gains)
+                let gains: Vec<f64> = gains.collect();
+                let best = argmax(gains.iter().copied());
+                if gains[best] < NO_INFORMATION_NATS {
+                    return toward_most_probable_cell(belief, pose, actions);
+                }
+                best
             }
         }
     }
+}
+
+/// Below this, no action's next observation tells the planner anything (every candidate sees the
+/// whole belief in one region). Greedy would then pick the first action forever and fly away;
+/// instead it heads for the most probable cell. This happens when the planner's cell-centre view is
+/// coarser than the filter's (`Hunt::with_subcells`), and never changes a decision otherwise.
+pub const NO_INFORMATION_NATS: f64 = 1e-9;
+
+/// The action whose velocity points most nearly at the most probable cell (no yaw if there is one).
+fn toward_most_probable_cell(belief: &Belief, pose: &Pose, actions: &ActionSet) -> usize {
+    let goal = belief.grid().centre(belief.argmax()) - pose.pos;
+    argmax(actions.actions().iter().map(|a| {
+        let speed = a.velocity_mps.norm_m().max(1e-9);
+        // Cosine to the goal, and a small preference for not turning.
+        a.velocity_mps.dot(goal) / speed - 1e-6 * a.yaw_rate_deg_s.abs()
+    }))
 }
 
 /// Index of the largest value, the first on ties (so ties break the same way on every run).

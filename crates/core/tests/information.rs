@@ -90,3 +90,12 @@ fn information_is_zero_once_the_answer_is_known() {
     let fov = SensorModel::Fov(FovSensor::paper());
     assert!(fov.information_nats(&pose, &belief).abs() < 1e-12);
 }
+
+#[test]
+fn antenna_model_sensors_fast_information_equals_brute_force() {
+    use foxhunt_core::sensor::{CalibratedFov, Pattern, SoftSensor};
+    let pattern = Pattern::new(&foxhunt_core::antenna::default_model(), Some(5.0)).unwrap();
+    check(SensorModel::FovCalibrated(CalibratedFov::new(pattern.clone())), 1e-6, 1e-6);
+    // The soft planner groups cells by m(b) on 0.01σ slots before binning: a few 1e-4 of the value.
+    check(SensorModel::Soft(SoftSensor::new(pattern)), 2e-3, 2e-4);
+}

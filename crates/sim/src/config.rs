@@ -166,7 +166,7 @@ impl SimConfig {
         match preset {
             Preset::Paper => Self::default(),
             Preset::Product => Self {
-                yaw_rates_deg_s: vec![0.0, 10.0, 30.0],
+                yaw_rates_deg_s: vec![0.0, 10.0, 30.0, 60.0],
                 subcells: 4,
                 outside_margin_m: 50.0,
                 outside_prior: 0.05,

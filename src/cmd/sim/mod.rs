@@ -144,7 +144,7 @@ struct ModelArgs {
     /// Cruise speed, m/s [5].
     #[arg(long)]
     speed_mps: Option<f64>,
-    /// Yaw-rate magnitudes, each used in both directions [paper 0,10; product 0,10,30].
+    /// Yaw-rate magnitudes, each used in both directions [paper 0,10; product 0,10,30,60].
     #[arg(long, value_delimiter = ',')]
     yaw_rates_deg_s: Option<Vec<f64>>,
     /// Add the three hover actions.
