@@ -5,9 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # --- system packages the tests need (peers for protocol tests) -------------------------------------
-# Each entry: a command that must exist, and the Debian package that provides it.
+# Debian packages whose programs the tests run as real peers.
 need_apt=()
-# (radio/flight issues add their peers here, e.g. gr-osmosdr for the rtl_tcp client test.)
 need_apt+=(nec2c)  # antenna: runs the NEC-2 decks `foxhunt moxon --nec` writes
 # radio: GNU Radio's osmosdr rtl_tcp source, the real client for `rtltcp-serve` (tests/radio_gnuradio.rs);
 # about 180 packages, 2.5 min to install on a fresh machine.
@@ -34,11 +33,13 @@ cargo fmt --all --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
+echo "== doc tests"
+# nextest does not run doc tests; run them first so the test runner's summary is the last line.
+cargo test --workspace --locked --doc
+
 echo "== tests"
 if command -v cargo-nextest >/dev/null 2>&1; then
   cargo nextest run --workspace --locked --no-fail-fast
 else
   cargo test --workspace --locked --no-fail-fast
 fi
-# Doc tests are not run by nextest.
-cargo test --workspace --locked --doc

@@ -118,16 +118,23 @@ impl Belief {
     /// The smallest set of cells holding at least `level` of the mass (the highest-probability
     /// region), most probable first.
     pub fn credible_region(&self, level: f64) -> Vec<usize> {
-        let mut region = Vec::new();
+        let mut order = self.cells_by_mass();
+        let n = self.region_len(&order, level);
+        order.truncate(n);
+        order
+    }
+
+    /// How many of the cells in `order` (most probable first) it takes to hold `level` of the mass.
+    fn region_len(&self, order: &[usize], level: f64) -> usize {
         let mut acc = 0.0;
-        for i in self.cells_by_mass() {
-            if acc >= level {
-                break;
-            }
-            acc += self.mass[i];
-            region.push(i);
-        }
-        region
+        order
+            .iter()
+            .take_while(|&&i| {
+                let below = acc < level;
+                acc += self.mass[i];
+                below
+            })
+            .count()
     }
 
     pub fn summary(&self) -> BeliefSummary {
@@ -144,26 +151,15 @@ impl Belief {
         }
         cov[1][0] = cov[0][1];
         let order = self.cells_by_mass();
-        let cells_for = |level: f64| {
-            let mut acc = 0.0;
-            let mut n = 0usize;
-            for &i in &order {
-                if acc >= level {
-                    break;
-                }
-                acc += self.mass[i];
-                n += 1;
-            }
-            n as f64 * self.grid.cell_area_m2()
-        };
+        let area = |level: f64| self.region_len(&order, level) as f64 * self.grid.cell_area_m2();
         BeliefSummary {
             max_norm: self.max_norm(),
             max_cell_centre: self.grid.centre(self.argmax()),
             entropy_nats: self.entropy_nats(),
             mean,
             covariance_m2: cov,
-            region50_area_m2: cells_for(0.5),
-            region95_area_m2: cells_for(0.95),
+            region50_area_m2: area(0.5),
+            region95_area_m2: area(0.95),
         }
     }
 }
