@@ -122,7 +122,12 @@ fn sweep(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
         * 1.15;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("FOV greedy, {} trials per point (lines: foxhunt ± se, ●: paper)", result.trials),
+            format!(
+                "{} {}, {} trials per point (lines: foxhunt ± se, ●: paper)",
+                result.rows.first().map_or("", |r| r.sensor.name()),
+                result.rows.first().map_or("", |r| r.policy.name()),
+                result.trials
+            ),
             ("sans-serif", 20),
         )
         .margin(15)
