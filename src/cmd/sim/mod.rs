@@ -113,8 +113,9 @@ struct RunArgs {
     shard: Option<Shard>,
 }
 
-/// The model's parameters. Each one left out takes its value from `--preset` (default `product`, the
-/// best configuration measured; `paper` is the paper's model exactly).
+/// The model's parameters. Each one left out takes its value from `--preset`: `paper` (the paper's
+/// model exactly; the default of `table`, `sweep` and `trace`, which are the paper's studies) or
+/// `product` (the best configuration measured; the default of `compare`).
 #[derive(Debug, Clone, Default, Args)]
 struct ModelArgs {
     /// Starting values for every option below.
@@ -317,8 +318,9 @@ impl ModelArgs {
         Ok(c)
     }
 
-    /// The configuration from the default preset; lists are only meaningful for `sweep`.
-    fn single(&self) -> anyhow::Result<SimConfig> {
+    /// The configuration starting from preset `default` (unless `--preset` is given); lists are only
+    /// meaningful for `sweep`.
+    fn single(&self, default: Preset) -> anyhow::Result<SimConfig> {
         for (name, list) in [
             ("cone-width-deg", &self.cone_width_deg),
             ("mistake-rate", &self.mistake_rate),
@@ -328,14 +330,14 @@ impl ModelArgs {
                 bail!("--{name}: expected one value here (lists are for `foxhunt sim sweep`)");
             }
         }
-        self.apply(SimConfig::preset(Preset::Product))
+        self.apply(SimConfig::preset(default))
     }
 }
 
 pub fn run(args: SimArgs) -> anyhow::Result<()> {
     match args.command {
         SimCommand::Table { rows, run, model, hunt } => {
-            let config = model.single()?;
+            let config = model.single(Preset::Paper)?;
             let mut study = studies::table(&config, run.seed, run.trials);
             if let Some(sensor) = hunt.sensor {
                 let sensor = SensorKind::from(sensor);
@@ -358,7 +360,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             execute(&study, &run, "table")
         }
         SimCommand::Sweep { run, model, hunt } => {
-            let config = model.apply(SimConfig::preset(Preset::Product))?;
+            let config = model.apply(SimConfig::preset(Preset::Paper))?;
             let list = |v: &Option<Vec<f64>>| v.clone().unwrap_or_default();
             let (alphas, mus, rates) =
                 (list(&model.cone_width_deg), list(&model.mistake_rate), list(&model.rate_hz));
@@ -372,7 +374,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             execute(&study, &run, name)
         }
         SimCommand::Compare { variants, run, model, hunt } => {
-            let base = model.single()?;
+            let base = model.single(Preset::Product)?;
             let mut cases = Vec::new();
             for spec in &variants {
                 let (name, flags) = spec
@@ -398,7 +400,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             execute(&study, &run, "compare")
         }
         SimCommand::Trace { seed, out, model } => {
-            let config = model.single()?;
+            let config = model.single(Preset::Paper)?;
             let points = studies::trace(&config, seed)?;
             write_trace(&points, &out)
         }
