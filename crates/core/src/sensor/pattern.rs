@@ -68,14 +68,7 @@ impl Pattern {
 
     /// Calls `f(index, m(b))` for every cell seen from `pose`.
     fn for_each_cell(&self, pose: &Pose, grid: &Grid, mut f: impl FnMut(usize, f64)) {
-        let ne = grid.n_east();
-        for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
-            let dn = north_m - pose.pos.north_m;
-            for (col, &east_m) in grid.centres_east_m().iter().enumerate() {
-                let bearing = (east_m - pose.pos.east_m).atan2(dn).to_degrees();
-                f(row * ne + col, self.mean_db(bearing - pose.heading_deg));
-            }
-        }
+        for_each_bearing(pose, grid, |i, b| f(i, self.mean_db(b)));
     }
 }
 
