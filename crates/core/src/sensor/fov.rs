@@ -73,8 +73,10 @@ impl ConeEdges {
         (front, rear)
     }
 
-    /// Calls `f(index, region)` for every cell of `grid`, in index order.
-    pub fn for_each_cell(&self, grid: &Grid, mut f: impl FnMut(usize, ConeRegion)) {
+    /// Calls `f(index, region)` for every cell of `grid`, in index order: the plain reference the
+    /// vectorised sums are tested against.
+    #[cfg(test)]
+    fn for_each_cell(&self, grid: &Grid, mut f: impl FnMut(usize, ConeRegion)) {
         let ne = grid.n_east();
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
             let dn = north_m - self.origin.north_m;
