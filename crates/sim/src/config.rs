@@ -188,6 +188,9 @@ pub struct Scenario {
     pub bearing: BearingSensor,
     pub pattern: Pattern,
     pub actions: ActionSet,
+    /// Per filter cell: inside the search area (not in the outside ring). Read every tick by the
+    /// termination test, so computed once.
+    in_area: Vec<bool>,
 }
 
 impl SimConfig {
@@ -249,7 +252,8 @@ impl SimConfig {
         if !(self.max_time_s.is_finite() && self.max_time_s > 0.0) {
             return Err(ConfigError::new("max-time-s", "a finite time > 0 s", self.max_time_s));
         }
-        Ok(Scenario { config: self.clone(), area, grid, fov, bearing, pattern, actions })
+        let in_area = (0..grid.len()).map(|i| area.contains(grid.centre(i))).collect();
+        Ok(Scenario { config: self.clone(), area, grid, fov, bearing, pattern, actions, in_area })
     }
 }
 
@@ -284,6 +288,6 @@ impl Scenario {
 
     /// Whether filter cell `i` lies inside the search area (not in the outside ring).
     pub fn in_area(&self, i: usize) -> bool {
-        self.area.contains(self.grid.centre(i))
+        self.in_area[i]
     }
 }
