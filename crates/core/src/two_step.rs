@@ -217,7 +217,7 @@ impl Scratch {
 fn information(sensor: &SensorModel, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
     match sensor {
         SensorModel::Fov(s) => s.information_nats(pose, grid, mass),
-        SensorModel::Bearing(s) => s.information_at_pose(pose, grid, mass),
+        SensorModel::Bearing(s) => s.information_nats(pose.pos, grid, mass),
         SensorModel::FovCalibrated(s) => s.information_nats(pose, grid, mass),
         SensorModel::Soft(s) => s.information_nats(pose, grid, mass),
     }

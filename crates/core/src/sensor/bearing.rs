@@ -13,7 +13,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::error::{ConfigError, positive};
-use crate::geometry::{Ne, Pose, wrap_180, wrap_360};
+use crate::geometry::{Ne, wrap_180, wrap_360};
 use crate::grid::Grid;
 
 /// Number of bearing bins in a full turn.
@@ -266,11 +266,6 @@ impl BearingSensor {
             }
         }
         (crate::belief::entropy_nats(&self.table.fold(&ext)) - h_given_theta).max(0.0)
-    }
-
-    /// Pose-independent wrapper used by sensors that only care where the reading is taken.
-    pub fn information_at_pose(&self, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
-        self.information_nats(pose.pos, grid, mass)
     }
 }
 

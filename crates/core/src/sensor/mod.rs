@@ -133,7 +133,7 @@ impl SensorModel {
     pub fn information_nats(&self, pose: &Pose, belief: &Belief) -> f64 {
         match self {
             SensorModel::Fov(s) => s.information_nats(pose, belief.grid(), belief.mass()),
-            SensorModel::Bearing(s) => s.information_at_pose(pose, belief.grid(), belief.mass()),
+            SensorModel::Bearing(s) => s.information_nats(pose.pos, belief.grid(), belief.mass()),
             SensorModel::FovCalibrated(s) => s.information_nats(pose, belief.grid(), belief.mass()),
             SensorModel::Soft(s) => s.information_nats(pose, belief.grid(), belief.mass()),
         }
