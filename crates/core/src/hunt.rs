@@ -9,7 +9,7 @@ use crate::belief::Belief;
 use crate::error::UpdateError;
 use crate::geometry::Pose;
 use crate::grid::Grid;
-use crate::planner::Planner;
+use crate::planner::{Approach, Planner};
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
 
@@ -19,6 +19,7 @@ pub struct Hunt {
     belief: Belief,
     sensor: SensorModel,
     planner: Planner,
+    approach: Approach,
     actions: ActionSet,
     /// The two-step planner's reusable buffers.
     two_step: TwoStep,
@@ -47,6 +48,7 @@ impl Hunt {
             belief,
             sensor,
             planner,
+            approach: Approach::NONE,
             actions,
             two_step: TwoStep::default(),
             fine: None,
@@ -95,6 +97,13 @@ impl Hunt {
         self
     }
 
+    /// Weigh closing on the transmitter against information when planning (`Approach`; the paper's
+    /// planner has none).
+    pub fn with_approach(mut self, approach: Approach) -> Self {
+        self.approach = approach;
+        self
+    }
+
     /// The belief over the hunt's cells (with `with_subcells`, the fine belief summed into them).
     pub fn belief(&self) -> &Belief {
         &self.belief
@@ -135,8 +144,10 @@ impl Hunt {
             _ => &self.belief,
         };
         let i = match self.planner {
-            Planner::TwoStep => self.two_step.choose(plan_on, pose, &self.sensor, &self.actions, dt_s),
-            other => other.choose(plan_on, pose, &self.sensor, &self.actions, dt_s, rng),
+            Planner::TwoStep => {
+                self.two_step.choose(plan_on, pose, &self.sensor, &self.actions, dt_s, self.approach)
+            }
+            other => other.choose(plan_on, pose, &self.sensor, &self.actions, dt_s, self.approach, rng),
         };
         self.actions.actions()[i]
     }

@@ -20,5 +20,5 @@ pub use error::{ConfigError, UpdateError};
 pub use geometry::{Ne, Pose};
 pub use grid::Grid;
 pub use hunt::Hunt;
-pub use planner::Planner;
+pub use planner::{Approach, Planner};
 pub use sensor::{Observation, SensorModel};

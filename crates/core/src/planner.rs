@@ -30,6 +30,8 @@ impl Planner {
     }
 
     /// Index into `actions` of the action to take from `pose`, whose result is observed `dt_s` later.
+    /// `approach` weighs closing on the transmitter against information.
+    #[allow(clippy::too_many_arguments)]
     pub fn choose(
         &self,
         belief: &Belief,
@@ -37,39 +39,119 @@ impl Planner {
         sensor: &SensorModel,
         actions: &ActionSet,
         dt_s: f64,
+        approach: Approach,
         rng: &mut impl Rng,
     ) -> usize {
         match self {
             Planner::Random => rng.random_range(0..actions.len()),
             // A one-off decision; `Hunt` keeps a `TwoStep` so its buffers are reused across ticks.
             Planner::TwoStep => {
-                crate::two_step::TwoStep::default().choose(belief, pose, sensor, actions, dt_s)
+                crate::two_step::TwoStep::default().choose(belief, pose, sensor, actions, dt_s, approach)
             }
-            Planner::Greedy => {
-                // A bearing's information does not depend on the heading, so actions that differ only
-                // in yaw rate share one evaluation.
-                let mut cache: Vec<(Ne, f64)> = Vec::new();
-                let gains = actions.actions().iter().map(|a| {
-                    let next = a.apply(pose, dt_s);
-                    if sensor.heading_matters() {
-                        return sensor.information_nats(&next, belief);
-                    }
-                    if let Some(&(_, g)) = cache.iter().find(|(v, _)| *v == a.velocity_mps) {
-                        return g;
-                    }
-                    let g = sensor.information_nats(&next, belief);
-                    cache.push((a.velocity_mps, g));
-                    g
-                });
-                let gains: Vec<f64> = gains.collect();
-                let best = argmax(gains.iter().copied());
-                if gains[best] < NO_INFORMATION_NATS {
-                    return toward_most_probable_cell(belief, pose, actions);
-                }
-                best
-            }
+            Planner::Greedy => greedy(belief, pose, sensor, actions, dt_s, approach),
         }
     }
+}
+
+/// The greedy choice: the action whose next observation is most informative, plus the approach bonus.
+pub(crate) fn greedy(
+    belief: &Belief,
+    pose: &Pose,
+    sensor: &SensorModel,
+    actions: &ActionSet,
+    dt_s: f64,
+    approach: Approach,
+) -> usize {
+    // A bearing's information does not depend on the heading, so actions that differ only in yaw rate
+    // share one evaluation.
+    let mut cache: Vec<(Ne, f64)> = Vec::new();
+    let mut gains: Vec<f64> = actions
+        .actions()
+        .iter()
+        .map(|a| {
+            let next = a.apply(pose, dt_s);
+            if sensor.heading_matters() {
+                return sensor.information_nats(&next, belief);
+            }
+            if let Some(&(_, g)) = cache.iter().find(|(v, _)| *v == a.velocity_mps) {
+                return g;
+            }
+            let g = sensor.information_nats(&next, belief);
+            cache.push((a.velocity_mps, g));
+            g
+        })
+        .collect();
+    if gains.iter().all(|&g| g < NO_INFORMATION_NATS) {
+        return toward_most_probable_cell(belief, pose, actions);
+    }
+    approach.add_to(&mut gains, belief, pose, actions, dt_s);
+    argmax(gains.iter().copied())
+}
+
+/// A bonus for closing on the transmitter, added to each action's information.
+///
+/// Why: a hunt ends when one 5 m cell holds half the belief, and with two directional antennas that
+/// precision comes only from close range. Measured on the soft sensor (greedy, 200 trials), the time
+/// to localize is 4.75 s + 1.09 × (start distance) / (5 m/s), and the closest approach comes on the
+/// last tick: the hunt is mostly the flight to the transmitter. Information alone is myopic about
+/// that (every heading of a bearing-like sensor is about equally informative from afar), so the
+/// planner flies detours. The bonus is `weight_nats` times the expected distance the action closes,
+/// E_b|p − θ| − E_b|p' − θ|, as a fraction of the step length: at most `weight_nats` for flying
+/// straight at a concentrated belief, about zero while the belief is spread around the vehicle, and
+/// it never outweighs a real information difference of more than `weight_nats`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Approach {
+    pub weight_nats: f64,
+}
+
+impl Approach {
+    /// No bonus: the paper's information-only planner.
+    pub const NONE: Approach = Approach { weight_nats: 0.0 };
+
+    pub fn new(weight_nats: f64) -> Self {
+        Self { weight_nats }
+    }
+
+    /// Adds the bonus of each action to `values` (one per action).
+    pub fn add_to(&self, values: &mut [f64], belief: &Belief, pose: &Pose, actions: &ActionSet, dt_s: f64) {
+        if self.weight_nats == 0.0 {
+            return;
+        }
+        let step_m = actions.actions().iter().map(|a| a.velocity_mps.norm_m() * dt_s).fold(0.0, f64::max);
+        if step_m <= 0.0 {
+            return;
+        }
+        let now_m = expected_distance_m(belief, pose.pos);
+        // Actions that differ only in yaw rate end at the same place.
+        let mut cache: Vec<(Ne, f64)> = Vec::new();
+        for (v, a) in values.iter_mut().zip(actions.actions()) {
+            let closing_m = match cache.iter().find(|(vel, _)| *vel == a.velocity_mps) {
+                Some(&(_, c)) => c,
+                None => {
+                    let c = now_m - expected_distance_m(belief, a.apply(pose, dt_s).pos);
+                    cache.push((a.velocity_mps, c));
+                    c
+                }
+            };
+            *v += self.weight_nats * closing_m / step_m;
+        }
+    }
+}
+
+/// E_b |pos − θ| over the cell centres, m.
+pub fn expected_distance_m(belief: &Belief, pos: Ne) -> f64 {
+    let grid = belief.grid();
+    let ne = grid.n_east();
+    let mut total = 0.0;
+    for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+        let dn = north_m - pos.north_m;
+        let masses = &belief.mass()[row * ne..(row + 1) * ne];
+        for (&east_m, &m) in grid.centres_east_m().iter().zip(masses) {
+            let de = east_m - pos.east_m;
+            total += m * (de * de + dn * dn).sqrt();
+        }
+    }
+    total
 }
 
 /// Below this, no action's next observation tells the planner anything (every candidate sees the

@@ -18,7 +18,7 @@ use crate::action::ActionSet;
 use crate::belief::Belief;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
-use crate::planner::argmax;
+use crate::planner::{Approach, argmax, greedy};
 use crate::sensor::SensorModel;
 
 /// Outcomes are dropped, least likely first, while together they hold at most this probability.
@@ -84,7 +84,8 @@ impl TwoStep {
     }
 
     /// Index into `actions` of the best first action (the first on ties); the greedy choice when the
-    /// planning box's cells × the sensor's outcomes exceed `max_work`.
+    /// planning box's cells × the sensor's outcomes exceed `max_work`. The approach bonus is added to
+    /// the first step's value.
     pub fn choose(
         &mut self,
         belief: &Belief,
@@ -92,14 +93,16 @@ impl TwoStep {
         sensor: &SensorModel,
         actions: &ActionSet,
         dt_s: f64,
+        approach: Approach,
     ) -> usize {
         let cell_box = bounding_box(belief);
         let cells = cell_box.map_or(belief.grid().len(), |b| b.rows * b.cols);
         if cells.saturating_mul(sensor.outcomes().len()) > self.max_work {
-            let next = |a: &crate::action::Action| a.apply(pose, dt_s);
-            return argmax(actions.actions().iter().map(|a| sensor.information_nats(&next(a), belief)));
+            return greedy(belief, pose, sensor, actions, dt_s, approach);
         }
-        argmax(self.values_in(belief, cell_box, pose, sensor, actions, dt_s).iter().copied())
+        self.values_in(belief, cell_box, pose, sensor, actions, dt_s);
+        approach.add_to(&mut self.scratch.values, belief, pose, actions, dt_s);
+        argmax(self.scratch.values.iter().copied())
     }
 
     /// The two-step value of every action in `actions`, in nats (never falls back to greedy).

@@ -74,6 +74,9 @@ pub struct SimConfig {
     pub yaw_rates_deg_s: Vec<f64>,
     /// Add the hover actions (speed 0) to the action set.
     pub hover: bool,
+    /// Weight of the planner's bonus for closing on the transmitter, nats (`foxhunt_core::Approach`;
+    /// 0: information only, the paper's planner).
+    pub approach_nats: f64,
     /// Time for one RFB rotation, s.
     pub rotation_s: f64,
     /// Localized when the belief max-norm reaches this.
@@ -139,6 +142,7 @@ impl Default for SimConfig {
             speed_mps: 5.0,
             yaw_rates_deg_s: vec![0.0, 10.0],
             hover: false,
+            approach_nats: 0.0,
             rotation_s: 24.0,
             threshold: 0.5,
             max_time_s: 2000.0,
@@ -161,12 +165,27 @@ pub enum Preset {
     Product,
 }
 
+/// The product preset's approach weight, chosen by a paired sweep (README, "Beyond the paper").
+pub const PRODUCT_APPROACH_NATS: f64 = 0.1;
+
+impl Preset {
+    /// The sensor a study uses when none is named: the paper's bit, or the product's dB difference
+    /// (the same two antennas and dongles; it keeps what the bit throws away).
+    pub fn default_sensor(&self) -> SensorKind {
+        match self {
+            Preset::Paper => SensorKind::Fov,
+            Preset::Product => SensorKind::Soft,
+        }
+    }
+}
+
 impl SimConfig {
     pub fn preset(preset: Preset) -> Self {
         match preset {
             Preset::Paper => Self::default(),
             Preset::Product => Self {
                 yaw_rates_deg_s: vec![0.0, 10.0, 30.0, 60.0],
+                approach_nats: PRODUCT_APPROACH_NATS,
                 subcells: 4,
                 outside_margin_m: 50.0,
                 outside_prior: 0.05,
@@ -243,6 +262,9 @@ impl SimConfig {
             return Err(ConfigError::new("rate-hz", "a rate in (0, 1000] Hz", self.rate_hz));
         }
         let actions = ActionSet::new(self.speed_mps, 8, &self.yaw_rates_deg_s, self.hover)?;
+        if !(self.approach_nats.is_finite() && self.approach_nats >= 0.0) {
+            return Err(ConfigError::new("approach-nats", "a weight >= 0 nats", self.approach_nats));
+        }
         if !(self.rotation_s.is_finite() && self.rotation_s >= 0.0) {
             return Err(ConfigError::new("rotation-s", "a duration >= 0 s", self.rotation_s));
         }

@@ -9,7 +9,7 @@
 //! one not localized by `max_time_s` stops there and counts as capped at that time.
 
 use foxhunt_core::planner::RfbPlanner;
-use foxhunt_core::{Belief, Hunt, Ne, Pose, SensorModel};
+use foxhunt_core::{Approach, Belief, Hunt, Ne, Pose, SensorModel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -175,7 +175,8 @@ fn run_ticks(
     };
     let model = scenario.sensor_model(sensor);
     let mut hunt = Hunt::with_belief(scenario.prior(), model.clone(), planner, scenario.actions.clone())
-        .with_subcells(scenario.config.subcells);
+        .with_subcells(cfg.subcells)
+        .with_approach(Approach::new(cfg.approach_nats));
     let mut world = World::new(scenario, sensor);
     let dt_s = scenario.dt_s();
     let mut pose = start_pose(scenario);

@@ -151,6 +151,9 @@ struct ModelArgs {
     /// Add the three hover actions.
     #[arg(long)]
     hover: bool,
+    /// Planner's bonus for closing on the transmitter, nats [paper 0; product 0.1].
+    #[arg(long)]
+    approach_nats: Option<f64>,
     /// Duration of one rotate-for-bearing rotation, s [24].
     #[arg(long)]
     rotation_s: Option<f64>,
@@ -242,7 +245,7 @@ impl From<PlannerArg> for PolicyKind {
 /// Which sensor and planner (for `sweep`, `compare` and filtering `table` rows).
 #[derive(Debug, Clone, Default, Args)]
 struct HuntArgs {
-    /// Sensing modality [fov].
+    /// Sensing modality [paper fov; product soft].
     #[arg(long, value_enum)]
     sensor: Option<SensorArg>,
     /// Planner [greedy].
@@ -278,6 +281,7 @@ impl ModelArgs {
         set!(subcells);
         set!(outside_margin_m);
         set!(outside_prior);
+        set!(approach_nats);
         if let Some(v) = first(&self.cone_width_deg) {
             c.cone_width_deg = v;
         }
@@ -332,6 +336,15 @@ impl ModelArgs {
         }
         self.apply(SimConfig::preset(default))
     }
+
+    /// The preset these options start from.
+    fn preset_or(&self, default: Preset) -> Preset {
+        match self.preset {
+            Some(PresetArg::Paper) => Preset::Paper,
+            Some(PresetArg::Product) => Preset::Product,
+            None => default,
+        }
+    }
 }
 
 pub fn run(args: SimArgs) -> anyhow::Result<()> {
@@ -366,7 +379,8 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
                 (list(&model.cone_width_deg), list(&model.mistake_rate), list(&model.rate_hz));
             let mut study = studies::sweep(&config, run.seed, run.trials, &alphas, &mus, &rates);
             for case in &mut study.cases {
-                case.sensor = hunt.sensor.map_or(SensorKind::Fov, SensorKind::from);
+                case.sensor =
+                    hunt.sensor.map_or(model.preset_or(Preset::Paper).default_sensor(), SensorKind::from);
                 case.policy = hunt.planner.map_or(PolicyKind::Greedy, PolicyKind::from);
                 case.config.validate()?;
             }
@@ -385,7 +399,8 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
                         .map_err(|e| anyhow::anyhow!("--variant {name}: {e}"))?;
                 let config = parsed.model.apply(base.clone()).with_context(|| format!("--variant {name}"))?;
                 let pick = |v: &HuntArgs| v.sensor.map(SensorKind::from);
-                let sensor = pick(&parsed.hunt).or(pick(&hunt)).unwrap_or(SensorKind::Fov);
+                let preset = parsed.model.preset_or(model.preset_or(Preset::Product));
+                let sensor = pick(&parsed.hunt).or(pick(&hunt)).unwrap_or(preset.default_sensor());
                 let policy =
                     parsed.hunt.planner.or(hunt.planner).map_or(PolicyKind::Greedy, PolicyKind::from);
                 cases.push(foxhunt_sim::Case {
