@@ -20,6 +20,7 @@ fn invalid_options_name_the_option() {
         (vec!["sim", "sweep", "--cone-width-deg", "120,190"], "cone-width-deg"),
         (vec!["sim", "table", "--shard", "9/8"], "shard"),
         (vec!["sim", "compare", "--variant", "bad"], "variant"),
+        (vec!["sim", "table", "--approach-nats=-1"], "approach-nats"),
     ] {
         let out = foxhunt(&args);
         assert!(!out.status.success(), "{args:?} should fail");

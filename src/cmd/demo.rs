@@ -1,12 +1,14 @@
-//! `foxhunt demo`: one simulated FOV hunt end to end, no hardware. Prints the hunt as it goes and
-//! writes a picture of the trajectory over the final belief.
+//! `foxhunt demo`: one simulated hunt end to end, no hardware. Runs the product configuration by
+//! default (the dB-difference sensor, the honest sub-cell filter, the "outside the area" hypothesis
+//! and the approach-weighted planner) or the paper's with `--preset paper`. Prints the hunt as it goes
+//! and writes a picture of the trajectory over the final belief.
 
 use std::path::PathBuf;
 
 use anyhow::Context;
-use foxhunt_core::{Belief, Hunt, Ne, Planner, Pose, SensorModel};
-use foxhunt_sim::SimConfig;
-use foxhunt_sim::runner::{TrialStreams, draw_target, start_pose};
+use foxhunt_core::{Belief, Ne, Observation, Pose};
+use foxhunt_sim::runner::{Observer, TrialStreams, draw_target, run_trial};
+use foxhunt_sim::{PolicyKind, Preset, SimConfig, Verdict};
 use plotters::prelude::*;
 
 #[derive(Debug, clap::Args)]
@@ -14,12 +16,22 @@ pub struct DemoArgs {
     /// Seed of the transmitter position and the sensor noise.
     #[arg(long, default_value_t = 3)]
     seed: u64,
-    /// Put the transmitter here instead of at random: metres north,east of the area's south-west corner.
-    #[arg(long, value_name = "N,E", value_delimiter = ',', num_args = 2)]
+    /// Put the transmitter here instead of at random: metres north,east of the area's south-west
+    /// corner. With the product preset it may lie outside the area, to see the hunt say "not found".
+    #[arg(long, value_name = "N,E", value_delimiter = ',')]
     target_ne_m: Option<Vec<f64>>,
+    /// `product` (the default: the best configuration measured) or `paper` (the paper's FOV hunt).
+    #[arg(long, value_enum, default_value_t = DemoPreset::Product)]
+    preset: DemoPreset,
     /// Where to write the trajectory picture.
     #[arg(long, default_value = "out/demo.png")]
     out: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum DemoPreset {
+    Paper,
+    Product,
 }
 
 struct Step {
@@ -27,87 +39,133 @@ struct Step {
     front_louder: bool,
 }
 
+/// Prints each tick and keeps what the picture needs.
+struct Printer {
+    steps: Vec<Step>,
+    last: Option<Belief>,
+}
+
+impl Observer for Printer {
+    fn on_observation(&mut self, time_s: f64, pose: &Pose, obs: &Observation, belief: &Belief) {
+        let (front_louder, shown) = match *obs {
+            Observation::Fov { front_louder } => (front_louder, format!("z={}", u8::from(front_louder))),
+            Observation::Soft { diff_db } => (diff_db > 0.0, format!("d={diff_db:+.1} dB")),
+            Observation::Bearing { bearing_deg } => (true, format!("{bearing_deg:.0}°")),
+        };
+        let s = belief.summary();
+        println!(
+            "{:>6.1} {:>7.1},{:>8.1} {:>8.1} {:>14} {:>9.3} {:>10.0}",
+            time_s,
+            pose.pos.north_m,
+            pose.pos.east_m,
+            pose.heading_deg.rem_euclid(360.0),
+            shown,
+            s.max_norm,
+            s.region95_area_m2
+        );
+        self.steps.push(Step { pose: *pose, front_louder });
+        self.last = Some(belief.clone());
+    }
+}
+
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
-    let config = SimConfig::default();
+    let preset = match args.preset {
+        DemoPreset::Paper => Preset::Paper,
+        DemoPreset::Product => Preset::Product,
+    };
+    let config = SimConfig::preset(preset);
     let scenario = config.validate()?;
     let mut streams = TrialStreams::new(args.seed, 0);
     let target = match &args.target_ne_m {
         Some(v) => {
-            let t = Ne::new(v[0], v[1]);
-            if !scenario.grid.contains(t) {
+            let &[north_m, east_m] = v.as_slice() else {
+                anyhow::bail!("--target-ne-m: expected two numbers N,E in metres, got {} values", v.len());
+            };
+            let t = Ne::new(north_m, east_m);
+            let finite = t.north_m.is_finite() && t.east_m.is_finite();
+            // Without the outside ring a transmitter outside the area can only be misplaced inside it.
+            if !finite || (config.outside_margin_m == 0.0 && !scenario.area.contains(t)) {
                 anyhow::bail!(
-                    "--target-ne-m: expected a point inside the {0} m × {0} m area, got {1},{2}",
+                    "--target-ne-m: expected a point inside the {0} m × {0} m area (the paper preset has \
+                     no outside hypothesis), got {1},{2}",
                     config.area_m,
-                    v[0],
-                    v[1]
+                    north_m,
+                    east_m
                 );
             }
             t
         }
         None => draw_target(&scenario, &mut streams.target),
     };
-    let sensor = SensorModel::Fov(scenario.fov);
-    let mut hunt =
-        Hunt::new(scenario.grid.clone(), sensor.clone(), Planner::Greedy, scenario.actions.clone());
-    let dt_s = scenario.dt_s();
-    let mut pose = start_pose(&scenario);
-    let mut steps = Vec::new();
-    println!(
-        "foxhunt demo: FOV sensor (α = {}°, μ = {}), greedy planner, {} m area in {} m cells, {} Hz",
-        config.cone_width_deg, config.mistake_rate, config.area_m, config.cell_m, config.rate_hz
-    );
+    let sensor = preset.default_sensor();
+    match args.preset {
+        DemoPreset::Paper => println!(
+            "foxhunt demo, paper preset: FOV bit (α = {}°, μ = {}), greedy planner, {} m area in {} m \
+             cells, {} Hz",
+            config.cone_width_deg, config.mistake_rate, config.area_m, config.cell_m, config.rate_hz
+        ),
+        DemoPreset::Product => println!(
+            "foxhunt demo, product preset: front-minus-rear difference (σ = {} dB, shipped antenna \
+             model), greedy planner with approach weight {} nats, yaw rates ±{:?}°/s, {} m area in {} m \
+             cells ({}×{} sub-cells), {} m outside ring (prior {}), {} Hz",
+            config.soft_sd_db,
+            config.approach_nats,
+            config.yaw_rates_deg_s,
+            config.area_m,
+            config.cell_m,
+            config.subcells,
+            config.subcells,
+            config.outside_margin_m,
+            config.outside_prior,
+            config.rate_hz
+        ),
+    }
     println!(
         "transmitter hidden at {:.1} m N, {:.1} m E (seed {})",
         target.north_m, target.east_m, args.seed
     );
     println!(
-        "{:>6} {:>16} {:>8} {:>3} {:>9} {:>10}",
-        "t s", "UAV N,E m", "hdg deg", "z", "max-norm", "95% m²"
+        "{:>6} {:>16} {:>8} {:>14} {:>9} {:>10}",
+        "t s", "UAV N,E m", "hdg deg", "observation", "max-norm", "95% m²"
     );
-    let mut time_s = 0.0;
-    let localized = loop {
-        let obs = sensor.sample(&pose, target, &mut streams.observations);
-        hunt.observe(&pose, &obs).context("updating the belief")?;
-        time_s += dt_s;
-        let front_louder = matches!(obs, foxhunt_core::Observation::Fov { front_louder: true });
-        steps.push(Step { pose, front_louder });
-        let s = hunt.belief().summary();
-        println!(
-            "{:>6.1} {:>7.1},{:>8.1} {:>8.1} {:>3} {:>9.3} {:>10.0}",
-            time_s,
-            pose.pos.north_m,
-            pose.pos.east_m,
-            pose.heading_deg,
-            u8::from(front_louder),
+    let mut printer = Printer { steps: Vec::new(), last: None };
+    let outcome = run_trial(&scenario, sensor, PolicyKind::Greedy, target, &mut streams, &mut printer);
+    let belief = printer.last.context("the hunt ended before its first observation")?;
+    let s = belief.summary();
+    let time_s = outcome.time_s;
+    match outcome.verdict {
+        Verdict::Located => println!(
+            "localized after {time_s:.0} s: estimate {:.1} m N, {:.1} m E (max-norm {:.2}), error {:.1} m; \
+             95% region {:.0} m²",
+            s.max_cell_centre.north_m,
+            s.max_cell_centre.east_m,
             s.max_norm,
+            outcome.error_m,
             s.region95_area_m2
-        );
-        if s.max_norm >= config.threshold {
-            break true;
+        ),
+        Verdict::Outside => println!(
+            "not found after {time_s:.0} s: the belief puts the transmitter outside the search area \
+             (most probable cell {:.1} m N, {:.1} m E)",
+            s.max_cell_centre.north_m, s.max_cell_centre.east_m
+        ),
+        Verdict::Capped => {
+            println!("not localized within {time_s:.0} s; best guess error {:.1} m", outcome.error_m)
         }
-        if time_s >= config.max_time_s {
-            break false;
-        }
-        pose = hunt.next_action(&pose, dt_s, &mut streams.policy).apply(&pose, dt_s);
-    };
-    let s = hunt.belief().summary();
-    let error_m = s.max_cell_centre.distance_m(target);
-    if localized {
-        println!(
-            "localized after {time_s:.0} s: estimate {:.1} m N, {:.1} m E, error {error_m:.1} m; 95% region {:.0} m²",
-            s.max_cell_centre.north_m, s.max_cell_centre.east_m, s.region95_area_m2
-        );
-    } else {
-        println!("not localized within {time_s:.0} s; best guess error {error_m:.1} m");
     }
-    draw(&args.out, hunt.belief(), &steps, target)
+    draw(&args.out, &belief, &scenario.area, &printer.steps, target)
         .with_context(|| format!("writing {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
 }
 
 /// The final belief as a heat map, the flight path with the observations on it, truth and estimate.
-fn draw(path: &std::path::Path, belief: &Belief, steps: &[Step], target: Ne) -> anyhow::Result<()> {
+fn draw(
+    path: &std::path::Path,
+    belief: &Belief,
+    area: &foxhunt_core::Grid,
+    steps: &[Step],
+    target: Ne,
+) -> anyhow::Result<()> {
     crate::plot::init_fonts();
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)?;
@@ -145,7 +203,7 @@ fn draw(path: &std::path::Path, belief: &Belief, steps: &[Step], target: Ne) -> 
             BLUE.stroke_width(2),
         ))
         .map_err(|e| err(&e))?
-        .label("flight path (● z=1 front louder, ○ z=0)")
+        .label("flight path (● front louder, ○ rear louder)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
     chart
         .draw_series(steps.iter().map(|s| {
@@ -154,6 +212,17 @@ fn draw(path: &std::path::Path, belief: &Belief, steps: &[Step], target: Ne) -> 
             Circle::new(at, 3, style)
         }))
         .map_err(|e| err(&e))?;
+    if area.len() != grid.len() {
+        let (a, b) = (area.origin(), area.far_corner());
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(a.east_m, a.north_m), (b.east_m, b.north_m)],
+                BLACK.stroke_width(1),
+            )))
+            .map_err(|e| err(&e))?
+            .label("search area (outside it: the \"not here\" ring)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+    }
     chart
         .draw_series(std::iter::once(TriangleMarker::new((target.east_m, target.north_m), 9, BLACK.filled())))
         .map_err(|e| err(&e))?

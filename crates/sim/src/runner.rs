@@ -9,7 +9,7 @@
 //! one not localized by `max_time_s` stops there and counts as capped at that time.
 
 use foxhunt_core::planner::RfbPlanner;
-use foxhunt_core::{Approach, Belief, Hunt, Ne, Pose, SensorModel};
+use foxhunt_core::{Approach, Belief, Hunt, Ne, Observation, Pose, SensorModel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -119,13 +119,14 @@ pub fn verdict(scenario: &Scenario, belief: &Belief) -> Option<Verdict> {
     None
 }
 
-/// Receives the belief after each observation (for traces and live views).
+/// Receives each observation, the pose it was taken at and the belief after it (for traces, the demo
+/// and live views).
 pub trait Observer {
-    fn on_observation(&mut self, time_s: f64, pose: &Pose, belief: &Belief);
+    fn on_observation(&mut self, time_s: f64, pose: &Pose, obs: &Observation, belief: &Belief);
 }
 
 impl Observer for () {
-    fn on_observation(&mut self, _: f64, _: &Pose, _: &Belief) {}
+    fn on_observation(&mut self, _: f64, _: &Pose, _: &Observation, _: &Belief) {}
 }
 
 fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observations: u32) -> TrialOutcome {
@@ -188,7 +189,7 @@ fn run_ticks(
         let _ = hunt.observe(&pose, &obs);
         observations += 1;
         let time_s = observations as f64 * dt_s;
-        observer.on_observation(time_s, &pose, hunt.belief());
+        observer.on_observation(time_s, &pose, &obs, hunt.belief());
         if let Some(v) = verdict(scenario, hunt.belief()) {
             return outcome(hunt.belief(), target, time_s, v, observations);
         }
@@ -223,7 +224,7 @@ fn run_rfb(
         let obs = model.sample(&pose, target, &mut streams.observations);
         let _ = hunt.observe(&pose, &obs);
         observations += 1;
-        observer.on_observation(time_s, &pose, hunt.belief());
+        observer.on_observation(time_s, &pose, &obs, hunt.belief());
         if let Some(v) = verdict(scenario, hunt.belief()) {
             return outcome(hunt.belief(), target, time_s, v, observations);
         }

@@ -1,6 +1,6 @@
 //! The paper's studies: the comparison table, the two sweeps and the single-run trace.
 
-use foxhunt_core::{Belief, Pose};
+use foxhunt_core::{Belief, Observation, Pose};
 
 use crate::config::{PolicyKind, SensorKind, SimConfig};
 use crate::paper;
@@ -71,7 +71,7 @@ struct Recorder<'a> {
 }
 
 impl Observer for Recorder<'_> {
-    fn on_observation(&mut self, time_s: f64, _pose: &Pose, belief: &Belief) {
+    fn on_observation(&mut self, time_s: f64, _pose: &Pose, _obs: &Observation, belief: &Belief) {
         self.points.push(TracePoint { modality: self.modality.into(), time_s, max_norm: belief.max_norm() });
     }
 }
