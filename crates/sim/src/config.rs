@@ -166,7 +166,7 @@ pub enum Preset {
 }
 
 /// The product preset's approach weight, chosen by a paired sweep (README, "Beyond the paper").
-pub const PRODUCT_APPROACH_NATS: f64 = 0.1;
+pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
 
 impl Preset {
     /// The sensor a study uses when none is named: the paper's bit, or the product's dB difference

@@ -151,7 +151,7 @@ struct ModelArgs {
     /// Add the three hover actions.
     #[arg(long)]
     hover: bool,
-    /// Planner's bonus for closing on the transmitter, nats [paper 0; product 0.1].
+    /// Planner's bonus for closing on the transmitter, nats [paper 0; product 0.3].
     #[arg(long)]
     approach_nats: Option<f64>,
     /// Duration of one rotate-for-bearing rotation, s [24].
