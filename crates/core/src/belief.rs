@@ -49,12 +49,20 @@ impl Belief {
     /// Sets this belief to `fine` summed over blocks of `n × n` cells (`fine`'s grid is this grid
     /// refined `n` times).
     pub fn assign_aggregate(&mut self, fine: &Belief, n: usize) {
-        let fine_east = fine.grid.n_east();
+        self.assign_mixture(std::iter::once((fine, 1.0)), n);
+    }
+
+    /// Sets this belief to the mixture Σ_k w_k · (fine_k summed over blocks of `n × n` cells), the
+    /// weights summing to 1; each fine grid is this grid refined `n` times.
+    pub fn assign_mixture<'a>(&mut self, parts: impl IntoIterator<Item = (&'a Belief, f64)>, n: usize) {
         let coarse_east = self.grid.n_east();
         self.mass.fill(0.0);
-        for (i, &m) in fine.mass.iter().enumerate() {
-            let (r, c) = (i / fine_east / n, (i % fine_east) / n);
-            self.mass[r * coarse_east + c] += m;
+        for (fine, weight) in parts {
+            let fine_east = fine.grid.n_east();
+            for (i, &m) in fine.mass.iter().enumerate() {
+                let (r, c) = (i / fine_east / n, (i % fine_east) / n);
+                self.mass[r * coarse_east + c] += weight * m;
+            }
         }
     }
 
@@ -75,7 +83,10 @@ impl Belief {
     /// which are two orders of magnitude slower to compute with, and a cell at exactly zero could never
     /// recover if the model was wrong (a zero mistake rate, say). The floor adds at most
     /// `cells × 1e-200` of mass, far below anything reported.
-    pub fn update(&mut self, likelihood: &[f64]) -> Result<(), UpdateError> {
+    ///
+    /// Returns the evidence Σ_i b_i l_i, the probability of the observation under the prior belief
+    /// (up to the likelihood's scale), which weighs competing models against each other.
+    pub fn update(&mut self, likelihood: &[f64]) -> Result<f64, UpdateError> {
         debug_assert_eq!(likelihood.len(), self.mass.len());
         let total: f64 = self.mass.iter().zip(likelihood).map(|(m, l)| m * l).sum();
         if !(total.is_finite() && total > f64::MIN_POSITIVE) {
@@ -85,7 +96,7 @@ impl Belief {
         for (m, l) in self.mass.iter_mut().zip(likelihood) {
             *m = (*m * l * scale).max(MASS_FLOOR);
         }
-        Ok(())
+        Ok(total)
     }
 
     pub fn max_norm(&self) -> f64 {

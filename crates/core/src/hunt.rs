@@ -23,18 +23,45 @@ pub struct Hunt {
     actions: ActionSet,
     /// The two-step planner's reusable buffers.
     two_step: TwoStep,
-    /// The filter's own finer belief, when the hunt tracks position within cells (`with_subcells`).
+    /// The filter's own beliefs, when it tracks position within cells (`with_subcells`) or an
+    /// unknown channel offset (`with_offset_prior`); the reported belief aggregates them.
     fine: Option<FineBelief>,
     /// Scratch buffer for likelihoods, reused so the hot loop does not allocate.
     likelihood: Vec<f64>,
 }
 
-/// A belief on a grid `n` times finer than the hunt's, which the reported belief aggregates.
+/// Beliefs on a grid `n` times finer than the hunt's, one per channel-offset hypothesis, weighted by
+/// their posterior probabilities; the reported belief is their weighted sum, aggregated.
 #[derive(Debug, Clone)]
 struct FineBelief {
-    belief: Belief,
     n: usize,
+    hypotheses: Vec<OffsetHypothesis>,
 }
+
+/// "The difference still carries an uncalibrated offset of `offset_db`": the belief over the
+/// transmitter given that, and the log of its posterior weight (up to a constant).
+#[derive(Debug, Clone)]
+struct OffsetHypothesis {
+    offset_db: f64,
+    belief: Belief,
+    log_weight: f64,
+}
+
+impl FineBelief {
+    /// Posterior weights of the hypotheses, summing to 1.
+    fn weights(&self) -> Vec<f64> {
+        let top = self.hypotheses.iter().map(|h| h.log_weight).fold(f64::NEG_INFINITY, f64::max);
+        let w: Vec<f64> = self.hypotheses.iter().map(|h| (h.log_weight - top).exp()).collect();
+        let total: f64 = w.iter().sum();
+        w.into_iter().map(|x| x / total).collect()
+    }
+}
+
+/// The offset hypotheses' spacing as a fraction of the soft noise σ: a hunt of a few dozen
+/// observations pins the offset to about σ/5 at best, so finer steps add cost and nothing else.
+pub const OFFSET_STEP_SD: f64 = 0.1;
+/// The hypotheses span ± this many prior standard deviations.
+pub const OFFSET_SPAN_SD: f64 = 3.0;
 
 impl Hunt {
     pub fn new(grid: Grid, sensor: SensorModel, planner: Planner, actions: ActionSet) -> Self {
@@ -87,14 +114,78 @@ impl Hunt {
                 self.belief.mass()[r * coarse_east + c]
             })
             .collect();
+        let offsets: Vec<(f64, f64)> = match &self.fine {
+            Some(f) => f.hypotheses.iter().map(|h| h.offset_db).zip(f.weights()).collect(),
+            None => vec![(0.0, 1.0)],
+        };
         match Belief::from_weights(fine_grid, weights) {
             Ok(belief) => {
                 self.likelihood = vec![0.0; belief.grid().len()];
-                self.fine = Some(FineBelief { belief, n });
+                let hypotheses = offsets
+                    .into_iter()
+                    .map(|(offset_db, w)| OffsetHypothesis {
+                        offset_db,
+                        belief: belief.clone(),
+                        log_weight: w.ln(),
+                    })
+                    .collect();
+                self.fine = Some(FineBelief { n, hypotheses });
             }
             Err(_) => self.fine = None,
         }
         self
+    }
+
+    /// Treat the soft sensor's channel offset as unknown, with a Gaussian prior of `sd_db` around the
+    /// calibrated value, and marginalise it: one belief per offset hypothesis (spaced
+    /// `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·sd), weighted by how well each explains the
+    /// observations. A dongle whose gain has drifted since `foxhunt calibrate` then makes the hunt
+    /// slower instead of confidently wrong. `sd_db = 0` (or a sensor other than `soft`) keeps the
+    /// offset known. Call after `with_subcells`.
+    pub fn with_offset_prior(mut self, sd_db: f64) -> Self {
+        let SensorModel::Soft(soft) = &self.sensor else {
+            return self;
+        };
+        if !(sd_db.is_finite() && sd_db > 0.0) {
+            return self;
+        }
+        let step_db = OFFSET_STEP_SD * soft.pattern().sd_db();
+        let half = (OFFSET_SPAN_SD * sd_db / step_db).ceil() as i64;
+        if self.fine.is_none() {
+            self = self.with_subcells_one();
+        }
+        let Some(fine) = &mut self.fine else {
+            return self;
+        };
+        let base = fine.hypotheses[0].belief.clone();
+        fine.hypotheses = (-half..=half)
+            .map(|k| {
+                let offset_db = k as f64 * step_db;
+                let z = offset_db / sd_db;
+                OffsetHypothesis { offset_db, belief: base.clone(), log_weight: -0.5 * z * z }
+            })
+            .collect();
+        self
+    }
+
+    /// A filter layer at the hunt's own resolution (for offset hypotheses without sub-cells).
+    fn with_subcells_one(mut self) -> Self {
+        let belief = self.belief.clone();
+        self.likelihood = vec![0.0; belief.grid().len()];
+        self.fine = Some(FineBelief {
+            n: 1,
+            hypotheses: vec![OffsetHypothesis { offset_db: 0.0, belief, log_weight: 0.0 }],
+        });
+        self
+    }
+
+    /// Posterior mean and standard deviation of the channel offset, dB, when it is being estimated.
+    pub fn offset_estimate_db(&self) -> Option<(f64, f64)> {
+        let fine = self.fine.as_ref().filter(|f| f.hypotheses.len() > 1)?;
+        let w = fine.weights();
+        let mean: f64 = fine.hypotheses.iter().zip(&w).map(|(h, w)| w * h.offset_db).sum();
+        let var: f64 = fine.hypotheses.iter().zip(&w).map(|(h, w)| w * (h.offset_db - mean).powi(2)).sum();
+        Some((mean, var.sqrt()))
     }
 
     /// Weigh closing on the transmitter against information when planning (`Approach`; the paper's
@@ -122,12 +213,37 @@ impl Hunt {
         match &mut self.fine {
             None => {
                 self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
-                self.belief.update(&self.likelihood)
+                self.belief.update(&self.likelihood).map(|_| ())
             }
             Some(fine) => {
-                self.sensor.likelihood(pose, obs, fine.belief.grid(), &mut self.likelihood)?;
-                fine.belief.update(&self.likelihood)?;
-                self.belief.assign_aggregate(&fine.belief, fine.n);
+                // A refused update leaves its belief unchanged (`Belief::update`), and the
+                // observation's type is checked on the first hypothesis before anything changes, so
+                // an observation no hypothesis can explain leaves the whole filter as it was.
+                let mut log_evidence = Vec::with_capacity(fine.hypotheses.len());
+                let mut last_error = UpdateError::Degenerate;
+                for h in fine.hypotheses.iter_mut() {
+                    let shifted = match *obs {
+                        Observation::Soft { diff_db } => Observation::Soft { diff_db: diff_db - h.offset_db },
+                        other => other,
+                    };
+                    self.sensor.likelihood(pose, &shifted, h.belief.grid(), &mut self.likelihood)?;
+                    match h.belief.update(&self.likelihood) {
+                        Ok(evidence) => log_evidence.push(evidence.ln()),
+                        Err(e) => {
+                            last_error = e;
+                            // This offset cannot explain the observation at all.
+                            log_evidence.push(f64::NEG_INFINITY);
+                        }
+                    }
+                }
+                if log_evidence.iter().all(|&l| l == f64::NEG_INFINITY) {
+                    return Err(last_error);
+                }
+                for (h, l) in fine.hypotheses.iter_mut().zip(log_evidence) {
+                    h.log_weight += l;
+                }
+                let weights = fine.weights();
+                self.belief.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), fine.n);
                 Ok(())
             }
         }
@@ -140,7 +256,7 @@ impl Hunt {
         // centres that the fine belief has already told apart). Sensors with a per-cell bearing lookup
         // plan on the coarse cells, which keeps them fast and works well.
         let plan_on = match (&self.fine, &self.sensor) {
-            (Some(fine), SensorModel::Fov(_)) => &fine.belief,
+            (Some(fine), SensorModel::Fov(_)) if fine.hypotheses.len() == 1 => &fine.hypotheses[0].belief,
             _ => &self.belief,
         };
         let i = match self.planner {

@@ -94,6 +94,9 @@ pub struct SimConfig {
     pub outside_margin_m: f64,
     /// Prior probability that the transmitter is in that ring.
     pub outside_prior: f64,
+    /// Prior standard deviation of the soft sensor's residual channel offset, dB, marginalised by the
+    /// filter (`Hunt::with_offset_prior`; 0: the calibrated offset is exact).
+    pub offset_prior_sd_db: f64,
     /// The simulated world, where it differs from the model the filter assumes.
     pub truth: TruthConfig,
 }
@@ -151,6 +154,7 @@ impl Default for SimConfig {
             subcells: 1,
             outside_margin_m: 0.0,
             outside_prior: 0.0,
+            offset_prior_sd_db: 0.0,
             truth: TruthConfig::default(),
         }
     }
@@ -262,6 +266,13 @@ impl SimConfig {
             return Err(ConfigError::new("rate-hz", "a rate in (0, 1000] Hz", self.rate_hz));
         }
         let actions = ActionSet::new(self.speed_mps, 8, &self.yaw_rates_deg_s, self.hover)?;
+        if !(self.offset_prior_sd_db.is_finite() && self.offset_prior_sd_db >= 0.0) {
+            return Err(ConfigError::new(
+                "offset-prior-sd-db",
+                "a deviation >= 0 dB",
+                self.offset_prior_sd_db,
+            ));
+        }
         if !(self.approach_nats.is_finite() && self.approach_nats >= 0.0) {
             return Err(ConfigError::new("approach-nats", "a weight >= 0 nats", self.approach_nats));
         }

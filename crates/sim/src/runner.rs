@@ -177,6 +177,7 @@ fn run_ticks(
     let model = scenario.sensor_model(sensor);
     let mut hunt = Hunt::with_belief(scenario.prior(), model.clone(), planner, scenario.actions.clone())
         .with_subcells(cfg.subcells)
+        .with_offset_prior(cfg.offset_prior_sd_db)
         .with_approach(Approach::new(cfg.approach_nats));
     let mut world = World::new(scenario, sensor);
     let dt_s = scenario.dt_s();

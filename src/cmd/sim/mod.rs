@@ -178,6 +178,9 @@ struct ModelArgs {
     /// Prior probability of that hypothesis [paper 0; product 0.05].
     #[arg(long)]
     outside_prior: Option<f64>,
+    /// Filter: prior deviation of the soft sensor's residual channel offset, marginalised, dB [0].
+    #[arg(long)]
+    offset_prior_sd_db: Option<f64>,
     /// World: draw FOV bits from the antenna model's dB differences, not the cone model.
     #[arg(long)]
     antenna_world: bool,
@@ -282,6 +285,7 @@ impl ModelArgs {
         set!(outside_margin_m);
         set!(outside_prior);
         set!(approach_nats);
+        set!(offset_prior_sd_db);
         if let Some(v) = first(&self.cone_width_deg) {
             c.cone_width_deg = v;
         }
