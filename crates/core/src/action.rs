@@ -69,6 +69,11 @@ impl ActionSet {
         Ok(Self { actions })
     }
 
+    /// A set of given actions (a planner's allowed subset, say).
+    pub fn from_actions(actions: Vec<Action>) -> Self {
+        Self { actions }
+    }
+
     /// The paper's 24 actions: 8 directions at 5 m/s × {−10, 0, +10}°/s.
     pub fn paper() -> Self {
         Self::new(5.0, 8, &[0.0, 10.0], false).expect("the paper's action set is valid")

@@ -7,6 +7,7 @@ use rand::Rng;
 use crate::action::{Action, ActionSet};
 use crate::belief::Belief;
 use crate::error::UpdateError;
+use crate::geofence::Geofence;
 use crate::geometry::Pose;
 use crate::grid::Grid;
 use crate::planner::{Approach, Planner};
@@ -21,6 +22,8 @@ pub struct Hunt {
     planner: Planner,
     approach: Approach,
     actions: ActionSet,
+    /// Where the vehicle may fly; `None`: anywhere (the paper's simulation).
+    geofence: Option<Geofence>,
     /// The two-step planner's reusable buffers.
     two_step: TwoStep,
     /// The filter's own beliefs, when it tracks position within cells (`with_subcells`) or an
@@ -77,6 +80,7 @@ impl Hunt {
             planner,
             approach: Approach::NONE,
             actions,
+            geofence: None,
             two_step: TwoStep::default(),
             fine: None,
             likelihood: vec![0.0; n],
@@ -195,6 +199,12 @@ impl Hunt {
         self
     }
 
+    /// Only choose actions that end inside `fence` (`Geofence::allowed`).
+    pub fn with_geofence(mut self, fence: Geofence) -> Self {
+        self.geofence = Some(fence);
+        self
+    }
+
     /// The belief over the hunt's cells (with `with_subcells`, the fine belief summed into them).
     pub fn belief(&self) -> &Belief {
         &self.belief
@@ -259,12 +269,14 @@ impl Hunt {
             (Some(fine), SensorModel::Fov(_)) if fine.hypotheses.len() == 1 => &fine.hypotheses[0].belief,
             _ => &self.belief,
         };
+        let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));
+        let actions = fenced.as_ref().map_or(&self.actions, |(subset, _)| subset);
         let i = match self.planner {
             Planner::TwoStep => {
-                self.two_step.choose(plan_on, pose, &self.sensor, &self.actions, dt_s, self.approach)
+                self.two_step.choose(plan_on, pose, &self.sensor, actions, dt_s, self.approach)
             }
-            other => other.choose(plan_on, pose, &self.sensor, &self.actions, dt_s, self.approach, rng),
+            other => other.choose(plan_on, pose, &self.sensor, actions, dt_s, self.approach, rng),
         };
-        self.actions.actions()[i]
+        actions.actions()[i]
     }
 }

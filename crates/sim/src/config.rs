@@ -94,6 +94,9 @@ pub struct SimConfig {
     pub outside_margin_m: f64,
     /// Prior probability that the transmitter is in that ring.
     pub outside_prior: f64,
+    /// The vehicle stays within the search area grown by this margin, m (`None`: it may fly anywhere,
+    /// as in the paper's simulation).
+    pub geofence_margin_m: Option<f64>,
     /// Prior standard deviation of the soft sensor's residual channel offset, dB, marginalised by the
     /// filter (`Hunt::with_offset_prior`; 0: the calibrated offset is exact).
     pub offset_prior_sd_db: f64,
@@ -155,6 +158,7 @@ impl Default for SimConfig {
             outside_margin_m: 0.0,
             outside_prior: 0.0,
             offset_prior_sd_db: 0.0,
+            geofence_margin_m: None,
             truth: TruthConfig::default(),
         }
     }
@@ -193,6 +197,7 @@ impl SimConfig {
                 subcells: 4,
                 outside_margin_m: 50.0,
                 outside_prior: 0.05,
+                geofence_margin_m: Some(50.0),
                 ..Self::default()
             },
         }
@@ -266,6 +271,11 @@ impl SimConfig {
             return Err(ConfigError::new("rate-hz", "a rate in (0, 1000] Hz", self.rate_hz));
         }
         let actions = ActionSet::new(self.speed_mps, 8, &self.yaw_rates_deg_s, self.hover)?;
+        if let Some(m) = self.geofence_margin_m {
+            if !(m.is_finite() && m >= 0.0) {
+                return Err(ConfigError::new("geofence-margin-m", "a distance >= 0 m", m));
+            }
+        }
         if !(self.offset_prior_sd_db.is_finite() && self.offset_prior_sd_db >= 0.0) {
             return Err(ConfigError::new(
                 "offset-prior-sd-db",
@@ -317,6 +327,13 @@ impl Scenario {
             .collect();
         // Positive finite weights, one per cell: cannot fail.
         foxhunt_core::Belief::from_weights(self.grid.clone(), weights).expect("valid prior")
+    }
+
+    /// The box the vehicle may fly in, if any.
+    pub fn geofence(&self) -> Option<foxhunt_core::Geofence> {
+        let m = self.config.geofence_margin_m?;
+        let (lo, hi) = (self.area.origin(), self.area.far_corner());
+        Some(foxhunt_core::Geofence::new(lo - Ne::new(m, m), hi + Ne::new(m, m)))
     }
 
     /// Whether filter cell `i` lies inside the search area (not in the outside ring).

@@ -179,6 +179,9 @@ fn run_ticks(
         .with_subcells(cfg.subcells)
         .with_offset_prior(cfg.offset_prior_sd_db)
         .with_approach(Approach::new(cfg.approach_nats));
+    if let Some(fence) = scenario.geofence() {
+        hunt = hunt.with_geofence(fence);
+    }
     let mut world = World::new(scenario, sensor);
     let dt_s = scenario.dt_s();
     let mut pose = start_pose(scenario);

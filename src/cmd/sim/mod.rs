@@ -178,6 +178,9 @@ struct ModelArgs {
     /// Prior probability of that hypothesis [paper 0; product 0.05].
     #[arg(long)]
     outside_prior: Option<f64>,
+    /// The vehicle stays within the area grown by this margin, m [paper: anywhere; product 50].
+    #[arg(long)]
+    geofence_margin_m: Option<f64>,
     /// Filter: prior deviation of the soft sensor's residual channel offset, marginalised, dB [0].
     #[arg(long)]
     offset_prior_sd_db: Option<f64>,
@@ -286,6 +289,9 @@ impl ModelArgs {
         set!(outside_prior);
         set!(approach_nats);
         set!(offset_prior_sd_db);
+        if self.geofence_margin_m.is_some() {
+            c.geofence_margin_m = self.geofence_margin_m;
+        }
         if let Some(v) = first(&self.cone_width_deg) {
             c.cone_width_deg = v;
         }
