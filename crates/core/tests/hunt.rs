@@ -105,3 +105,24 @@ fn an_observation_of_the_wrong_kind_changes_nothing() {
     assert_eq!(h.belief().mass(), &before[..]);
     assert!(h.offset_estimate_db().unwrap().0.abs() < 1e-9);
 }
+
+#[test]
+fn a_geofenced_hunt_never_chooses_to_leave() {
+    // All the belief just north of the fence, and a planner that wants to close on it.
+    let grid = Grid::square(100.0, 5.0).unwrap();
+    let target = grid.cell_of(Ne::new(97.5, 50.0)).unwrap();
+    let weights = (0..grid.len()).map(|i| if i == target { 1.0 } else { 1e-6 }).collect();
+    let belief = foxhunt_core::Belief::from_weights(grid, weights).unwrap();
+    let fence = foxhunt_core::Geofence::new(Ne::new(0.0, 0.0), Ne::new(80.0, 100.0));
+    let mut hunt = Hunt::with_belief(belief, soft_sensor(), Planner::Greedy, ActionSet::paper())
+        .with_approach(foxhunt_core::Approach::new(10.0))
+        .with_geofence(fence);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut pose = Pose::new(Ne::new(70.0, 50.0), 0.0);
+    for _ in 0..20 {
+        pose = hunt.next_action(&pose, 1.0, &mut rng).apply(&pose, 1.0);
+        assert!(fence.contains(pose.pos), "left the fence at {pose:?}");
+    }
+    // It went as far north as the fence allows.
+    assert!(pose.pos.north_m > 75.0, "{pose:?}");
+}
