@@ -29,8 +29,10 @@ pub struct Hunt {
     /// The filter's own beliefs, when it tracks position within cells (`with_subcells`) or an
     /// unknown channel offset (`with_offset_prior`); the reported belief aggregates them.
     fine: Option<FineBelief>,
-    /// Scratch buffer for likelihoods, reused so the hot loop does not allocate.
+    /// Scratch buffers for likelihoods and for the soft sensor's per-cell means, reused so the hot
+    /// loop does not allocate.
     likelihood: Vec<f64>,
+    means: Vec<f64>,
 }
 
 /// Beliefs on a grid `n` times finer than the hunt's, one per channel-offset hypothesis, weighted by
@@ -81,6 +83,7 @@ impl Hunt {
             approach: Approach::NONE,
             actions,
             geofence: None,
+            means: Vec::new(),
             two_step: TwoStep::default(),
             fine: None,
             likelihood: vec![0.0; n],
@@ -231,12 +234,32 @@ impl Hunt {
                 // an observation no hypothesis can explain leaves the whole filter as it was.
                 let mut log_evidence = Vec::with_capacity(fine.hypotheses.len());
                 let mut last_error = UpdateError::Degenerate;
+                // With several offset hypotheses, the soft sensor's m(b) per cell is computed once
+                // and shared (it does not depend on the reading); the likelihood then costs one exp
+                // per cell per hypothesis.
+                let shared_means = match (&self.sensor, *obs) {
+                    (SensorModel::Soft(soft), Observation::Soft { diff_db })
+                        if fine.hypotheses.len() > 1 && diff_db.is_finite() =>
+                    {
+                        let grid = fine.hypotheses[0].belief.grid();
+                        self.means.resize(grid.len(), 0.0);
+                        soft.mean_db_per_cell(pose, grid, &mut self.means);
+                        Some(soft)
+                    }
+                    _ => None,
+                };
                 for h in fine.hypotheses.iter_mut() {
                     let shifted = match *obs {
                         Observation::Soft { diff_db } => Observation::Soft { diff_db: diff_db - h.offset_db },
                         other => other,
                     };
-                    self.sensor.likelihood(pose, &shifted, h.belief.grid(), &mut self.likelihood)?;
+                    match (shared_means, shifted) {
+                        (Some(soft), Observation::Soft { diff_db }) => {
+                            self.likelihood.copy_from_slice(&self.means);
+                            soft.likelihood_from_means(diff_db, &mut self.likelihood);
+                        }
+                        _ => self.sensor.likelihood(pose, &shifted, h.belief.grid(), &mut self.likelihood)?,
+                    }
                     match h.belief.update(&self.likelihood) {
                         Ok(evidence) => log_evidence.push(evidence.ln()),
                         Err(e) => {

@@ -190,11 +190,23 @@ impl SoftSensor {
     }
 
     pub fn likelihood(&self, pose: &Pose, diff_db: f64, grid: &Grid, out: &mut [f64]) {
+        self.mean_db_per_cell(pose, grid, out);
+        self.likelihood_from_means(diff_db, out);
+    }
+
+    /// m(b) of every cell seen from `pose`, dB: the part of the likelihood that does not depend on the
+    /// reading, so several readings (offset hypotheses) can share its trigonometry.
+    pub fn mean_db_per_cell(&self, pose: &Pose, grid: &Grid, out: &mut [f64]) {
+        self.pattern.for_each_cell(pose, grid, |i, m| out[i] = m);
+    }
+
+    /// Turns the means of `mean_db_per_cell` into the likelihood of `diff_db`, in place.
+    pub fn likelihood_from_means(&self, diff_db: f64, means_then_likelihood: &mut [f64]) {
         let inv_var = 1.0 / (self.pattern.sd_db * self.pattern.sd_db);
-        self.pattern.for_each_cell(pose, grid, |i, m| {
-            let r = diff_db - m;
-            out[i] = (-0.5 * r * r * inv_var).exp();
-        });
+        for v in means_then_likelihood.iter_mut() {
+            let r = diff_db - *v;
+            *v = (-0.5 * r * r * inv_var).exp();
+        }
     }
 
     /// Number of planning outcomes.
