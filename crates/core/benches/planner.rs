@@ -3,7 +3,9 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use foxhunt_core::sensor::{BearingLikelihood, BearingSensor, FovSensor, Pattern, SoftSensor};
-use foxhunt_core::{ActionSet, Approach, Belief, Grid, Hunt, Ne, Observation, Planner, Pose, SensorModel};
+use foxhunt_core::{
+    ActionSet, Approach, Belief, Decision, Grid, Hunt, Ne, Observation, Planner, Pose, SensorModel,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -34,7 +36,7 @@ fn greedy_step(c: &mut Criterion) {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         group.throughput(Throughput::Elements((grid.len() * actions.len()) as u64));
         group.bench_with_input(BenchmarkId::from_parameter(name), &belief, |b, belief| {
-            b.iter(|| Planner::Greedy.choose(belief, &pose, &fov, &actions, 1.0, Approach::NONE, &mut rng))
+            b.iter(|| Planner::Greedy.choose(&Decision::new(belief, &pose, &fov, &actions, 1.0), &mut rng))
         });
     }
     group.finish();
@@ -45,7 +47,7 @@ fn greedy_step(c: &mut Criterion) {
     let pose = Pose::new(grid.centre_of_area(), 0.0);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     c.bench_function("greedy_step_ib_24_actions/1600 cells", |b| {
-        b.iter(|| Planner::Greedy.choose(&belief, &pose, &ib, &actions, 1.0, Approach::NONE, &mut rng))
+        b.iter(|| Planner::Greedy.choose(&Decision::new(&belief, &pose, &ib, &actions, 1.0), &mut rng))
     });
 }
 

@@ -8,7 +8,7 @@ use std::time::Duration;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use foxhunt_core::sensor::FovSensor;
 use foxhunt_core::two_step::TwoStep;
-use foxhunt_core::{ActionSet, Approach, Belief, Grid, Ne, Observation, Planner, Pose, SensorModel};
+use foxhunt_core::{ActionSet, Belief, Decision, Grid, Ne, Observation, Planner, Pose, SensorModel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -52,15 +52,15 @@ fn paper_grid(c: &mut Criterion) {
     let mut group = c.benchmark_group("decision_fov_24_actions_1600_cells");
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     group.bench_function("greedy", |b| {
-        b.iter(|| Planner::Greedy.choose(&belief, &pose, &fov, &actions, 1.0, Approach::NONE, &mut rng))
+        b.iter(|| Planner::Greedy.choose(&Decision::new(&belief, &pose, &fov, &actions, 1.0), &mut rng))
     });
     let mut planner = TwoStep::default();
     group.bench_function("two_step", |b| {
-        b.iter(|| planner.choose(&belief, &pose, &fov, &actions, 1.0, Approach::NONE))
+        b.iter(|| planner.choose(&Decision::new(&belief, &pose, &fov, &actions, 1.0)))
     });
     // What the lead's `Planner` gets if it builds the planner per decision (buffers allocated each time).
     group.bench_function("two_step_fresh", |b| {
-        b.iter(|| TwoStep::default().choose(&belief, &pose, &fov, &actions, 1.0, Approach::NONE))
+        b.iter(|| TwoStep::default().choose(&Decision::new(&belief, &pose, &fov, &actions, 1.0)))
     });
     group.finish();
 }
@@ -78,13 +78,13 @@ fn million_cells(c: &mut Criterion) {
         b.iter(|| planner.values(belief, &pose, &fov, &actions, 1.0).len())
     });
     group.bench_with_input(BenchmarkId::new("choose", "spread"), &spread, |b, belief| {
-        b.iter(|| planner.choose(belief, &pose, &fov, &actions, 1.0, Approach::NONE))
+        b.iter(|| planner.choose(&Decision::new(belief, &pose, &fov, &actions, 1.0)))
     });
     // Late in a hunt: a belief concentrated by observations of a transmitter plans two-step on its box.
     let concentrated = observed_belief(&grid, &fov, 600);
     eprintln!("planning box of the concentrated belief: {} cells", TwoStep::planning_cells(&concentrated));
     group.bench_with_input(BenchmarkId::new("choose", "concentrated"), &concentrated, |b, belief| {
-        b.iter(|| planner.choose(belief, &pose, &fov, &actions, 1.0, Approach::NONE))
+        b.iter(|| planner.choose(&Decision::new(belief, &pose, &fov, &actions, 1.0)))
     });
     group.bench_with_input(BenchmarkId::new("two_step_box", "concentrated"), &concentrated, |b, belief| {
         b.iter(|| planner.values(belief, &pose, &fov, &actions, 1.0).len())

@@ -10,7 +10,7 @@ use crate::error::UpdateError;
 use crate::geofence::Geofence;
 use crate::geometry::Pose;
 use crate::grid::Grid;
-use crate::planner::{Approach, Planner};
+use crate::planner::{Approach, Decision, Planner};
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
 
@@ -294,11 +294,10 @@ impl Hunt {
         };
         let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));
         let actions = fenced.as_ref().map_or(&self.actions, |(subset, _)| subset);
+        let d = Decision::new(plan_on, pose, &self.sensor, actions, dt_s).with_approach(self.approach);
         let i = match self.planner {
-            Planner::TwoStep => {
-                self.two_step.choose(plan_on, pose, &self.sensor, actions, dt_s, self.approach)
-            }
-            other => other.choose(plan_on, pose, &self.sensor, actions, dt_s, self.approach, rng),
+            Planner::TwoStep => self.two_step.choose(&d),
+            other => other.choose(&d, rng),
         };
         actions.actions()[i]
     }

@@ -22,5 +22,5 @@ pub use geofence::Geofence;
 pub use geometry::{Ne, Pose};
 pub use grid::Grid;
 pub use hunt::Hunt;
-pub use planner::{Approach, Planner};
+pub use planner::{Approach, Decision, Planner};
 pub use sensor::{Observation, SensorModel};

@@ -29,39 +29,49 @@ impl Planner {
         }
     }
 
-    /// Index into `actions` of the action to take from `pose`, whose result is observed `dt_s` later.
-    /// `approach` weighs closing on the transmitter against information.
-    #[allow(clippy::too_many_arguments)]
-    pub fn choose(
-        &self,
-        belief: &Belief,
-        pose: &Pose,
-        sensor: &SensorModel,
-        actions: &ActionSet,
-        dt_s: f64,
-        approach: Approach,
-        rng: &mut impl Rng,
-    ) -> usize {
+    /// Index into `d.actions` of the action to take from `d.pose`.
+    pub fn choose(&self, d: &Decision, rng: &mut impl Rng) -> usize {
         match self {
-            Planner::Random => rng.random_range(0..actions.len()),
+            Planner::Random => rng.random_range(0..d.actions.len()),
             // A one-off decision; `Hunt` keeps a `TwoStep` so its buffers are reused across ticks.
-            Planner::TwoStep => {
-                crate::two_step::TwoStep::default().choose(belief, pose, sensor, actions, dt_s, approach)
-            }
-            Planner::Greedy => greedy(belief, pose, sensor, actions, dt_s, approach),
+            Planner::TwoStep => crate::two_step::TwoStep::default().choose(d),
+            Planner::Greedy => greedy(d),
         }
     }
 }
 
+/// What one planning decision looks at: the belief, the vehicle's pose, the sensor, the candidate
+/// actions (whose result is observed `dt_s` later) and the weight of closing on the transmitter.
+#[derive(Debug, Clone, Copy)]
+pub struct Decision<'a> {
+    pub belief: &'a Belief,
+    pub pose: &'a Pose,
+    pub sensor: &'a SensorModel,
+    pub actions: &'a ActionSet,
+    pub dt_s: f64,
+    pub approach: Approach,
+}
+
+impl<'a> Decision<'a> {
+    /// A decision on information alone (the paper's planner).
+    pub fn new(
+        belief: &'a Belief,
+        pose: &'a Pose,
+        sensor: &'a SensorModel,
+        actions: &'a ActionSet,
+        dt_s: f64,
+    ) -> Self {
+        Self { belief, pose, sensor, actions, dt_s, approach: Approach::NONE }
+    }
+
+    pub fn with_approach(self, approach: Approach) -> Self {
+        Self { approach, ..self }
+    }
+}
+
 /// The greedy choice: the action whose next observation is most informative, plus the approach bonus.
-pub(crate) fn greedy(
-    belief: &Belief,
-    pose: &Pose,
-    sensor: &SensorModel,
-    actions: &ActionSet,
-    dt_s: f64,
-    approach: Approach,
-) -> usize {
+pub(crate) fn greedy(d: &Decision) -> usize {
+    let Decision { belief, pose, sensor, actions, dt_s, approach } = *d;
     // A bearing's information does not depend on the heading, so actions that differ only in yaw rate
     // share one evaluation.
     let mut cache: Vec<(Ne, f64)> = Vec::new();

@@ -18,7 +18,7 @@ use crate::action::ActionSet;
 use crate::belief::Belief;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
-use crate::planner::{Approach, argmax, greedy};
+use crate::planner::{Decision, argmax, greedy};
 use crate::sensor::SensorModel;
 
 /// Outcomes are dropped, least likely first, while together they hold at most this probability.
@@ -86,19 +86,12 @@ impl TwoStep {
     /// Index into `actions` of the best first action (the first on ties); the greedy choice when the
     /// planning box's cells × the sensor's outcomes exceed `max_work`. The approach bonus is added to
     /// the first step's value.
-    pub fn choose(
-        &mut self,
-        belief: &Belief,
-        pose: &Pose,
-        sensor: &SensorModel,
-        actions: &ActionSet,
-        dt_s: f64,
-        approach: Approach,
-    ) -> usize {
+    pub fn choose(&mut self, d: &Decision) -> usize {
+        let Decision { belief, pose, sensor, actions, dt_s, approach } = *d;
         let cell_box = bounding_box(belief);
         let cells = cell_box.map_or(belief.grid().len(), |b| b.rows * b.cols);
         if cells.saturating_mul(sensor.outcomes().len()) > self.max_work {
-            return greedy(belief, pose, sensor, actions, dt_s, approach);
+            return greedy(d);
         }
         self.values_in(belief, cell_box, pose, sensor, actions, dt_s);
         approach.add_to(&mut self.scratch.values, belief, pose, actions, dt_s);

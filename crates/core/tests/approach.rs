@@ -2,7 +2,7 @@
 
 use foxhunt_core::planner::expected_distance_m;
 use foxhunt_core::sensor::FovSensor;
-use foxhunt_core::{ActionSet, Approach, Belief, Grid, Ne, Planner, Pose, SensorModel};
+use foxhunt_core::{ActionSet, Approach, Belief, Decision, Grid, Ne, Planner, Pose, SensorModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -96,8 +96,12 @@ fn the_weight_trades_information_for_closing() {
     let actions = ActionSet::paper();
     let pose = Pose::new(Ne::new(102.5, 102.5), 0.0);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut choose =
-        |w: f64| Planner::Greedy.choose(&belief, &pose, &sensor, &actions, 1.0, Approach::new(w), &mut rng);
+    let mut choose = |w: f64| {
+        Planner::Greedy.choose(
+            &Decision::new(&belief, &pose, &sensor, &actions, 1.0).with_approach(Approach::new(w)),
+            &mut rng,
+        )
+    };
     let pulled = actions.actions()[choose(10.0)];
     assert!(pulled.velocity_mps.north_m > 3.0 && pulled.velocity_mps.east_m > 3.0, "{pulled:?}");
     // Weight 0 is the paper's planner: the choice is the information argmax, and here it is not

@@ -4,7 +4,7 @@
 
 use foxhunt_core::sensor::{BearingLikelihood, BearingSensor, FovSensor};
 use foxhunt_core::two_step::TwoStep;
-use foxhunt_core::{ActionSet, Approach, Belief, Grid, Ne, Planner, Pose, SensorModel};
+use foxhunt_core::{ActionSet, Belief, Decision, Grid, Ne, Planner, Pose, SensorModel};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -99,7 +99,7 @@ fn check_against_brute_force(
             for (i, (f, s)) in fast.iter().zip(&slow).enumerate() {
                 assert!((f - s).abs() <= tol, "n={n} pose={pose:?} action {i}: fast {f} vs brute force {s}");
             }
-            let chosen = planner.choose(&belief, &pose, sensor, actions, 1.0, Approach::NONE);
+            let chosen = planner.choose(&Decision::new(&belief, &pose, sensor, actions, 1.0));
             assert_eq!(chosen, argmax(&fast));
             let best = argmax(&slow);
             let runner_up =
@@ -157,8 +157,8 @@ fn two_step_beats_greedy_by_its_own_objective() {
         let target = Ne::new(rng.random_range(0.0..60.0), rng.random_range(0.0..60.0));
         let belief = shaped_belief(&sensor, &grid, target, trial % 6, &mut rng);
         let pose = random_pose(&grid, &mut rng);
-        let greedy = Planner::Greedy.choose(&belief, &pose, &sensor, &actions, 1.0, Approach::NONE, &mut rng);
-        let chosen = planner.choose(&belief, &pose, &sensor, &actions, 1.0, Approach::NONE);
+        let greedy = Planner::Greedy.choose(&Decision::new(&belief, &pose, &sensor, &actions, 1.0), &mut rng);
+        let chosen = planner.choose(&Decision::new(&belief, &pose, &sensor, &actions, 1.0));
         let slow = brute_force_values(&belief, &pose, &sensor, &actions, 1.0);
         let gain = slow[chosen] - slow[greedy];
         assert!(gain >= -1e-9, "trial {trial}: two-step {} < greedy {}", slow[chosen], slow[greedy]);
@@ -183,9 +183,9 @@ fn falls_back_to_greedy_above_max_work() {
     for n in [1, 2, 3, 5, 8] {
         let belief = shaped_belief(&sensor, &grid, Ne::new(30.0, 70.0), n, &mut rng);
         let pose = random_pose(&grid, &mut rng);
-        let greedy = Planner::Greedy.choose(&belief, &pose, &sensor, &actions, 1.0, Approach::NONE, &mut rng);
-        assert_eq!(greedy_only.choose(&belief, &pose, &sensor, &actions, 1.0, Approach::NONE), greedy);
-        if full.choose(&belief, &pose, &sensor, &actions, 1.0, Approach::NONE) != greedy {
+        let greedy = Planner::Greedy.choose(&Decision::new(&belief, &pose, &sensor, &actions, 1.0), &mut rng);
+        assert_eq!(greedy_only.choose(&Decision::new(&belief, &pose, &sensor, &actions, 1.0)), greedy);
+        if full.choose(&Decision::new(&belief, &pose, &sensor, &actions, 1.0)) != greedy {
             differ += 1;
         }
     }
@@ -195,8 +195,8 @@ fn falls_back_to_greedy_above_max_work() {
     let bearing = SensorModel::Bearing(BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap());
     let belief = shaped_belief(&bearing, &grid, Ne::new(30.0, 70.0), 1, &mut rng);
     let pose = Pose::new(Ne::new(50.0, 50.0), 0.0);
-    let greedy = Planner::Greedy.choose(&belief, &pose, &bearing, &actions, 1.0, Approach::NONE, &mut rng);
-    assert_eq!(TwoStep::default().choose(&belief, &pose, &bearing, &actions, 1.0, Approach::NONE), greedy);
+    let greedy = Planner::Greedy.choose(&Decision::new(&belief, &pose, &bearing, &actions, 1.0), &mut rng);
+    assert_eq!(TwoStep::default().choose(&Decision::new(&belief, &pose, &bearing, &actions, 1.0)), greedy);
     assert!(400 * 2 <= TwoStep::default().max_work() && 400 * 36 > TwoStep::default().max_work());
 }
 
@@ -230,5 +230,5 @@ fn deterministic_and_independent_of_earlier_calls() {
         let got = reused.values(belief, &pose, &sensor, &actions, 1.0);
         assert!(got.iter().zip(want).all(|(x, y)| x.to_bits() == y.to_bits()));
     }
-    assert_eq!(reused.choose(&a, &pose, &sensor, &actions, 1.0, Approach::NONE), argmax(&first_a));
+    assert_eq!(reused.choose(&Decision::new(&a, &pose, &sensor, &actions, 1.0)), argmax(&first_a));
 }
