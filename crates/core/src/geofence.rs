@@ -26,23 +26,24 @@ impl Geofence {
         (self.south_west + self.north_east) * 0.5
     }
 
-    /// The actions of `actions` that end inside the fence from `pose`, with their indices in
-    /// `actions`. When none does (the vehicle is already outside), the ones that get closest to the
-    /// fence's centre, so that it flies back.
-    pub fn allowed(&self, actions: &ActionSet, pose: &Pose, dt_s: f64) -> (ActionSet, Vec<usize>) {
+    /// The actions of `actions` that end inside the fence from `pose`. When none does (the vehicle is
+    /// already outside), the ones that get closest to the fence's centre, so that it flies back.
+    pub fn allowed(&self, actions: &ActionSet, pose: &Pose, dt_s: f64) -> ActionSet {
         let ends = |a: &Action| a.apply(pose, dt_s).pos;
-        let mut index: Vec<usize> =
-            (0..actions.len()).filter(|&i| self.contains(ends(&actions.actions()[i]))).collect();
-        if index.is_empty() {
+        let mut inside: Vec<Action> =
+            actions.actions().iter().copied().filter(|a| self.contains(ends(a))).collect();
+        if inside.is_empty() {
             let centre = self.centre();
             let best =
                 actions.actions().iter().map(|a| ends(a).distance_m(centre)).fold(f64::INFINITY, f64::min);
-            index = (0..actions.len())
-                .filter(|&i| ends(&actions.actions()[i]).distance_m(centre) <= best + 1e-9)
+            inside = actions
+                .actions()
+                .iter()
+                .copied()
+                .filter(|a| ends(a).distance_m(centre) <= best + 1e-9)
                 .collect();
         }
-        let subset = ActionSet::from_actions(index.iter().map(|&i| actions.actions()[i]).collect());
-        (subset, index)
+        ActionSet::from_actions(inside)
     }
 }
 
@@ -56,15 +57,15 @@ mod tests {
         let actions = ActionSet::paper();
         // 2 m from the north edge: every action with a northward component leaves.
         let pose = Pose::new(Ne::new(98.0, 50.0), 0.0);
-        let (subset, index) = fence.allowed(&actions, &pose, 1.0);
+        let subset = fence.allowed(&actions, &pose, 1.0);
         assert!(!subset.is_empty() && subset.len() < actions.len());
-        for (a, &i) in subset.actions().iter().zip(&index) {
-            assert_eq!(*a, actions.actions()[i]);
+        for a in subset.actions() {
+            assert!(actions.actions().contains(a));
             assert!(a.velocity_mps.north_m < 2.0 + 1e-9);
         }
         // Outside: only the moves towards the centre remain.
         let pose = Pose::new(Ne::new(150.0, 50.0), 0.0);
-        let (subset, _) = fence.allowed(&actions, &pose, 1.0);
+        let subset = fence.allowed(&actions, &pose, 1.0);
         assert!(subset.actions().iter().all(|a| a.velocity_mps.north_m < -4.9));
     }
 }

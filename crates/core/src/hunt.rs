@@ -229,36 +229,29 @@ impl Hunt {
                 self.belief.update(&self.likelihood).map(|_| ())
             }
             Some(fine) => {
-                // A refused update leaves its belief unchanged (`Belief::update`), and the
-                // observation's type is checked on the first hypothesis before anything changes, so
-                // an observation no hypothesis can explain leaves the whole filter as it was.
+                // A refused update leaves its belief unchanged (`Belief::update`), and a wrong or
+                // non-finite observation is refused before the loop, so an observation no hypothesis
+                // can explain leaves the whole filter as it was.
                 let mut log_evidence = Vec::with_capacity(fine.hypotheses.len());
                 let mut last_error = UpdateError::Degenerate;
-                // With several offset hypotheses, the soft sensor's m(b) per cell is computed once
-                // and shared (it does not depend on the reading); the likelihood then costs one exp
-                // per cell per hypothesis.
-                let shared_means = match (&self.sensor, *obs) {
-                    (SensorModel::Soft(soft), Observation::Soft { diff_db })
-                        if fine.hypotheses.len() > 1 && diff_db.is_finite() =>
-                    {
-                        let grid = fine.hypotheses[0].belief.grid();
+                let grid = fine.hypotheses[0].belief.grid();
+                // Offset hypotheses exist only for the soft sensor. Its m(b) per cell does not depend
+                // on the reading, so it is computed once and each hypothesis costs one exp per cell;
+                // any other observation has one likelihood for all (the single) hypotheses.
+                let soft_reading = match (&self.sensor, *obs) {
+                    (SensorModel::Soft(soft), Observation::Soft { diff_db }) if diff_db.is_finite() => {
                         self.means.resize(grid.len(), 0.0);
                         soft.mean_db_per_cell(pose, grid, &mut self.means);
-                        Some(soft)
+                        Some((soft, diff_db))
                     }
-                    _ => None,
+                    _ => {
+                        self.sensor.likelihood(pose, obs, grid, &mut self.likelihood)?;
+                        None
+                    }
                 };
                 for h in fine.hypotheses.iter_mut() {
-                    let shifted = match *obs {
-                        Observation::Soft { diff_db } => Observation::Soft { diff_db: diff_db - h.offset_db },
-                        other => other,
-                    };
-                    match (shared_means, shifted) {
-                        (Some(soft), Observation::Soft { diff_db }) => {
-                            self.likelihood.copy_from_slice(&self.means);
-                            soft.likelihood_from_means(diff_db, &mut self.likelihood);
-                        }
-                        _ => self.sensor.likelihood(pose, &shifted, h.belief.grid(), &mut self.likelihood)?,
+                    if let Some((soft, diff_db)) = soft_reading {
+                        soft.likelihood_from_means(diff_db - h.offset_db, &self.means, &mut self.likelihood);
                     }
                     match h.belief.update(&self.likelihood) {
                         Ok(evidence) => log_evidence.push(evidence.ln()),
@@ -293,7 +286,7 @@ impl Hunt {
             _ => &self.belief,
         };
         let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));
-        let actions = fenced.as_ref().map_or(&self.actions, |(subset, _)| subset);
+        let actions = fenced.as_ref().unwrap_or(&self.actions);
         let d = Decision::new(plan_on, pose, &self.sensor, actions, dt_s).with_approach(self.approach);
         let i = match self.planner {
             Planner::TwoStep => self.two_step.choose(&d),

@@ -67,11 +67,37 @@ impl<'a> Decision<'a> {
     pub fn with_approach(self, approach: Approach) -> Self {
         Self { approach, ..self }
     }
+
+    /// Adds the approach bonus of each action to `values` (one per action; see `Approach`).
+    pub fn add_approach_bonus(&self, values: &mut [f64]) {
+        let Decision { belief, pose, actions, dt_s, approach, .. } = *self;
+        if approach.weight_nats == 0.0 {
+            return;
+        }
+        let step_m = actions.actions().iter().map(|a| a.velocity_mps.norm_m() * dt_s).fold(0.0, f64::max);
+        if step_m <= 0.0 {
+            return;
+        }
+        let now_m = expected_distance_m(belief, pose.pos);
+        // Actions that differ only in yaw rate end at the same place.
+        let mut cache: Vec<(Ne, f64)> = Vec::new();
+        for (v, a) in values.iter_mut().zip(actions.actions()) {
+            let closing_m = match cache.iter().find(|(vel, _)| *vel == a.velocity_mps) {
+                Some(&(_, c)) => c,
+                None => {
+                    let c = now_m - expected_distance_m(belief, a.apply(pose, dt_s).pos);
+                    cache.push((a.velocity_mps, c));
+                    c
+                }
+            };
+            *v += approach.weight_nats * closing_m / step_m;
+        }
+    }
 }
 
 /// The greedy choice: the action whose next observation is most informative, plus the approach bonus.
 pub(crate) fn greedy(d: &Decision) -> usize {
-    let Decision { belief, pose, sensor, actions, dt_s, approach } = *d;
+    let Decision { belief, pose, sensor, actions, dt_s, .. } = *d;
     // A bearing's information does not depend on the heading, so actions that differ only in yaw rate
     // share one evaluation.
     let mut cache: Vec<(Ne, f64)> = Vec::new();
@@ -94,7 +120,7 @@ pub(crate) fn greedy(d: &Decision) -> usize {
     if gains.iter().all(|&g| g < NO_INFORMATION_NATS) {
         return toward_most_probable_cell(belief, pose, actions);
     }
-    approach.add_to(&mut gains, belief, pose, actions, dt_s);
+    d.add_approach_bonus(&mut gains);
     argmax(gains.iter().copied())
 }
 
@@ -120,31 +146,6 @@ impl Approach {
 
     pub fn new(weight_nats: f64) -> Self {
         Self { weight_nats }
-    }
-
-    /// Adds the bonus of each action to `values` (one per action).
-    pub fn add_to(&self, values: &mut [f64], belief: &Belief, pose: &Pose, actions: &ActionSet, dt_s: f64) {
-        if self.weight_nats == 0.0 {
-            return;
-        }
-        let step_m = actions.actions().iter().map(|a| a.velocity_mps.norm_m() * dt_s).fold(0.0, f64::max);
-        if step_m <= 0.0 {
-            return;
-        }
-        let now_m = expected_distance_m(belief, pose.pos);
-        // Actions that differ only in yaw rate end at the same place.
-        let mut cache: Vec<(Ne, f64)> = Vec::new();
-        for (v, a) in values.iter_mut().zip(actions.actions()) {
-            let closing_m = match cache.iter().find(|(vel, _)| *vel == a.velocity_mps) {
-                Some(&(_, c)) => c,
-                None => {
-                    let c = now_m - expected_distance_m(belief, a.apply(pose, dt_s).pos);
-                    cache.push((a.velocity_mps, c));
-                    c
-                }
-            };
-            *v += self.weight_nats * closing_m / step_m;
-        }
     }
 }
 

@@ -87,14 +87,14 @@ impl TwoStep {
     /// planning box's cells × the sensor's outcomes exceed `max_work`. The approach bonus is added to
     /// the first step's value.
     pub fn choose(&mut self, d: &Decision) -> usize {
-        let Decision { belief, pose, sensor, actions, dt_s, approach } = *d;
+        let Decision { belief, pose, sensor, actions, dt_s, .. } = *d;
         let cell_box = bounding_box(belief);
         let cells = cell_box.map_or(belief.grid().len(), |b| b.rows * b.cols);
         if cells.saturating_mul(sensor.outcomes().len()) > self.max_work {
             return greedy(d);
         }
         self.values_in(belief, cell_box, pose, sensor, actions, dt_s);
-        approach.add_to(&mut self.scratch.values, belief, pose, actions, dt_s);
+        d.add_approach_bonus(&mut self.scratch.values);
         argmax(self.scratch.values.iter().copied())
     }
 

@@ -24,7 +24,10 @@ fn bonus_is_the_weight_times_the_fraction_of_the_step_closed() {
     let pose = Pose::new(Ne::new(102.5, 102.5), 0.0);
     let belief = point_mass(Ne::new(102.5, 152.5)); // 50 m due east
     let mut values = vec![0.0; actions.len()];
-    Approach::new(0.2).add_to(&mut values, &belief, &pose, &actions, 1.0);
+    let sensor = SensorModel::Fov(FovSensor::paper());
+    Decision::new(&belief, &pose, &sensor, &actions, 1.0)
+        .with_approach(Approach::new(0.2))
+        .add_approach_bonus(&mut values);
     for (v, a) in values.iter().zip(actions.actions()) {
         let after = a.apply(&pose, 1.0).pos.distance_m(Ne::new(102.5, 152.5));
         let expected = 0.2 * (50.0 - after) / 5.0;
@@ -41,7 +44,10 @@ fn a_belief_spread_around_the_vehicle_gives_almost_no_preference() {
     let belief = Belief::uniform(grid());
     let pose = Pose::new(Ne::new(100.0, 100.0), 0.0);
     let mut values = vec![0.0; actions.len()];
-    Approach::new(1.0).add_to(&mut values, &belief, &pose, &actions, 1.0);
+    let sensor = SensorModel::Fov(FovSensor::paper());
+    Decision::new(&belief, &pose, &sensor, &actions, 1.0)
+        .with_approach(Approach::new(1.0))
+        .add_approach_bonus(&mut values);
     // Moving 5 m off the centre of a uniform 200 m square lengthens the expected distance by < 1%
     // of the step; every direction is the same by symmetry.
     for v in &values {

@@ -136,6 +136,12 @@ fn for_each_bearing(pose: &Pose, grid: &Grid, mut f: impl FnMut(usize, f64)) {
     }
 }
 
+/// exp(−r²/2σ²) with `inv_var` = 1/σ²: the soft likelihood up to a constant.
+#[inline]
+fn gaussian_kernel(residual_db: f64, inv_var: f64) -> f64 {
+    (-0.5 * residual_db * residual_db * inv_var).exp()
+}
+
 /// Width of the planner's outcome bins for the soft difference, as a fraction of σ.
 pub const SOFT_BIN_SD: f64 = 0.25;
 
@@ -190,8 +196,8 @@ impl SoftSensor {
     }
 
     pub fn likelihood(&self, pose: &Pose, diff_db: f64, grid: &Grid, out: &mut [f64]) {
-        self.mean_db_per_cell(pose, grid, out);
-        self.likelihood_from_means(diff_db, out);
+        let inv_var = 1.0 / (self.pattern.sd_db * self.pattern.sd_db);
+        self.pattern.for_each_cell(pose, grid, |i, m| out[i] = gaussian_kernel(diff_db - m, inv_var));
     }
 
     /// m(b) of every cell seen from `pose`, dB: the part of the likelihood that does not depend on the
@@ -200,12 +206,12 @@ impl SoftSensor {
         self.pattern.for_each_cell(pose, grid, |i, m| out[i] = m);
     }
 
-    /// Turns the means of `mean_db_per_cell` into the likelihood of `diff_db`, in place.
-    pub fn likelihood_from_means(&self, diff_db: f64, means_then_likelihood: &mut [f64]) {
+    /// The likelihood of `diff_db` from the per-cell means of `mean_db_per_cell`, the same values
+    /// `likelihood` gives.
+    pub fn likelihood_from_means(&self, diff_db: f64, means_db: &[f64], out: &mut [f64]) {
         let inv_var = 1.0 / (self.pattern.sd_db * self.pattern.sd_db);
-        for v in means_then_likelihood.iter_mut() {
-            let r = diff_db - *v;
-            *v = (-0.5 * r * r * inv_var).exp();
+        for (o, &m) in out.iter_mut().zip(means_db) {
+            *o = gaussian_kernel(diff_db - m, inv_var);
         }
     }
 
