@@ -21,6 +21,8 @@ fn invalid_options_name_the_option() {
         (vec!["sim", "table", "--shard", "9/8"], "shard"),
         (vec!["sim", "compare", "--variant", "bad"], "variant"),
         (vec!["sim", "table", "--approach-nats=-1"], "approach-nats"),
+        (vec!["sim", "compare", "--variant", "a=", "--offset-prior-sd-db", "nan"], "offset-prior-sd-db"),
+        (vec!["sim", "compare", "--variant", "a=", "--geofence-margin-m=-5"], "geofence-margin-m"),
     ] {
         let out = foxhunt(&args);
         assert!(!out.status.success(), "{args:?} should fail");
