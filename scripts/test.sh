@@ -27,6 +27,16 @@ if [ "${#need_apt[@]}" -gt 0 ]; then
   fi
 fi
 
+# --- Python peers, in a project-local venv: pymavlink plays an ArduCopter / PX4 in the MAVLink tests.
+# Pinned so a new pymavlink release cannot change what the tests talk to.
+venv=.venv
+if ! "$venv/bin/python" -c "import pymavlink" >/dev/null 2>&1; then
+  python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r scripts/requirements-test.txt
+fi
+# The tests find their Python here; under CI=true a test whose peer is missing fails instead of skipping.
+export FOXHUNT_PYTHON="$PWD/$venv/bin/python"
+
 echo "== cargo fmt --check"
 cargo fmt --all --check
 
