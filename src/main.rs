@@ -19,7 +19,7 @@ enum Command {
     /// Monte Carlo studies of the localization algorithm (the paper's simulations and beyond).
     Sim(Box<cmd::sim::SimArgs>),
     /// A full simulated hunt, no hardware needed.
-    Demo(cmd::demo::DemoArgs),
+    Demo(Box<cmd::demo::DemoArgs>),
     #[command(flatten)]
     Radio(cmd::radio::RadioCommand),
     #[command(flatten)]
@@ -46,7 +46,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Sim(args) => cmd::sim::run(*args),
-        Command::Demo(args) => cmd::demo::run(args),
+        Command::Demo(args) => cmd::demo::run(*args),
         Command::Radio(command) => cmd::radio::run(command),
         Command::Antenna(command) => cmd::antenna::run(command),
     }

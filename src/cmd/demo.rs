@@ -7,8 +7,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use foxhunt_core::{Belief, Ne, Observation, Pose};
+use foxhunt_core::{Preset, Verdict};
+use foxhunt_sim::SimConfig;
+
+use crate::cmd::settings::{self, HuntFlags};
 use foxhunt_sim::runner::{Observer, TrialStreams, draw_target, run_trial};
-use foxhunt_sim::{PolicyKind, Preset, SimConfig, Verdict};
 use plotters::prelude::*;
 
 #[derive(Debug, clap::Args)]
@@ -20,18 +23,15 @@ pub struct DemoArgs {
     /// corner. With the product preset it may lie outside the area, to see the hunt say "not found".
     #[arg(long, value_name = "N,E", value_delimiter = ',')]
     target_ne_m: Option<Vec<f64>>,
-    /// `product` (the default: the best configuration measured) or `paper` (the paper's FOV hunt).
-    #[arg(long, value_enum, default_value_t = DemoPreset::Product)]
-    preset: DemoPreset,
+    /// The hunt's settings (default: the product preset; `--preset paper` for the paper's FOV hunt).
+    #[command(flatten)]
+    hunt: HuntFlags,
+    /// A `foxhunt.toml` whose `[hunt]` table the flags override.
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// Where to write the trajectory picture.
     #[arg(long, default_value = "out/demo.png")]
     out: PathBuf,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum DemoPreset {
-    Paper,
-    Product,
 }
 
 struct Step {
@@ -69,11 +69,9 @@ impl Observer for Printer {
 }
 
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
-    let preset = match args.preset {
-        DemoPreset::Paper => Preset::Paper,
-        DemoPreset::Product => Preset::Product,
-    };
-    let config = SimConfig::preset(preset);
+    let hunt = settings::hunt_config(&args.hunt, args.config.as_deref(), Preset::Product)?;
+    let preset = args.hunt.preset_or(Preset::Product);
+    let config = SimConfig { hunt, ..SimConfig::default() };
     let scenario = config.validate()?;
     let mut streams = TrialStreams::new(args.seed, 0);
     let target = match &args.target_ne_m {
@@ -84,11 +82,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             let t = Ne::new(north_m, east_m);
             let finite = t.north_m.is_finite() && t.east_m.is_finite();
             // Without the outside ring a transmitter outside the area can only be misplaced inside it.
-            if !finite || (config.outside_margin_m == 0.0 && !scenario.area.contains(t)) {
+            if !finite || (config.hunt.outside_margin_m == 0.0 && !scenario.area().contains(t)) {
                 anyhow::bail!(
                     "--target-ne-m: expected a point inside the {0} m × {0} m area (the paper preset has \
                      no outside hypothesis), got {1},{2}",
-                    config.area_m,
+                    config.hunt.area_m,
                     north_m,
                     east_m
                 );
@@ -97,27 +95,30 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         }
         None => draw_target(&scenario, &mut streams.target),
     };
-    let sensor = preset.default_sensor();
-    match args.preset {
-        DemoPreset::Paper => println!(
+    match preset {
+        Preset::Paper => println!(
             "foxhunt demo, paper preset: FOV bit (α = {}°, μ = {}), greedy planner, {} m area in {} m \
              cells, {} Hz",
-            config.cone_width_deg, config.mistake_rate, config.area_m, config.cell_m, config.rate_hz
+            config.hunt.cone_width_deg,
+            config.hunt.mistake_rate,
+            config.hunt.area_m,
+            config.hunt.cell_m,
+            config.hunt.rate_hz
         ),
-        DemoPreset::Product => println!(
+        Preset::Product => println!(
             "foxhunt demo, product preset: front-minus-rear difference (σ = {} dB, shipped antenna \
              model), greedy planner with approach weight {} nats, yaw rates ±{:?}°/s, {} m area in {} m \
              cells ({}×{} sub-cells), {} m outside ring (prior {}), {} Hz",
-            config.soft_sd_db,
-            config.approach_nats,
-            config.yaw_rates_deg_s,
-            config.area_m,
-            config.cell_m,
-            config.subcells,
-            config.subcells,
-            config.outside_margin_m,
-            config.outside_prior,
-            config.rate_hz
+            config.hunt.soft_sd_db,
+            config.hunt.approach_nats,
+            config.hunt.yaw_rates_deg_s,
+            config.hunt.area_m,
+            config.hunt.cell_m,
+            config.hunt.subcells,
+            config.hunt.subcells,
+            config.hunt.outside_margin_m,
+            config.hunt.outside_prior,
+            config.hunt.rate_hz
         ),
     }
     println!(
@@ -129,7 +130,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         "t s", "UAV N,E m", "hdg deg", "observation", "max-norm", "95% m²"
     );
     let mut printer = Printer { steps: Vec::new(), last: None };
-    let outcome = run_trial(&scenario, sensor, PolicyKind::Greedy, target, &mut streams, &mut printer);
+    let outcome = run_trial(&scenario, target, &mut streams, &mut printer);
     let belief = printer.last.context("the hunt ended before its first observation")?;
     let s = belief.summary();
     let time_s = outcome.time_s;
@@ -152,7 +153,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             println!("not localized within {time_s:.0} s; best guess error {:.1} m", outcome.error_m)
         }
     }
-    draw(&args.out, &belief, &scenario.area, &printer.steps, target)
+    draw(&args.out, &belief, scenario.area(), &printer.steps, target)
         .with_context(|| format!("writing {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())

@@ -4,4 +4,5 @@
 pub mod antenna;
 pub mod demo;
 pub mod radio;
+pub mod settings;
 pub mod sim;

@@ -2,9 +2,10 @@
 //! 1600 cells and on a million (1 km² at 1 m); and one whole tick of the product configuration. Run: `cargo bench -p foxhunt-core --bench planner`.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use foxhunt_core::sensor::{BearingLikelihood, BearingSensor, FovSensor, Pattern, SoftSensor};
+use foxhunt_core::sensor::{BearingLikelihood, BearingSensor, FovSensor};
 use foxhunt_core::{
-    ActionSet, Approach, Belief, Decision, Grid, Hunt, Ne, Observation, Planner, Pose, SensorModel,
+    ActionSet, Belief, Command, Decision, Grid, Hunt, HuntConfig, Ne, Observation, Planner, Pose, Preset,
+    SensorModel,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -76,21 +77,20 @@ fn belief_update(c: &mut Criterion) {
 /// the 300 m grid (area plus the 50 m outside ring: 3600 cells, 57,600 fine cells), then the greedy
 /// choice among 56 actions (8 directions × yaw 0, ±10, ±30, ±60°/s) with the approach bonus.
 fn product_tick(c: &mut Criterion) {
-    let pattern = Pattern::new(&foxhunt_core::antenna::default_model(), Some(5.0)).unwrap();
-    let soft = SensorModel::Soft(SoftSensor::new(pattern));
-    let actions = ActionSet::new(5.0, 8, &[0.0, 10.0, 30.0, 60.0], false).unwrap();
-    let grid = Grid::new(Ne::new(-50.0, -50.0), 300.0, 300.0, 5.0).unwrap();
-    let mut hunt = Hunt::new(grid, soft.clone(), Planner::Greedy, actions)
-        .with_subcells(4)
-        .with_approach(Approach::new(0.3));
+    // Threshold 1: the hunt never concludes, so every iteration plans.
+    let config = HuntConfig { threshold: 1.0, ..HuntConfig::preset(Preset::Product) };
+    let mut hunt = Hunt::new(&config).unwrap();
+    let soft = hunt.sensor().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let target = Ne::new(160.0, 40.0);
     let mut pose = Pose::new(Ne::new(100.0, 100.0), 0.0);
     c.bench_function("product_tick_soft_56_actions/3600 cells", |b| {
         b.iter(|| {
             let obs = soft.sample(&pose, target, &mut rng);
-            hunt.observe(&pose, &obs).unwrap();
-            let next = hunt.next_action(&pose, 1.0, &mut rng).apply(&pose, 1.0);
+            let Command::Move(action) = hunt.step(0.0, &pose, Some(&obs), &mut rng).command else {
+                panic!("the bench's hunt never concludes");
+            };
+            let next = action.apply(&pose, 1.0);
             // Stay near the start so every iteration sees a similar, spread belief.
             pose = if next.pos.distance_m(Ne::new(100.0, 100.0)) > 30.0 {
                 Pose::new(Ne::new(100.0, 100.0), next.heading_deg)

@@ -5,7 +5,7 @@ use crate::error::{ConfigError, positive};
 use crate::geometry::{Ne, Pose};
 
 /// One command held for one tick: a horizontal velocity and a yaw rate.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Action {
     pub velocity_mps: Ne,
     /// Positive turns clockwise seen from above (heading increases).

@@ -22,8 +22,10 @@ pub struct BeliefSummary {
 /// The least mass a cell keeps after an update (see `Belief::update`).
 pub const MASS_FLOOR: f64 = 1e-200;
 
-/// A histogram belief over the cells of a grid. Always normalised (sums to 1).
-#[derive(Debug, Clone)]
+/// A histogram belief over the cells of a grid. Always normalised (sums to 1). Serialises as its grid
+/// and masses; reading one back checks that they fit together.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "BeliefData")]
 pub struct Belief {
     grid: Grid,
     mass: Vec<f64>,
@@ -175,6 +177,32 @@ impl Belief {
     }
 }
 
+/// The serialised form of a `Belief`, checked on the way in.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BeliefData {
+    grid: Grid,
+    mass: Vec<f64>,
+}
+
+impl TryFrom<BeliefData> for Belief {
+    type Error = String;
+    fn try_from(d: BeliefData) -> Result<Self, String> {
+        if d.mass.len() != d.grid.len() {
+            return Err(format!("belief: {} masses for a grid of {} cells", d.mass.len(), d.grid.len()));
+        }
+        if let Some(bad) = d.mass.iter().find(|m| !(m.is_finite() && **m >= 0.0)) {
+            return Err(format!("belief: a mass of {bad}, expected finite and >= 0"));
+        }
+        let total: f64 = d.mass.iter().sum();
+        if (total - 1.0).abs() > 1e-6 {
+            return Err(format!("belief: masses sum to {total}, expected 1"));
+        }
+        // Kept exactly as stored, so that a replay from a stored belief reproduces the same numbers.
+        Ok(Belief { grid: d.grid, mass: d.mass })
+    }
+}
+
 /// Shannon entropy of a probability vector in nats (0 log 0 = 0).
 pub fn entropy_nats(p: &[f64]) -> f64 {
     -p.iter().filter(|&&x| x > 0.0).map(|&x| x * x.ln()).sum::<f64>()
@@ -246,6 +274,20 @@ mod tests {
             b.update(&favour).unwrap();
         }
         assert_eq!(b.argmax(), 3);
+    }
+
+    #[test]
+    fn serialises_exactly_and_refuses_a_mismatch() {
+        let mut b = Belief::uniform(grid());
+        let mut like = vec![1.0; 16];
+        like[7] = 2.5;
+        b.update(&like).unwrap();
+        let text = serde_json::to_string(&b).unwrap();
+        assert_eq!(serde_json::from_str::<Belief>(&text).unwrap(), b);
+        let short = serde_json::json!({ "grid": b.grid(), "mass": [1.0] });
+        assert!(serde_json::from_value::<Belief>(short).unwrap_err().to_string().contains("1 masses"));
+        let unnormalised = serde_json::json!({ "grid": b.grid(), "mass": vec![1.0; 16] });
+        assert!(serde_json::from_value::<Belief>(unnormalised).unwrap_err().to_string().contains("sum"));
     }
 
     #[test]

@@ -4,8 +4,10 @@
 use crate::error::{ConfigError, positive};
 use crate::geometry::Ne;
 
-/// A validated search grid. Cell `index = row * n_east + col`, row 0 at the south edge.
-#[derive(Debug, Clone, PartialEq)]
+/// A validated search grid. Cell `index = row * n_east + col`, row 0 at the south edge. It serialises
+/// as its origin, cell size and cell counts, and is validated again when read back.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "GridSpec", into = "GridSpec")]
 pub struct Grid {
     /// South-west corner of the search area.
     origin: Ne,
@@ -141,6 +143,32 @@ impl Grid {
     }
 }
 
+/// The serialised form of a `Grid`.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridSpec {
+    origin: Ne,
+    cell_m: f64,
+    n_north: usize,
+    n_east: usize,
+}
+
+impl From<Grid> for GridSpec {
+    fn from(g: Grid) -> Self {
+        Self { origin: g.origin, cell_m: g.cell_m, n_north: g.n_north, n_east: g.n_east }
+    }
+}
+
+impl TryFrom<GridSpec> for Grid {
+    type Error = ConfigError;
+    fn try_from(s: GridSpec) -> Result<Self, ConfigError> {
+        if !(s.origin.north_m.is_finite() && s.origin.east_m.is_finite()) {
+            return Err(ConfigError::new("grid origin", "finite coordinates", format!("{:?}", s.origin)));
+        }
+        Grid::new(s.origin, s.n_north as f64 * s.cell_m, s.n_east as f64 * s.cell_m, s.cell_m)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -156,6 +184,15 @@ mod tests {
         assert_eq!(g.cell_of(Ne::new(200.0, 200.0)), Some(1599));
         assert_eq!(g.cell_of(Ne::new(-0.1, 3.0)), None);
         assert_eq!(g.cell_of(Ne::new(3.0, 200.1)), None);
+    }
+
+    #[test]
+    fn serialises_and_validates_on_the_way_back() {
+        let g = Grid::new(Ne::new(-50.0, -50.0), 300.0, 300.0, 5.0).unwrap();
+        let text = serde_json::to_string(&g).unwrap();
+        assert_eq!(serde_json::from_str::<Grid>(&text).unwrap(), g);
+        let bad = text.replace("\"cell_m\":5.0", "\"cell_m\":-5.0");
+        assert!(serde_json::from_str::<Grid>(&bad).unwrap_err().to_string().contains("cell-m"));
     }
 
     #[test]

@@ -1,22 +1,79 @@
-//! One hunt's state: the belief, the sensor it is fed by and the planner that moves the vehicle. The
-//! same `Hunt` runs in Monte Carlo simulation, the demo, real flight and replay; only the source of
-//! poses and observations changes.
+//! One hunt: the belief, the sensor it is fed by and the planner that moves the vehicle, built from
+//! one `HuntConfig`. `Hunt::step` is the whole loop body, the same in Monte Carlo simulation, the
+//! demo, real flight and replay; only where poses and observations come from, and where commands go,
+//! differ between them.
 
 use rand::Rng;
+use serde::{Deserialize, Serialize};
 
 use crate::action::{Action, ActionSet};
 use crate::belief::Belief;
-use crate::error::UpdateError;
+use crate::config::{HuntConfig, SensorKind};
+use crate::error::{ConfigError, UpdateError};
 use crate::geofence::Geofence;
-use crate::geometry::Pose;
+use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
-use crate::planner::{Approach, Decision, Planner};
+use crate::planner::{Approach, Decision, Planner, RfbPlanner};
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
+
+/// What a hunt concluded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// One cell inside the search area reached the max-norm threshold.
+    Located,
+    /// The belief says the transmitter is outside the search area: not found.
+    Outside,
+    /// Neither by `max_time_s`.
+    Capped,
+}
+
+impl Verdict {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Verdict::Located => "located",
+            Verdict::Outside => "outside",
+            Verdict::Capped => "capped",
+        }
+    }
+}
+
+/// What the vehicle should do until the next step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Command {
+    /// Hold this velocity and yaw rate for one period (`HuntConfig::dt_s`), then step again.
+    Move(Action),
+    /// Fly straight to `at`, rotate in place for one bearing (`HuntConfig::rotation_s`), then step
+    /// again with it: rotate-for-bearing.
+    MeasureAt { at: Ne },
+    /// Stay where you are: the hunt has ended.
+    Hold,
+}
+
+/// The result of one step: the verdict once the hunt has concluded, and the command to follow.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    pub verdict: Option<Verdict>,
+    pub command: Command,
+    /// Why the observation given to this step was refused (a contradiction, or a kind of observation
+    /// the sensor cannot use); the belief is as it was before it.
+    pub refused: Option<UpdateError>,
+}
+
+/// Declared outside once this much of the belief is in the outside ring.
+pub const OUTSIDE_DECISION_MASS: f64 = 0.95;
 
 /// A hunt in progress.
 #[derive(Debug, Clone)]
 pub struct Hunt {
+    config: HuntConfig,
+    /// The search area (the filter's grid may add the outside ring around it).
+    area: Grid,
+    /// Per reported cell: inside the search area (not in the outside ring). Read every step by the
+    /// verdict, so computed once.
+    in_area: Vec<bool>,
     belief: Belief,
     sensor: SensorModel,
     planner: Planner,
@@ -24,10 +81,12 @@ pub struct Hunt {
     actions: ActionSet,
     /// Where the vehicle may fly; `None`: anywhere (the paper's simulation).
     geofence: Option<Geofence>,
+    /// The rotate-for-bearing planner, for the `rfb` sensor.
+    rfb: Option<RfbPlanner>,
     /// The two-step planner's reusable buffers.
     two_step: TwoStep,
-    /// The filter's own beliefs, when it tracks position within cells (`with_subcells`) or an
-    /// unknown channel offset (`with_offset_prior`); the reported belief aggregates them.
+    /// The filter's own beliefs, when it tracks position within cells (`subcells`) or an unknown
+    /// channel offset (`offset_prior_sd_db`); the reported belief aggregates them.
     fine: Option<FineBelief>,
     /// Scratch buffers for likelihoods and for the soft sensor's per-cell means, reused so the hot
     /// loop does not allocate.
@@ -69,25 +128,45 @@ pub const OFFSET_STEP_SD: f64 = 0.1;
 pub const OFFSET_SPAN_SD: f64 = 3.0;
 
 impl Hunt {
-    pub fn new(grid: Grid, sensor: SensorModel, planner: Planner, actions: ActionSet) -> Self {
-        Self::with_belief(Belief::uniform(grid), sensor, planner, actions)
-    }
-
-    /// A hunt starting from a given prior.
-    pub fn with_belief(belief: Belief, sensor: SensorModel, planner: Planner, actions: ActionSet) -> Self {
-        let n = belief.grid().len();
-        Self {
-            belief,
-            sensor,
-            planner,
-            approach: Approach::NONE,
-            actions,
-            geofence: None,
-            means: Vec::new(),
+    /// The hunt `config` describes, from its prior: uniform over the search area, with
+    /// `outside_prior` spread evenly over the outside ring if there is one.
+    pub fn new(config: &HuntConfig) -> Result<Self, ConfigError> {
+        let built = config.build()?;
+        let in_area: Vec<bool> =
+            (0..built.grid.len()).map(|i| built.area.contains(built.grid.centre(i))).collect();
+        let prior = if config.outside_margin_m == 0.0 {
+            Belief::uniform(built.grid.clone())
+        } else {
+            let inside = in_area.iter().filter(|&&a| a).count() as f64;
+            let outside = in_area.len() as f64 - inside;
+            let p_out = config.outside_prior;
+            let weights =
+                in_area.iter().map(|&a| if a { (1.0 - p_out) / inside } else { p_out / outside }).collect();
+            Belief::from_weights(built.grid.clone(), weights)
+                .map_err(|_| ConfigError::new("outside-prior", "a prior with mass in some cell", p_out))?
+        };
+        let rfb = match (&built.sensor, config.sensor) {
+            (SensorModel::Bearing(bearing), SensorKind::Rfb) => Some(RfbPlanner::new(&built.grid, bearing)),
+            _ => None,
+        };
+        let n = prior.grid().len();
+        let hunt = Self {
+            config: config.clone(),
+            area: built.area,
+            in_area,
+            belief: prior,
+            sensor: built.sensor,
+            planner: config.planner,
+            approach: Approach::new(config.approach_nats),
+            actions: built.actions,
+            geofence: config.geofence(),
+            rfb,
             two_step: TwoStep::default(),
             fine: None,
             likelihood: vec![0.0; n],
-        }
+            means: Vec::new(),
+        };
+        Ok(hunt.with_subcells(config.subcells)?.with_offset_prior(config.offset_prior_sd_db))
     }
 
     /// Track the transmitter's position within each cell on an `n × n` finer grid, and report (and
@@ -97,22 +176,18 @@ impl Hunt {
     /// Averaging each observation's likelihood over the cell is not enough either, because it forgets
     /// between observations which part of the cell the evidence pointed to; a finer filter grid keeps
     /// that, and is exact as `n` grows. Planning stays on the coarse cells, which is all a heuristic needs.
-    pub fn with_subcells(mut self, n: usize) -> Self {
+    fn with_subcells(mut self, n: usize) -> Result<Self, ConfigError> {
         if n <= 1 {
-            self.fine = None;
-            return self;
+            return Ok(self);
         }
         let g = self.belief.grid();
-        let fine_grid = match Grid::new(
+        let fine_grid = Grid::new(
             g.origin(),
             g.n_north() as f64 * g.cell_m(),
             g.n_east() as f64 * g.cell_m(),
             g.cell_m() / n as f64,
-        ) {
-            Ok(grid) => grid,
-            // Too many fine cells: keep centre-only likelihoods rather than fail the hunt.
-            Err(_) => return self,
-        };
+        )
+        .map_err(|e| ConfigError::new("subcells", format!("a finer grid that fits ({})", e.expected), n))?;
         let fine_east = fine_grid.n_east();
         let coarse_east = g.n_east();
         let weights = (0..fine_grid.len())
@@ -125,22 +200,15 @@ impl Hunt {
             Some(f) => f.hypotheses.iter().map(|h| h.offset_db).zip(f.weights()).collect(),
             None => vec![(0.0, 1.0)],
         };
-        match Belief::from_weights(fine_grid, weights) {
-            Ok(belief) => {
-                self.likelihood = vec![0.0; belief.grid().len()];
-                let hypotheses = offsets
-                    .into_iter()
-                    .map(|(offset_db, w)| OffsetHypothesis {
-                        offset_db,
-                        belief: belief.clone(),
-                        log_weight: w.ln(),
-                    })
-                    .collect();
-                self.fine = Some(FineBelief { n, hypotheses });
-            }
-            Err(_) => self.fine = None,
-        }
-        self
+        let belief = Belief::from_weights(fine_grid, weights)
+            .map_err(|_| ConfigError::new("subcells", "a prior with mass in some cell", n))?;
+        self.likelihood = vec![0.0; belief.grid().len()];
+        let hypotheses = offsets
+            .into_iter()
+            .map(|(offset_db, w)| OffsetHypothesis { offset_db, belief: belief.clone(), log_weight: w.ln() })
+            .collect();
+        self.fine = Some(FineBelief { n, hypotheses });
+        Ok(self)
     }
 
     /// Treat the soft sensor's channel offset as unknown, with a Gaussian prior of `sd_db` around the
@@ -148,8 +216,8 @@ impl Hunt {
     /// `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·sd), weighted by how well each explains the
     /// observations. A dongle whose gain has drifted since `foxhunt calibrate` then makes the hunt
     /// slower instead of confidently wrong. `sd_db = 0` (or a sensor other than `soft`) keeps the
-    /// offset known. Call after `with_subcells`.
-    pub fn with_offset_prior(mut self, sd_db: f64) -> Self {
+    /// offset known. Called after `with_subcells`.
+    fn with_offset_prior(mut self, sd_db: f64) -> Self {
         let SensorModel::Soft(soft) = &self.sensor else {
             return self;
         };
@@ -195,19 +263,6 @@ impl Hunt {
         Some((mean, var.sqrt()))
     }
 
-    /// Weigh closing on the transmitter against information when planning (`Approach`; the paper's
-    /// planner has none).
-    pub fn with_approach(mut self, approach: Approach) -> Self {
-        self.approach = approach;
-        self
-    }
-
-    /// Only choose actions that end inside `fence` (`Geofence::allowed`).
-    pub fn with_geofence(mut self, fence: Geofence) -> Self {
-        self.geofence = Some(fence);
-        self
-    }
-
     /// The belief over the hunt's cells (with `with_subcells`, the fine belief summed into them).
     pub fn belief(&self) -> &Belief {
         &self.belief
@@ -221,8 +276,72 @@ impl Hunt {
         &self.actions
     }
 
+    /// The configuration the hunt was built from.
+    pub fn config(&self) -> &HuntConfig {
+        &self.config
+    }
+
+    /// The search area (without the outside ring).
+    pub fn area(&self) -> &Grid {
+        &self.area
+    }
+
+    /// Where every hunt starts: the centre of the area, heading north.
+    pub fn start_pose(&self) -> Pose {
+        Pose::new(self.area.centre_of_area(), 0.0)
+    }
+
+    /// One turn of the hunt loop at time `t_s` (seconds since the hunt began, as the adapter counts
+    /// them): folds in the observation taken at `pose` (`None`: no usable observation this period, and
+    /// the belief stays as it was), decides whether the hunt has concluded, and if not, what to do
+    /// next. `rng` drives the random planner only.
+    pub fn step(&mut self, t_s: f64, pose: &Pose, obs: Option<&Observation>, rng: &mut impl Rng) -> Step {
+        let refused = obs.and_then(|o| self.observe(pose, o).err());
+        let done =
+            |verdict| Step { verdict: Some(verdict), command: Command::Hold, refused: refused.clone() };
+        if let Some(v) = self.verdict() {
+            return done(v);
+        }
+        let max_time_s = self.config.max_time_s;
+        if t_s >= max_time_s - 1e-9 {
+            return done(Verdict::Capped);
+        }
+        let command = match &self.rfb {
+            Some(rfb) => {
+                let at = rfb.choose(self.belief(), pose, self.geofence.as_ref(), self.approach);
+                let travel_s = pose.pos.distance_m(at) / self.config.speed_mps;
+                // The next bearing would end after the cap: stop now.
+                if t_s + travel_s + self.config.rotation_s > max_time_s + 1e-9 {
+                    return done(Verdict::Capped);
+                }
+                Command::MeasureAt { at }
+            }
+            None => Command::Move(self.next_action(pose, self.config.dt_s(), rng)),
+        };
+        Step { verdict: None, command, refused }
+    }
+
+    /// The verdict the belief supports now, if any: located when a cell inside the area reaches the
+    /// threshold; outside when the outside ring's cell does, or the ring holds
+    /// `OUTSIDE_DECISION_MASS` of the belief.
+    pub fn verdict(&self) -> Option<Verdict> {
+        let belief = &self.belief;
+        let best = belief.argmax();
+        if belief.mass()[best] >= self.config.threshold {
+            return Some(if self.in_area[best] { Verdict::Located } else { Verdict::Outside });
+        }
+        if self.config.outside_margin_m > 0.0 {
+            let outside: f64 =
+                belief.mass().iter().zip(&self.in_area).filter(|&(_, &inside)| !inside).map(|(m, _)| m).sum();
+            if outside >= OUTSIDE_DECISION_MASS {
+                return Some(Verdict::Outside);
+            }
+        }
+        None
+    }
+
     /// Folds in one observation taken at `pose`. A refused observation leaves the belief unchanged.
-    pub fn observe(&mut self, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
+    fn observe(&mut self, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
         match &mut self.fine {
             None => {
                 self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
@@ -276,7 +395,7 @@ impl Hunt {
     }
 
     /// The action to hold for the next `dt_s` seconds.
-    pub fn next_action(&mut self, pose: &Pose, dt_s: f64, rng: &mut impl Rng) -> Action {
+    fn next_action(&mut self, pose: &Pose, dt_s: f64, rng: &mut impl Rng) -> Action {
         // The paper's FOV sensor plans on the fine belief: its information is two cone-mass sums, cheap
         // on any grid, and a coarse view of a fine belief misleads it (it keeps cutting between cell
         // centres that the fine belief has already told apart). Sensors with a per-cell bearing lookup

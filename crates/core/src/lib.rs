@@ -6,6 +6,7 @@
 pub mod action;
 pub mod antenna;
 pub mod belief;
+pub mod config;
 pub mod error;
 pub mod geofence;
 pub mod geometry;
@@ -17,10 +18,11 @@ pub mod two_step;
 
 pub use action::{Action, ActionSet};
 pub use belief::{Belief, BeliefSummary};
+pub use config::{ConfigFileError, HuntConfig, Preset, SensorKind};
 pub use error::{ConfigError, UpdateError};
 pub use geofence::Geofence;
 pub use geometry::{Ne, Pose};
 pub use grid::Grid;
-pub use hunt::Hunt;
+pub use hunt::{Command, Hunt, Step, Verdict};
 pub use planner::{Approach, Decision, Planner};
 pub use sensor::{Observation, SensorModel};

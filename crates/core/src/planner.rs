@@ -6,18 +6,30 @@ use rand::Rng;
 
 use crate::action::ActionSet;
 use crate::belief::{Belief, entropy_nats};
+use crate::geofence::Geofence;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
 use crate::sensor::SensorModel;
 use crate::sensor::bearing::{BINS, BearingSensor, OutcomeDistribution};
 
 /// Which planner to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Planner {
     Greedy,
     /// Exact two-step expected information gain (see `two_step`).
     TwoStep,
     Random,
+}
+
+impl std::str::FromStr for Planner {
+    type Err = crate::error::ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [Planner::Greedy, Planner::TwoStep, Planner::Random]
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| crate::error::ConfigError::new("planner", "greedy, two-step or random", s))
+    }
 }
 
 impl Planner {
@@ -276,11 +288,34 @@ impl RfbPlanner {
         kept
     }
 
-    /// The most informative measurement point.
-    pub fn choose(&self, belief: &Belief) -> Ne {
+    /// The measurement point to fly to from `pose`: the cell centre inside `fence` (anywhere without
+    /// one) where one bearing is most informative, plus the approach bonus: `approach` times the
+    /// expected distance the move closes as a fraction of its length (at least one cell), the same
+    /// trade as the per-tick planners make (`Approach`).
+    pub fn choose(&self, belief: &Belief, pose: &Pose, fence: Option<&Geofence>, approach: Approach) -> Ne {
         debug_assert_eq!(belief.grid().len(), self.n_north * self.n_east);
         let support = self.support(belief);
         let grid = belief.grid();
-        grid.centre(argmax((0..grid.len()).map(|i| self.information_nats(i, &support))))
+        let w = approach.weight_nats;
+        let expected_m = |p: Ne| -> f64 {
+            support
+                .iter()
+                .map(|&(r, c, b)| b * grid.centre(r as usize * self.n_east + c as usize).distance_m(p))
+                .sum()
+        };
+        let now_m = if w > 0.0 { expected_m(pose.pos) } else { 0.0 };
+        let values = (0..grid.len()).map(|i| {
+            let at = grid.centre(i);
+            if fence.is_some_and(|f| !f.contains(at)) {
+                return f64::NEG_INFINITY;
+            }
+            let info = self.information_nats(i, &support);
+            if w == 0.0 {
+                return info;
+            }
+            let move_m = pose.pos.distance_m(at).max(grid.cell_m());
+            info + w * (now_m - expected_m(at)) / move_m
+        });
+        grid.centre(argmax(values))
     }
 }

@@ -1,24 +1,31 @@
-//! The hunt's filter layer: the fine belief (`with_subcells`), the channel-offset hypotheses
-//! (`with_offset_prior`) and what they report.
+//! The hunt loop: `Hunt::step` built from a `HuntConfig`, its filter layer (the fine belief of
+//! `subcells`, the channel-offset hypotheses of `offset_prior_sd_db`), its verdicts and commands.
 
-use foxhunt_core::sensor::{FovSensor, Pattern, SoftSensor};
-use foxhunt_core::{ActionSet, Grid, Hunt, Ne, Observation, Planner, Pose, SensorModel};
+use foxhunt_core::{Command, Hunt, HuntConfig, Ne, Observation, Pose, Preset, SensorKind, Verdict};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+fn rng() -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(3)
+}
+
+/// A 100 m area of the paper's model, otherwise as given.
+fn config(f: impl FnOnce(&mut HuntConfig)) -> HuntConfig {
+    let mut c = HuntConfig { area_m: 100.0, ..HuntConfig::default() };
+    f(&mut c);
+    c
+}
+
 #[test]
 fn fine_belief_is_a_finer_filter_summed_into_the_reported_cells() {
-    let sensor = SensorModel::Fov(FovSensor::paper());
-    let mut fine =
-        Hunt::new(Grid::square(100.0, 5.0).unwrap(), sensor.clone(), Planner::Greedy, ActionSet::paper())
-            .with_subcells(4);
+    let mut fine = Hunt::new(&config(|c| c.subcells = 4)).unwrap();
     // The same filter run directly on 1.25 m cells.
-    let mut direct =
-        Hunt::new(Grid::square(100.0, 1.25).unwrap(), sensor, Planner::Greedy, ActionSet::paper());
+    let mut direct = Hunt::new(&config(|c| c.cell_m = 1.25)).unwrap();
     for (k, z) in [true, false, true, true].into_iter().enumerate() {
         let pose = Pose::new(Ne::new(50.0 + 3.0 * k as f64, 40.0), 30.0 * k as f64);
-        fine.observe(&pose, &Observation::Fov { front_louder: z }).unwrap();
-        direct.observe(&pose, &Observation::Fov { front_louder: z }).unwrap();
+        let obs = Observation::Fov { front_louder: z };
+        assert_eq!(fine.step(k as f64, &pose, Some(&obs), &mut rng()).refused, None);
+        assert_eq!(direct.step(k as f64, &pose, Some(&obs), &mut rng()).refused, None);
     }
     let reported = fine.belief().mass();
     assert_eq!(reported.len(), 400);
@@ -33,15 +40,18 @@ fn fine_belief_is_a_finer_filter_summed_into_the_reported_cells() {
     }
 }
 
-fn soft_sensor() -> SensorModel {
-    let pattern = Pattern::new(&foxhunt_core::antenna::default_model(), Some(5.0)).unwrap();
-    SensorModel::Soft(SoftSensor::new(pattern))
+fn soft(offset_prior_sd_db: f64) -> HuntConfig {
+    config(|c| {
+        c.sensor = SensorKind::Soft;
+        c.subcells = 2;
+        c.offset_prior_sd_db = offset_prior_sd_db;
+    })
 }
 
 /// Observations of a transmitter at `target` from a circle of poses, with a fixed `offset_db` left in
-/// every difference and noise from `rng`.
+/// every difference and noise from a fixed seed.
 fn circle_of_observations(offset_db: f64, target: Ne, n: usize) -> Vec<(Pose, Observation)> {
-    let sensor = soft_sensor();
+    let sensor = Hunt::new(&soft(0.0)).unwrap().sensor().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     (0..n)
         .map(|k| {
@@ -55,22 +65,22 @@ fn circle_of_observations(offset_db: f64, target: Ne, n: usize) -> Vec<(Pose, Ob
         .collect()
 }
 
-fn hunt(offset_prior_sd_db: f64) -> Hunt {
-    Hunt::new(Grid::square(100.0, 5.0).unwrap(), soft_sensor(), Planner::Greedy, ActionSet::paper())
-        .with_subcells(2)
-        .with_offset_prior(offset_prior_sd_db)
+/// Folds every observation in; the hunt may conclude on the way, which changes nothing here.
+fn feed(hunt: &mut Hunt, observations: &[(Pose, Observation)]) {
+    for (k, (pose, obs)) in observations.iter().enumerate() {
+        assert_eq!(hunt.step(k as f64, pose, Some(obs), &mut rng()).refused, None);
+    }
 }
 
 #[test]
 fn an_unknown_channel_offset_is_estimated_and_marginalised() {
     let target = Ne::new(61.0, 42.0);
-    let mut known = hunt(0.0);
-    let mut unknown = hunt(2.0);
+    let mut known = Hunt::new(&soft(0.0)).unwrap();
+    let mut unknown = Hunt::new(&soft(2.0)).unwrap();
     assert_eq!(known.offset_estimate_db(), None);
-    for (pose, obs) in circle_of_observations(3.0, target, 120) {
-        known.observe(&pose, &obs).unwrap();
-        unknown.observe(&pose, &obs).unwrap();
-    }
+    let observations = circle_of_observations(3.0, target, 120);
+    feed(&mut known, &observations);
+    feed(&mut unknown, &observations);
     let (mean_db, sd_db) = unknown.offset_estimate_db().unwrap();
     assert!((mean_db - 3.0).abs() < 3.0 * sd_db.max(0.2) && sd_db < 1.0, "{mean_db} ± {sd_db}");
     let b = unknown.belief();
@@ -82,12 +92,11 @@ fn an_unknown_channel_offset_is_estimated_and_marginalised() {
 #[test]
 fn a_negligible_offset_prior_is_the_plain_filter() {
     // Prior sd 0.01 dB: three hypotheses (−0.5, 0, +0.5 dB) whose outer two start e^-1250 behind.
-    let mut plain = hunt(0.0);
-    let mut mixed = hunt(0.01);
-    for (pose, obs) in circle_of_observations(0.0, Ne::new(30.0, 70.0), 30) {
-        plain.observe(&pose, &obs).unwrap();
-        mixed.observe(&pose, &obs).unwrap();
-    }
+    let mut plain = Hunt::new(&soft(0.0)).unwrap();
+    let mut mixed = Hunt::new(&soft(0.01)).unwrap();
+    let observations = circle_of_observations(0.0, Ne::new(30.0, 70.0), 30);
+    feed(&mut plain, &observations);
+    feed(&mut mixed, &observations);
     let (mean_db, _) = mixed.offset_estimate_db().unwrap();
     assert!(mean_db.abs() < 1e-9);
     for (a, b) in plain.belief().mass().iter().zip(mixed.belief().mass()) {
@@ -96,33 +105,123 @@ fn a_negligible_offset_prior_is_the_plain_filter() {
 }
 
 #[test]
-fn an_observation_of_the_wrong_kind_changes_nothing() {
-    let mut h = hunt(2.0);
+fn an_observation_of_the_wrong_kind_changes_nothing_and_none_is_no_observation() {
+    let mut h = Hunt::new(&soft(2.0)).unwrap();
     let before = h.belief().mass().to_vec();
     let pose = Pose::new(Ne::new(50.0, 50.0), 0.0);
-    assert!(h.observe(&pose, &Observation::Fov { front_louder: true }).is_err());
-    assert!(h.observe(&pose, &Observation::Soft { diff_db: f64::NAN }).is_err());
+    for bad in [Observation::Fov { front_louder: true }, Observation::Soft { diff_db: f64::NAN }] {
+        let step = h.step(0.0, &pose, Some(&bad), &mut rng());
+        assert!(step.refused.is_some(), "{bad}");
+        assert!(matches!(step.command, Command::Move(_)));
+    }
+    let step = h.step(1.0, &pose, None, &mut rng());
+    assert_eq!((step.verdict, step.refused), (None, None));
     assert_eq!(h.belief().mass(), &before[..]);
     assert!(h.offset_estimate_db().unwrap().0.abs() < 1e-9);
 }
 
 #[test]
 fn a_geofenced_hunt_never_chooses_to_leave() {
-    // All the belief just north of the fence, and a planner that wants to close on it.
-    let grid = Grid::square(100.0, 5.0).unwrap();
-    let target = grid.cell_of(Ne::new(97.5, 50.0)).unwrap();
-    let weights = (0..grid.len()).map(|i| if i == target { 1.0 } else { 1e-6 }).collect();
-    let belief = foxhunt_core::Belief::from_weights(grid, weights).unwrap();
-    let fence = foxhunt_core::Geofence::new(Ne::new(0.0, 0.0), Ne::new(80.0, 100.0));
-    let mut hunt = Hunt::with_belief(belief, soft_sensor(), Planner::Greedy, ActionSet::paper())
-        .with_approach(foxhunt_core::Approach::new(10.0))
-        .with_geofence(fence);
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    // A transmitter on the area's north edge, the fence at the edge, and a planner that wants to close
+    // on it much more than it wants information.
+    let c = config(|c| {
+        c.sensor = SensorKind::Soft;
+        c.approach_nats = 10.0;
+        c.geofence_margin_m = Some(0.0);
+        c.threshold = 1.0;
+    });
+    let fence = c.geofence().unwrap();
+    let mut hunt = Hunt::new(&c).unwrap();
+    let sensor = hunt.sensor().clone();
+    let target = Ne::new(99.0, 50.0);
+    let mut obs_rng = ChaCha8Rng::seed_from_u64(5);
     let mut pose = Pose::new(Ne::new(70.0, 50.0), 0.0);
-    for _ in 0..20 {
-        pose = hunt.next_action(&pose, 1.0, &mut rng).apply(&pose, 1.0);
+    for k in 0..30 {
+        let obs = sensor.sample(&pose, target, &mut obs_rng);
+        let Command::Move(action) = hunt.step(k as f64, &pose, Some(&obs), &mut rng()).command else {
+            panic!("the hunt ended at tick {k}");
+        };
+        pose = action.apply(&pose, 1.0);
         assert!(fence.contains(pose.pos), "left the fence at {pose:?}");
     }
     // It went as far north as the fence allows.
-    assert!(pose.pos.north_m > 75.0, "{pose:?}");
+    assert!(pose.pos.north_m > 95.0, "{pose:?}");
+}
+
+#[test]
+fn verdicts_located_outside_and_capped() {
+    // The paper's model localizes a transmitter 60 m away well within 50 s.
+    let c = config(|c| c.max_time_s = 50.0);
+    let mut hunt = Hunt::new(&c).unwrap();
+    let sensor = hunt.sensor().clone();
+    let target = Ne::new(20.0, 80.0);
+    let mut pose = hunt.start_pose();
+    let mut obs_rng = ChaCha8Rng::seed_from_u64(9);
+    let mut verdict = None;
+    for k in 1..=60 {
+        let obs = sensor.sample(&pose, target, &mut obs_rng);
+        let step = hunt.step(k as f64, &pose, Some(&obs), &mut rng());
+        if let Some(v) = step.verdict {
+            assert_eq!(step.command, Command::Hold);
+            verdict = Some((v, k));
+            break;
+        }
+        let Command::Move(a) = step.command else { panic!("{:?}", step.command) };
+        pose = a.apply(&pose, 1.0);
+    }
+    let (v, k) = verdict.expect("the hunt ends");
+    assert_eq!(v, Verdict::Located, "at {k}");
+    let best = hunt.belief().grid().centre(hunt.belief().argmax());
+    assert!(best.distance_m(target) < 15.0, "{best:?}");
+    // With no observations at all, the cap is the verdict.
+    let mut idle = Hunt::new(&c).unwrap();
+    assert_eq!(idle.step(49.0, &hunt.start_pose(), None, &mut rng()).verdict, None);
+    assert_eq!(idle.step(50.0, &hunt.start_pose(), None, &mut rng()).verdict, Some(Verdict::Capped));
+    // A ring hypothesis fed evidence that the transmitter lies far to the east ends "outside".
+    let mut ring = Hunt::new(&HuntConfig { area_m: 100.0, ..HuntConfig::preset(Preset::Product) }).unwrap();
+    let soft = ring.sensor().clone();
+    let far = Ne::new(50.0, 148.0);
+    let mut v = None;
+    for k in 0..200 {
+        let a = k as f64 * 0.9;
+        let pose = Pose::new(Ne::new(50.0 + 40.0 * a.cos(), 40.0 + 40.0 * a.sin()), 53.0 * k as f64);
+        let obs = soft.sample(&pose, far, &mut obs_rng);
+        if let Some(found) = ring.step(k as f64, &pose, Some(&obs), &mut rng()).verdict {
+            v = Some(found);
+            break;
+        }
+    }
+    assert_eq!(v, Some(Verdict::Outside));
+}
+
+#[test]
+fn rotate_for_bearing_steps_to_measurement_points_inside_the_fence() {
+    let c = config(|c| {
+        c.sensor = SensorKind::Rfb;
+        c.geofence_margin_m = Some(0.0);
+    });
+    let mut hunt = Hunt::new(&c).unwrap();
+    let sensor = hunt.sensor().clone();
+    let fence = c.geofence().unwrap();
+    let target = Ne::new(10.0, 90.0);
+    let mut pose = hunt.start_pose();
+    let mut obs_rng = ChaCha8Rng::seed_from_u64(2);
+    let mut t_s = 0.0;
+    for _ in 0..6 {
+        t_s += c.rotation_s;
+        let obs = sensor.sample(&pose, target, &mut obs_rng);
+        match hunt.step(t_s, &pose, Some(&obs), &mut rng()).command {
+            Command::MeasureAt { at } => {
+                assert!(fence.contains(at), "{at:?}");
+                t_s += pose.pos.distance_m(at) / c.speed_mps;
+                pose = Pose::new(at, pose.heading_deg);
+            }
+            Command::Hold => break,
+            other => panic!("RFB moves to measurement points, got {other:?}"),
+        }
+    }
+    // A bearing that would end after the cap is not started.
+    let mut late = Hunt::new(&HuntConfig { max_time_s: 30.0, ..c.clone() }).unwrap();
+    let obs = sensor.sample(&late.start_pose(), target, &mut obs_rng);
+    assert_eq!(late.step(24.0, &late.start_pose(), Some(&obs), &mut rng()).verdict, Some(Verdict::Capped));
 }

@@ -50,7 +50,7 @@ impl std::fmt::Debug for Welch {
 impl Welch {
     pub fn new(config: WelchConfig) -> Result<Self, DspError> {
         // Even sizes only, so the centred spectrum has DC exactly at bin `fft_size / 2`.
-        if config.fft_size < 8 || config.fft_size > 1 << 20 || config.fft_size % 2 != 0 {
+        if config.fft_size < 8 || config.fft_size > 1 << 20 || !config.fft_size.is_multiple_of(2) {
             return Err(DspError::OutOfRange {
                 name: "fft_size",
                 expected: "an even number in 8 ..= 1048576",

@@ -11,7 +11,7 @@ pub mod studies;
 pub mod study;
 pub mod truth;
 
-pub use config::{PolicyKind, Preset, Scenario, SensorKind, SimConfig, TruthConfig};
-pub use runner::{TrialOutcome, TrialStreams, Verdict, run_trial};
+pub use config::{Scenario, SimConfig, TruthConfig};
+pub use runner::{TrialOutcome, TrialStreams, run_trial};
 pub use stats::Summary;
 pub use study::{Case, Row, Shard, Study, StudyError, StudyResult};

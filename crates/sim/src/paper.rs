@@ -1,14 +1,14 @@
 //! The paper's published numbers, to overlay on figures and to check against.
 
-use crate::config::{PolicyKind, SensorKind};
+use foxhunt_core::{Planner, SensorKind};
 
 /// Table I: mean localization time, s.
-pub const TABLE: [(SensorKind, PolicyKind, f64); 5] = [
-    (SensorKind::Fov, PolicyKind::Greedy, 30.8),
-    (SensorKind::Fov, PolicyKind::Random, 499.0),
-    (SensorKind::Ib, PolicyKind::Greedy, 17.5),
-    (SensorKind::Ib, PolicyKind::Random, 115.0),
-    (SensorKind::Rfb, PolicyKind::Greedy, 99.2),
+pub const TABLE: [(SensorKind, Planner, f64); 5] = [
+    (SensorKind::Fov, Planner::Greedy, 30.8),
+    (SensorKind::Fov, Planner::Random, 499.0),
+    (SensorKind::Ib, Planner::Greedy, 17.5),
+    (SensorKind::Ib, Planner::Random, 115.0),
+    (SensorKind::Rfb, Planner::Greedy, 99.2),
 ];
 
 /// The cone-width figure: (mistake rate, [(cone width deg, mean s)]).
@@ -33,7 +33,7 @@ pub const RATE: [(f64, f64); 8] = [
 /// The snapshot figure's max-norm traces, CSV `modality,time_s,max_norm`.
 pub const SNAPSHOT_CSV: &str = include_str!("../data/paper_snapshot_maxnorm.csv");
 
-pub fn table_value(sensor: SensorKind, policy: PolicyKind) -> Option<f64> {
+pub fn table_value(sensor: SensorKind, policy: Planner) -> Option<f64> {
     TABLE.iter().find(|(s, p, _)| *s == sensor && *p == policy).map(|t| t.2)
 }
 

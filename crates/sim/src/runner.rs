@@ -7,27 +7,17 @@
 //! rotation for every bearing (the first included) plus travel at the cruise speed. The UAV may leave
 //! the area (no clamping). A hunt is localized the first time the max-norm reaches the threshold;
 //! one not localized by `max_time_s` stops there and counts as capped at that time.
+//!
+//! The loop is `Hunt::step`, the same as the demo's, flight's and replay's; this adapter only draws
+//! the observations from the simulated world, moves a kinematic vehicle and counts time.
 
-use foxhunt_core::planner::RfbPlanner;
-use foxhunt_core::{Approach, Belief, Hunt, Ne, Observation, Pose, SensorModel};
+use foxhunt_core::{Belief, Command, Ne, Observation, Pose, Verdict};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{PolicyKind, Scenario, SensorKind};
+use crate::config::Scenario;
 use crate::truth::World;
-
-/// What a hunt concluded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Verdict {
-    /// One cell inside the search area reached the max-norm threshold.
-    Located,
-    /// The belief says the transmitter is outside the search area: not found.
-    Outside,
-    /// Neither before the time cap.
-    Capped,
-}
 
 /// How one trial ended, with the calibration figures of its final belief.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -77,7 +67,8 @@ impl TrialStreams {
 /// The transmitter position of a trial: uniform over the search area, or (robustness study) uniform
 /// over the band up to `target_outside_m` beyond its edge.
 pub fn draw_target(scenario: &Scenario, rng: &mut impl Rng) -> Ne {
-    let (lo, hi) = (scenario.area.origin(), scenario.area.far_corner());
+    let area = scenario.area();
+    let (lo, hi) = (area.origin(), area.far_corner());
     let inside = Ne::new(rng.random_range(lo.north_m..hi.north_m), rng.random_range(lo.east_m..hi.east_m));
     let Some(band_m) = scenario.config.truth.target_outside_m else {
         return inside;
@@ -89,34 +80,10 @@ pub fn draw_target(scenario: &Scenario, rng: &mut impl Rng) -> Ne {
             rng.random_range(lo.north_m - band_m..hi.north_m + band_m),
             rng.random_range(lo.east_m - band_m..hi.east_m + band_m),
         );
-        if !scenario.area.contains(p) {
+        if !area.contains(p) {
             return p;
         }
     }
-}
-
-/// The pose every hunt starts from: centre of the area, heading north.
-pub fn start_pose(scenario: &Scenario) -> Pose {
-    Pose::new(scenario.area.centre_of_area(), 0.0)
-}
-
-/// Declared outside once this much of the belief is in the outside ring.
-const OUTSIDE_DECISION_MASS: f64 = 0.95;
-
-/// Whether the hunt may stop, and with what verdict.
-pub fn verdict(scenario: &Scenario, belief: &Belief) -> Option<Verdict> {
-    let best = belief.argmax();
-    if belief.mass()[best] >= scenario.config.threshold {
-        return Some(if scenario.in_area(best) { Verdict::Located } else { Verdict::Outside });
-    }
-    if scenario.config.outside_margin_m > 0.0 {
-        let outside: f64 =
-            belief.mass().iter().enumerate().filter(|&(i, _)| !scenario.in_area(i)).map(|(_, m)| m).sum();
-        if outside >= OUTSIDE_DECISION_MASS {
-            return Some(Verdict::Outside);
-        }
-    }
-    None
 }
 
 /// Receives each observation, the pose it was taken at and the belief after it (for traces, the demo
@@ -145,100 +112,42 @@ fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observati
     }
 }
 
-/// Runs one hunt to localization or the cap.
+/// Runs one hunt to its verdict.
 pub fn run_trial(
     scenario: &Scenario,
-    sensor: SensorKind,
-    policy: PolicyKind,
     target: Ne,
     streams: &mut TrialStreams,
     observer: &mut impl Observer,
 ) -> TrialOutcome {
-    match sensor {
-        SensorKind::Rfb => run_rfb(scenario, target, streams, observer),
-        _ => run_ticks(scenario, sensor, policy, target, streams, observer),
-    }
-}
-
-fn run_ticks(
-    scenario: &Scenario,
-    sensor: SensorKind,
-    policy: PolicyKind,
-    target: Ne,
-    streams: &mut TrialStreams,
-    observer: &mut impl Observer,
-) -> TrialOutcome {
-    let cfg = &scenario.config;
-    let planner = match policy {
-        PolicyKind::Greedy => foxhunt_core::Planner::Greedy,
-        PolicyKind::TwoStep => foxhunt_core::Planner::TwoStep,
-        PolicyKind::Random => foxhunt_core::Planner::Random,
-    };
-    let model = scenario.sensor_model(sensor);
-    let mut hunt = Hunt::with_belief(scenario.prior(), model.clone(), planner, scenario.actions.clone())
-        .with_subcells(cfg.subcells)
-        .with_offset_prior(cfg.offset_prior_sd_db)
-        .with_approach(Approach::new(cfg.approach_nats));
-    if let Some(fence) = scenario.geofence() {
-        hunt = hunt.with_geofence(fence);
-    }
-    let mut world = World::new(scenario, sensor);
-    let dt_s = scenario.dt_s();
-    let mut pose = start_pose(scenario);
-    let mut observations = 0u32;
-    loop {
-        let obs = world.observe(scenario, &model, &pose, target, &mut streams.observations);
-        // A refused update (a contradiction under a zero mistake rate) leaves the belief as it was;
-        // the observation still cost its period.
-        let _ = hunt.observe(&pose, &obs);
-        observations += 1;
-        let time_s = observations as f64 * dt_s;
-        observer.on_observation(time_s, &pose, &obs, hunt.belief());
-        if let Some(v) = verdict(scenario, hunt.belief()) {
-            return outcome(hunt.belief(), target, time_s, v, observations);
-        }
-        if time_s >= cfg.max_time_s - 1e-9 {
-            return outcome(hunt.belief(), target, time_s, Verdict::Capped, observations);
-        }
-        pose = hunt.next_action(&pose, dt_s, &mut streams.policy).apply(&pose, dt_s);
-    }
-}
-
-fn run_rfb(
-    scenario: &Scenario,
-    target: Ne,
-    streams: &mut TrialStreams,
-    observer: &mut impl Observer,
-) -> TrialOutcome {
-    let cfg = &scenario.config;
-    let model = SensorModel::Bearing(scenario.bearing.clone());
-    let planner = RfbPlanner::new(&scenario.grid, &scenario.bearing);
-    let mut hunt = Hunt::with_belief(
-        scenario.prior(),
-        model.clone(),
-        foxhunt_core::Planner::Greedy,
-        scenario.actions.clone(),
-    )
-    .with_subcells(scenario.config.subcells);
-    let mut pose = start_pose(scenario);
+    let mut hunt = scenario.hunt.clone();
+    let cfg = &scenario.config.hunt;
+    let rotate_for_bearing = cfg.sensor == foxhunt_core::SensorKind::Rfb;
+    let dt_s = cfg.dt_s();
+    let mut world = World::new(scenario);
+    let mut pose = hunt.start_pose();
     let mut time_s = 0.0;
     let mut observations = 0u32;
     loop {
-        time_s += cfg.rotation_s;
-        let obs = model.sample(&pose, target, &mut streams.observations);
-        let _ = hunt.observe(&pose, &obs);
+        // Each observation costs its period; a bearing costs the rotation it is taken in.
+        time_s = if rotate_for_bearing { time_s + cfg.rotation_s } else { (observations + 1) as f64 * dt_s };
+        let obs = world.observe(scenario, hunt.sensor(), &pose, target, &mut streams.observations);
         observations += 1;
+        // A refused update (a contradiction under a zero mistake rate) leaves the belief as it was;
+        // the observation still cost its time.
+        let step = hunt.step(time_s, &pose, Some(&obs), &mut streams.policy);
         observer.on_observation(time_s, &pose, &obs, hunt.belief());
-        if let Some(v) = verdict(scenario, hunt.belief()) {
-            return outcome(hunt.belief(), target, time_s, v, observations);
+        if let Some(v) = step.verdict {
+            let end_s = if v == Verdict::Capped { cfg.max_time_s } else { time_s };
+            return outcome(hunt.belief(), target, end_s, v, observations);
         }
-        let next = planner.choose(hunt.belief());
-        let travel_s = pose.pos.distance_m(next) / cfg.speed_mps;
-        // The next bearing would end after the cap: stop at the cap.
-        if time_s + travel_s + cfg.rotation_s > cfg.max_time_s + 1e-9 {
-            return outcome(hunt.belief(), target, cfg.max_time_s, Verdict::Capped, observations);
+        match step.command {
+            Command::Move(action) => pose = action.apply(&pose, dt_s),
+            Command::MeasureAt { at } => {
+                time_s += pose.pos.distance_m(at) / cfg.speed_mps;
+                pose = Pose::new(at, pose.heading_deg);
+            }
+            // `step` holds only with a verdict, handled above.
+            Command::Hold => return outcome(hunt.belief(), target, time_s, Verdict::Capped, observations),
         }
-        time_s += travel_s;
-        pose = Pose::new(next, pose.heading_deg);
     }
 }

@@ -77,7 +77,7 @@ impl Summary {
             median_s: median(&times),
             p95_s: quantile(&times, 0.95),
             capped: outcomes.iter().filter(|o| o.capped).count(),
-            outside: outcomes.iter().filter(|o| o.verdict == crate::runner::Verdict::Outside).count(),
+            outside: outcomes.iter().filter(|o| o.verdict == foxhunt_core::Verdict::Outside).count(),
             hit_rate: frac(|o| o.hit),
             mean_max_norm: mean(&outcomes.iter().map(|o| o.max_norm).collect::<Vec<_>>()),
             cred95_coverage: frac(|o| o.in_cred95),

@@ -1,8 +1,8 @@
 //! The paper's studies: the comparison table, the two sweeps and the single-run trace.
 
-use foxhunt_core::{Belief, Observation, Pose};
+use foxhunt_core::{Belief, Observation, Planner, Pose, SensorKind};
 
-use crate::config::{PolicyKind, SensorKind, SimConfig};
+use crate::config::SimConfig;
 use crate::paper;
 use crate::runner::{Observer, TrialStreams, draw_target, run_trial};
 use crate::study::{Case, Study};
@@ -11,18 +11,18 @@ use crate::study::{Case, Study};
 pub fn table(base: &SimConfig, seed: u64, trials: u64) -> Study {
     let cases = paper::TABLE
         .iter()
-        .map(|&(sensor, policy, value)| Case {
-            label: format!("{} {}", sensor.name(), policy.name()),
-            sensor,
-            policy,
-            config: base.clone(),
-            paper_s: Some(value),
+        .map(|&(sensor, planner, value)| {
+            let mut config = base.clone();
+            config.hunt.sensor = sensor;
+            config.hunt.planner = planner;
+            Case { label: format!("{} {}", sensor.name(), planner.name()), config, paper_s: Some(value) }
         })
         .collect();
     Study { kind: "table".into(), seed, trials, cases }
 }
 
-/// A sweep of the FOV greedy hunt over parameter values; every combination of the lists given.
+/// A sweep of `base`'s hunt (sensor and planner included) over parameter values; every combination of
+/// the lists given.
 pub fn sweep(
     base: &SimConfig,
     seed: u64,
@@ -33,24 +33,20 @@ pub fn sweep(
 ) -> Study {
     let or_base = |list: &[f64], v: f64| if list.is_empty() { vec![v] } else { list.to_vec() };
     let mut cases = Vec::new();
-    for &mu in &or_base(mistake_rates, base.mistake_rate) {
-        for &alpha in &or_base(cone_widths_deg, base.cone_width_deg) {
-            for &rate in &or_base(rates_hz, base.rate_hz) {
-                let config =
-                    SimConfig { cone_width_deg: alpha, mistake_rate: mu, rate_hz: rate, ..base.clone() };
+    for &mu in &or_base(mistake_rates, base.hunt.mistake_rate) {
+        for &alpha in &or_base(cone_widths_deg, base.hunt.cone_width_deg) {
+            for &rate in &or_base(rates_hz, base.hunt.rate_hz) {
+                let mut config = base.clone();
+                config.hunt.cone_width_deg = alpha;
+                config.hunt.mistake_rate = mu;
+                config.hunt.rate_hz = rate;
                 let paper_s = if rates_hz.len() > 1 && cone_widths_deg.len() <= 1 && mistake_rates.len() <= 1
                 {
                     paper::rate_value(rate).filter(|_| alpha == 120.0 && mu == 0.1)
                 } else {
                     paper::cone_width_value(mu, alpha).filter(|_| rate == 1.0)
                 };
-                cases.push(Case {
-                    label: format!("alpha={alpha} mu={mu} rate={rate}"),
-                    sensor: SensorKind::Fov,
-                    policy: PolicyKind::Greedy,
-                    config,
-                    paper_s,
-                });
+                cases.push(Case { label: format!("alpha={alpha} mu={mu} rate={rate}"), config, paper_s });
             }
         }
     }
@@ -79,18 +75,21 @@ impl Observer for Recorder<'_> {
 /// One hunt of IB, FOV and RFB (greedy) on trial 0's target of `seed`: max-norm against time, starting
 /// from the uniform prior at t = 0 (the paper's snapshot figure).
 pub fn trace(base: &SimConfig, seed: u64) -> Result<Vec<TracePoint>, foxhunt_core::ConfigError> {
-    let scenario = base.validate()?;
     let mut points = Vec::new();
     for (sensor, name) in [(SensorKind::Ib, "IB"), (SensorKind::Fov, "FOV"), (SensorKind::Rfb, "RFB")] {
+        let mut config = base.clone();
+        config.hunt.sensor = sensor;
+        config.hunt.planner = Planner::Greedy;
+        let scenario = config.validate()?;
         let mut streams = TrialStreams::new(seed, 0);
         let target = draw_target(&scenario, &mut streams.target);
         points.push(TracePoint {
             modality: name.into(),
             time_s: 0.0,
-            max_norm: 1.0 / scenario.grid.len() as f64,
+            max_norm: scenario.hunt.belief().max_norm(),
         });
         let mut rec = Recorder { modality: name, points: &mut points };
-        run_trial(&scenario, sensor, PolicyKind::Greedy, target, &mut streams, &mut rec);
+        run_trial(&scenario, target, &mut streams, &mut rec);
     }
     Ok(points)
 }

@@ -6,16 +6,16 @@ use std::collections::BTreeMap;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{PolicyKind, SensorKind, SimConfig};
+use foxhunt_core::{Planner, SensorKind};
+
+use crate::config::SimConfig;
 use crate::runner::{TrialOutcome, TrialStreams, draw_target, run_trial};
 use crate::stats::Summary;
 
-/// One line of a study: what is simulated.
+/// One line of a study: what is simulated (the sensor and planner are the configuration's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Case {
     pub label: String,
-    pub sensor: SensorKind,
-    pub policy: PolicyKind,
     pub config: SimConfig,
     /// The paper's value for this case, if it has one.
     pub paper_s: Option<f64>,
@@ -74,7 +74,7 @@ pub struct TrialRecord {
 pub struct Row {
     pub label: String,
     pub sensor: SensorKind,
-    pub policy: PolicyKind,
+    pub policy: Planner,
     pub cone_width_deg: f64,
     pub mistake_rate: f64,
     pub rate_hz: f64,
@@ -112,11 +112,11 @@ fn rows(cases: &[Case], records: &[Vec<TrialRecord>]) -> Vec<Row> {
             let outcomes: Vec<TrialOutcome> = recs.iter().map(|r| r.outcome).collect();
             Row {
                 label: case.label.clone(),
-                sensor: case.sensor,
-                policy: case.policy,
-                cone_width_deg: case.config.cone_width_deg,
-                mistake_rate: case.config.mistake_rate,
-                rate_hz: case.config.rate_hz,
+                sensor: case.config.hunt.sensor,
+                policy: case.config.hunt.planner,
+                cone_width_deg: case.config.hunt.cone_width_deg,
+                mistake_rate: case.config.hunt.mistake_rate,
+                rate_hz: case.config.hunt.rate_hz,
                 summary: Summary::of(&outcomes),
                 paper_s: case.paper_s,
             }
@@ -140,11 +140,10 @@ impl Study {
         let outcomes: Vec<TrialOutcome> = jobs
             .par_iter()
             .map(|&(c, t)| {
-                let case = &self.cases[c];
                 let scenario = &scenarios[c];
                 let mut streams = TrialStreams::new(self.seed, t);
                 let target = draw_target(scenario, &mut streams.target);
-                let out = run_trial(scenario, case.sensor, case.policy, target, &mut streams, &mut ());
+                let out = run_trial(scenario, target, &mut streams, &mut ());
                 on_trial_done();
                 out
             })

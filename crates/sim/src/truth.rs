@@ -4,11 +4,11 @@
 
 use foxhunt_core::sensor::fov::FovSensor;
 use foxhunt_core::sensor::pattern::difference_db;
-use foxhunt_core::{Ne, Observation, Pose, SensorModel};
+use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::config::{Scenario, SensorKind};
+use crate::config::Scenario;
 
 /// Generates one hunt's observations, carrying the AR(1) noise state from tick to tick.
 pub struct World {
@@ -23,8 +23,8 @@ fn normal_cdf(x: f64) -> f64 {
 }
 
 impl World {
-    pub fn new(scenario: &Scenario, sensor: SensorKind) -> Self {
-        Self { sensor, rho: scenario.config.truth.noise_rho, state: None }
+    pub fn new(scenario: &Scenario) -> Self {
+        Self { sensor: scenario.config.hunt.sensor, rho: scenario.config.truth.noise_rho, state: None }
     }
 
     fn next_normal(&mut self, rng: &mut impl Rng) -> f64 {
@@ -52,7 +52,7 @@ impl World {
         match self.sensor {
             SensorKind::Ib | SensorKind::Rfb => model.sample(pose, target, rng),
             _ if db_world => {
-                let sd = truth.soft_sd_db.unwrap_or(scenario.config.soft_sd_db);
+                let sd = truth.soft_sd_db.unwrap_or(scenario.config.hunt.soft_sd_db);
                 let noise = sd * self.next_normal(rng);
                 let d = difference_db(&scenario.pattern, pose, target, noise) + truth.offset_error_db;
                 if self.sensor == SensorKind::Soft {
@@ -64,8 +64,8 @@ impl World {
             _ => {
                 // The paper's cone model, its mistakes drawn through a Gaussian copula so that they can
                 // be correlated over ticks while each tick keeps the right marginal probability.
-                let mu = truth.mistake_rate.unwrap_or(scenario.config.mistake_rate);
-                let cones = FovSensor::new(scenario.config.cone_width_deg, mu).unwrap_or(scenario.fov);
+                let mu = truth.mistake_rate.unwrap_or(scenario.config.hunt.mistake_rate);
+                let cones = FovSensor::new(scenario.config.hunt.cone_width_deg, mu).unwrap_or(scenario.fov);
                 let p = cones.p_front(cones.edges(pose).region(target));
                 Observation::Fov { front_louder: normal_cdf(self.next_normal(rng)) < p }
             }

@@ -2,25 +2,28 @@
 //! a wide margin on the same targets, its approach bonus is part of why, and its confidence is honest.
 //! The 1000-trial figures are in the README (`foxhunt sim compare`).
 
+use foxhunt_core::{Preset, SensorKind};
 use foxhunt_sim::compare::compare;
-use foxhunt_sim::{Case, PolicyKind, Preset, SensorKind, SimConfig, Study};
+use foxhunt_sim::{Case, SimConfig, Study};
 
-fn case(label: &str, sensor: SensorKind, config: SimConfig) -> Case {
-    Case { label: label.into(), sensor, policy: PolicyKind::Greedy, config, paper_s: None }
+fn case(label: &str, config: SimConfig) -> Case {
+    Case { label: label.into(), config, paper_s: None }
 }
 
 #[test]
 fn product_beats_the_paper_and_its_confidence_is_honest() {
     let product = SimConfig::preset(Preset::Product);
-    let no_approach = SimConfig { approach_nats: 0.0, ..product.clone() };
+    let mut no_approach = product.clone();
+    no_approach.hunt.approach_nats = 0.0;
+    assert_eq!(product.hunt.sensor, SensorKind::Soft);
     let study = Study {
         kind: "compare".into(),
         seed: 7,
         trials: 80,
         cases: vec![
-            case("product", Preset::Product.default_sensor(), product),
-            case("paper", SensorKind::Fov, SimConfig::preset(Preset::Paper)),
-            case("no-approach", SensorKind::Soft, no_approach),
+            case("product", product),
+            case("paper", SimConfig::preset(Preset::Paper)),
+            case("no-approach", no_approach),
         ],
     };
     let result = study.run(None, &|| {}).unwrap();

@@ -1,8 +1,9 @@
 //! Study-level behaviour: determinism across thread counts, shards that merge into the whole, and
 //! the paper's numbers.
 
+use foxhunt_core::{Planner, SensorKind};
 use foxhunt_sim::studies;
-use foxhunt_sim::{PolicyKind, SensorKind, Shard, SimConfig, Study, StudyResult};
+use foxhunt_sim::{Shard, SimConfig, Study, StudyResult};
 
 fn run_with_threads(study: &Study, threads: usize, shard: Option<Shard>) -> StudyResult {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -73,7 +74,9 @@ fn every_policy_sees_the_same_target_per_trial() {
 #[test]
 fn greedy_rows_reproduce_the_paper() {
     let mut study = studies::table(&SimConfig::default(), 2026, 300);
-    study.cases.retain(|c| c.policy == PolicyKind::Greedy && c.sensor != SensorKind::Rfb);
+    study
+        .cases
+        .retain(|c| c.config.hunt.planner == Planner::Greedy && c.config.hunt.sensor != SensorKind::Rfb);
     let result = study.run(None, &|| {}).unwrap();
     for row in &result.rows {
         let paper = row.paper_s.unwrap();

@@ -6,9 +6,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use foxhunt_core::antenna::AntennaModel;
+use foxhunt_core::Preset;
 use foxhunt_sim::studies::{self, TracePoint};
-use foxhunt_sim::{PolicyKind, Preset, SensorKind, Shard, SimConfig, Study, StudyResult};
+use foxhunt_sim::{Shard, SimConfig, Study, StudyResult};
+
+use crate::cmd::settings::HuntFlags;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 #[derive(Debug, Args)]
@@ -28,8 +30,6 @@ enum SimCommand {
         run: RunArgs,
         #[command(flatten)]
         model: ModelArgs,
-        #[command(flatten)]
-        hunt: HuntArgs,
     },
     /// One hunt configuration over lists of cone widths and mistake rates, or of sample rates.
     Sweep {
@@ -37,8 +37,6 @@ enum SimCommand {
         run: RunArgs,
         #[command(flatten)]
         model: ModelArgs,
-        #[command(flatten)]
-        hunt: HuntArgs,
     },
     /// Named variants on the same trials: each one's mean and its paired difference to the first.
     ///
@@ -52,8 +50,6 @@ enum SimCommand {
         run: RunArgs,
         #[command(flatten)]
         model: ModelArgs,
-        #[command(flatten)]
-        hunt: HuntArgs,
     },
     /// One hunt of IB, FOV and RFB on one target: belief max-norm against time.
     Trace {
@@ -89,8 +85,6 @@ enum Format {
 struct VariantCli {
     #[command(flatten)]
     model: ModelArgs,
-    #[command(flatten)]
-    hunt: HuntArgs,
 }
 
 /// How many trials, where the results go, how to split the work.
@@ -113,77 +107,21 @@ struct RunArgs {
     shard: Option<Shard>,
 }
 
-/// The model's parameters. Each one left out takes its value from `--preset`: `paper` (the paper's
-/// model exactly; the default of `table`, `sweep` and `trace`, which are the paper's studies) or
-/// `product` (the best configuration measured; the default of `compare`).
+/// The hunt's settings, and how the simulated world differs from them. Each setting left out takes
+/// its value from `--preset`: `paper` (the paper's model exactly; the default of `table`, `sweep` and
+/// `trace`, which are the paper's studies) or `product` (the best configuration measured; the default
+/// of `compare`).
 #[derive(Debug, Clone, Default, Args)]
 struct ModelArgs {
-    /// Starting values for every option below.
-    #[arg(long, value_enum)]
-    preset: Option<PresetArg>,
-    /// Side of the square search area, m [200].
-    #[arg(long)]
-    area_m: Option<f64>,
-    /// Cell size, m [5].
-    #[arg(long)]
-    cell_m: Option<f64>,
-    /// FOV cone width α, degrees [120] (a comma-separated list in `sweep`).
-    #[arg(long, value_delimiter = ',')]
-    cone_width_deg: Option<Vec<f64>>,
-    /// FOV mistake rate μ [0.1] (a list in `sweep`).
-    #[arg(long, value_delimiter = ',')]
-    mistake_rate: Option<Vec<f64>>,
-    /// Observations per second [1] (a list in `sweep`).
-    #[arg(long, value_delimiter = ',')]
-    rate_hz: Option<Vec<f64>>,
-    /// Bearing noise of the IB and RFB sensors, degrees [5].
-    #[arg(long)]
-    bearing_sd_deg: Option<f64>,
-    /// Use the exact Gaussian density for bearings instead of the paper's 10° bin mass.
-    #[arg(long)]
-    bearing_density: bool,
-    /// Cruise speed, m/s [5].
-    #[arg(long)]
-    speed_mps: Option<f64>,
-    /// Yaw-rate magnitudes, each used in both directions [paper 0,10; product 0,10,30,60].
-    #[arg(long, value_delimiter = ',')]
-    yaw_rates_deg_s: Option<Vec<f64>>,
-    /// Add the three hover actions.
-    #[arg(long)]
-    hover: bool,
-    /// Planner's bonus for closing on the transmitter, nats [paper 0; product 0.3].
-    #[arg(long)]
-    approach_nats: Option<f64>,
-    /// Duration of one rotate-for-bearing rotation, s [24].
-    #[arg(long)]
-    rotation_s: Option<f64>,
-    /// Localized when the belief max-norm reaches this [0.5].
-    #[arg(long)]
-    threshold: Option<f64>,
-    /// Trials still running at this time stop and are counted as capped, s [2000].
-    #[arg(long)]
-    max_time_s: Option<f64>,
-    /// Noise σ of the front-minus-rear difference for `soft` and `fov-calibrated`, dB [5].
-    #[arg(long)]
-    soft_sd_db: Option<f64>,
-    /// Antenna model file (TOML, written by `foxhunt calibrate`) [the shipped default].
-    #[arg(long)]
-    antenna_model: Option<PathBuf>,
-    /// Likelihood samples per cell side in the filter [paper 1; product 4].
-    #[arg(long)]
-    subcells: Option<usize>,
-    /// Ring around the area for the "transmitter is outside" hypothesis, m [paper 0; product 50].
-    #[arg(long)]
-    outside_margin_m: Option<f64>,
-    /// Prior probability of that hypothesis [paper 0; product 0.05].
-    #[arg(long)]
-    outside_prior: Option<f64>,
-    /// The vehicle stays within the area grown by this margin, m [paper: anywhere; product 50].
-    #[arg(long)]
-    geofence_margin_m: Option<f64>,
-    /// Filter: prior deviation of the soft sensor's residual channel offset, marginalised, dB [0].
-    #[arg(long)]
-    offset_prior_sd_db: Option<f64>,
+    #[command(flatten)]
+    hunt: HuntFlags,
+    #[command(flatten)]
+    world: WorldArgs,
+}
+
+/// Where the simulated world differs from the model the hunt assumes.
+#[derive(Debug, Clone, Default, Args)]
+struct WorldArgs {
     /// World: draw FOV bits from the antenna model's dB differences, not the cone model.
     #[arg(long)]
     antenna_world: bool,
@@ -204,129 +142,26 @@ struct ModelArgs {
     target_outside_m: Option<f64>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum PresetArg {
-    Paper,
-    Product,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum SensorArg {
-    Fov,
-    FovCalibrated,
-    Soft,
-    Ib,
-    Rfb,
-}
-
-impl From<SensorArg> for SensorKind {
-    fn from(s: SensorArg) -> Self {
-        match s {
-            SensorArg::Fov => SensorKind::Fov,
-            SensorArg::FovCalibrated => SensorKind::FovCalibrated,
-            SensorArg::Soft => SensorKind::Soft,
-            SensorArg::Ib => SensorKind::Ib,
-            SensorArg::Rfb => SensorKind::Rfb,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum PlannerArg {
-    Greedy,
-    TwoStep,
-    Random,
-}
-
-impl From<PlannerArg> for PolicyKind {
-    fn from(p: PlannerArg) -> Self {
-        match p {
-            PlannerArg::Greedy => PolicyKind::Greedy,
-            PlannerArg::TwoStep => PolicyKind::TwoStep,
-            PlannerArg::Random => PolicyKind::Random,
-        }
-    }
-}
-
-/// Which sensor and planner (for `sweep`, `compare` and filtering `table` rows).
-#[derive(Debug, Clone, Default, Args)]
-struct HuntArgs {
-    /// Sensing modality [paper fov; product soft].
-    #[arg(long, value_enum)]
-    sensor: Option<SensorArg>,
-    /// Planner [greedy].
-    #[arg(long, value_enum)]
-    planner: Option<PlannerArg>,
-}
-
 impl ModelArgs {
     /// `base` with every option given here applied on top.
     fn apply(&self, mut c: SimConfig) -> anyhow::Result<SimConfig> {
-        if let Some(p) = self.preset {
-            c = SimConfig::preset(match p {
-                PresetArg::Paper => Preset::Paper,
-                PresetArg::Product => Preset::Product,
-            });
+        c.hunt = self.hunt.apply(c.hunt)?;
+        let (w, t) = (&self.world, &mut c.truth);
+        t.antenna_world |= w.antenna_world;
+        if w.true_mistake_rate.is_some() {
+            t.mistake_rate = w.true_mistake_rate;
         }
-        let first = |v: &Option<Vec<f64>>| v.as_ref().and_then(|l| l.first().copied());
-        macro_rules! set {
-            ($field:ident) => {
-                if let Some(v) = self.$field {
-                    c.$field = v;
-                }
-            };
+        if w.true_soft_sd_db.is_some() {
+            t.soft_sd_db = w.true_soft_sd_db;
         }
-        set!(area_m);
-        set!(cell_m);
-        set!(bearing_sd_deg);
-        set!(speed_mps);
-        set!(rotation_s);
-        set!(threshold);
-        set!(max_time_s);
-        set!(soft_sd_db);
-        set!(subcells);
-        set!(outside_margin_m);
-        set!(outside_prior);
-        set!(approach_nats);
-        set!(offset_prior_sd_db);
-        if self.geofence_margin_m.is_some() {
-            c.geofence_margin_m = self.geofence_margin_m;
+        if let Some(v) = w.offset_error_db {
+            t.offset_error_db = v;
         }
-        if let Some(v) = first(&self.cone_width_deg) {
-            c.cone_width_deg = v;
+        if let Some(v) = w.noise_rho {
+            t.noise_rho = v;
         }
-        if let Some(v) = first(&self.mistake_rate) {
-            c.mistake_rate = v;
-        }
-        if let Some(v) = first(&self.rate_hz) {
-            c.rate_hz = v;
-        }
-        if let Some(v) = &self.yaw_rates_deg_s {
-            c.yaw_rates_deg_s = v.clone();
-        }
-        c.bearing_density |= self.bearing_density;
-        c.hover |= self.hover;
-        if let Some(path) = &self.antenna_model {
-            let text =
-                std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-            let model = AntennaModel::from_toml_str(&text).with_context(|| format!("{}", path.display()))?;
-            c.antenna_model = Some(model);
-        }
-        c.truth.antenna_world |= self.antenna_world;
-        if self.true_mistake_rate.is_some() {
-            c.truth.mistake_rate = self.true_mistake_rate;
-        }
-        if self.true_soft_sd_db.is_some() {
-            c.truth.soft_sd_db = self.true_soft_sd_db;
-        }
-        if let Some(v) = self.offset_error_db {
-            c.truth.offset_error_db = v;
-        }
-        if let Some(v) = self.noise_rho {
-            c.truth.noise_rho = v;
-        }
-        if self.target_outside_m.is_some() {
-            c.truth.target_outside_m = self.target_outside_m;
+        if w.target_outside_m.is_some() {
+            t.target_outside_m = w.target_outside_m;
         }
         c.validate()?;
         Ok(c)
@@ -335,43 +170,24 @@ impl ModelArgs {
     /// The configuration starting from preset `default` (unless `--preset` is given); lists are only
     /// meaningful for `sweep`.
     fn single(&self, default: Preset) -> anyhow::Result<SimConfig> {
-        for (name, list) in [
-            ("cone-width-deg", &self.cone_width_deg),
-            ("mistake-rate", &self.mistake_rate),
-            ("rate-hz", &self.rate_hz),
-        ] {
-            if list.as_ref().is_some_and(|l| l.len() != 1) {
-                bail!("--{name}: expected one value here (lists are for `foxhunt sim sweep`)");
-            }
-        }
+        self.hunt.check_single()?;
         self.apply(SimConfig::preset(default))
-    }
-
-    /// The preset these options start from.
-    fn preset_or(&self, default: Preset) -> Preset {
-        match self.preset {
-            Some(PresetArg::Paper) => Preset::Paper,
-            Some(PresetArg::Product) => Preset::Product,
-            None => default,
-        }
     }
 }
 
 pub fn run(args: SimArgs) -> anyhow::Result<()> {
     match args.command {
-        SimCommand::Table { rows, run, model, hunt } => {
+        SimCommand::Table { rows, run, model } => {
             let config = model.single(Preset::Paper)?;
             let mut study = studies::table(&config, run.seed, run.trials);
-            if let Some(sensor) = hunt.sensor {
-                let sensor = SensorKind::from(sensor);
-                study.cases.retain(|c| c.sensor == sensor);
+            if let Some(sensor) = model.hunt.sensor {
+                study.cases.retain(|c| c.config.hunt.sensor == sensor);
                 if study.cases.is_empty() {
                     bail!("--sensor: the table has rows for fov, ib and rfb only");
                 }
             }
-            if let Some(planner) = hunt.planner {
-                let planner = PolicyKind::from(planner);
-                study.cases.retain(|c| c.policy == planner);
+            if let Some(planner) = model.hunt.planner {
+                study.cases.retain(|c| c.config.hunt.planner == planner);
             }
             if !rows.is_empty() {
                 let known: Vec<String> = study.cases.iter().map(|c| c.label.replace(' ', "-")).collect();
@@ -382,22 +198,19 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             }
             execute(&study, &run, "table")
         }
-        SimCommand::Sweep { run, model, hunt } => {
+        SimCommand::Sweep { run, model } => {
             let config = model.apply(SimConfig::preset(Preset::Paper))?;
             let list = |v: &Option<Vec<f64>>| v.clone().unwrap_or_default();
-            let (alphas, mus, rates) =
-                (list(&model.cone_width_deg), list(&model.mistake_rate), list(&model.rate_hz));
-            let mut study = studies::sweep(&config, run.seed, run.trials, &alphas, &mus, &rates);
-            for case in &mut study.cases {
-                case.sensor =
-                    hunt.sensor.map_or(model.preset_or(Preset::Paper).default_sensor(), SensorKind::from);
-                case.policy = hunt.planner.map_or(PolicyKind::Greedy, PolicyKind::from);
+            let h = &model.hunt;
+            let (alphas, mus, rates) = (list(&h.cone_width_deg), list(&h.mistake_rate), list(&h.rate_hz));
+            let study = studies::sweep(&config, run.seed, run.trials, &alphas, &mus, &rates);
+            for case in &study.cases {
                 case.config.validate()?;
             }
             let name = if rates.len() > 1 { "sweep-rate" } else { "sweep-cone" };
             execute(&study, &run, name)
         }
-        SimCommand::Compare { variants, run, model, hunt } => {
+        SimCommand::Compare { variants, run, model } => {
             let base = model.single(Preset::Product)?;
             let mut cases = Vec::new();
             for spec in &variants {
@@ -407,19 +220,9 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
                 let parsed =
                     VariantCli::try_parse_from(std::iter::once("variant").chain(flags.split_whitespace()))
                         .map_err(|e| anyhow::anyhow!("--variant {name}: {e}"))?;
+                parsed.model.hunt.check_single().with_context(|| format!("--variant {name}"))?;
                 let config = parsed.model.apply(base.clone()).with_context(|| format!("--variant {name}"))?;
-                let pick = |v: &HuntArgs| v.sensor.map(SensorKind::from);
-                let preset = parsed.model.preset_or(model.preset_or(Preset::Product));
-                let sensor = pick(&parsed.hunt).or(pick(&hunt)).unwrap_or(preset.default_sensor());
-                let policy =
-                    parsed.hunt.planner.or(hunt.planner).map_or(PolicyKind::Greedy, PolicyKind::from);
-                cases.push(foxhunt_sim::Case {
-                    label: name.to_string(),
-                    sensor,
-                    policy,
-                    config,
-                    paper_s: None,
-                });
+                cases.push(foxhunt_sim::Case { label: name.to_string(), config, paper_s: None });
             }
             let study = Study { kind: "compare".into(), seed: run.seed, trials: run.trials, cases };
             execute(&study, &run, "compare")

@@ -193,10 +193,10 @@ pub fn trace(points: &[TracePoint], path: &Path) -> anyhow::Result<()> {
             // RFB's max-norm only changes after a rotation: draw it as steps.
             let mut ours: Vec<(f64, f64)> = Vec::new();
             for p in points.iter().filter(|p| p.modality == m) {
-                if m == "RFB" {
-                    if let Some(&(_, last)) = ours.last() {
-                        ours.push((p.time_s, last));
-                    }
+                if m == "RFB"
+                    && let Some(&(_, last)) = ours.last()
+                {
+                    ours.push((p.time_s, last));
                 }
                 ours.push((p.time_s, p.max_norm));
             }

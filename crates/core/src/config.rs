@@ -1,0 +1,395 @@
+//! `HuntConfig`: every setting a hunt depends on, with the `paper` and `product` presets. It is the
+//! only way a `Hunt` is built, so simulation, the demo, real flight and replay cannot disagree about a
+//! setting: each adapter reads one `HuntConfig` (from a preset, `foxhunt.toml` and CLI flags) and
+//! hands it to `Hunt::new`.
+//!
+//! Every field has a default (the paper's model); a file or a flag only names what it changes. The
+//! TOML keys are the field names below; CLI flags spell them with dashes (`cone_width_deg` is
+//! `--cone-width-deg`), and errors name the option that way.
+
+use serde::{Deserialize, Serialize};
+
+use crate::action::ActionSet;
+use crate::antenna::AntennaModel;
+use crate::error::ConfigError;
+use crate::geometry::Ne;
+use crate::grid::Grid;
+use crate::planner::Planner;
+use crate::sensor::{
+    BearingLikelihood, BearingSensor, CalibratedFov, FovSensor, Pattern, SensorModel, SoftSensor,
+};
+
+/// Which sensing modality the vehicle carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SensorKind {
+    /// Field of view: the front/rear bit with the paper's cone likelihood.
+    Fov,
+    /// The front/rear bit with the likelihood Φ(m(b)/σ) of the antenna model.
+    FovCalibrated,
+    /// The front-minus-rear difference in dB with likelihood N(m(b), σ²).
+    Soft,
+    /// Instantaneous bearing every tick.
+    Ib,
+    /// Rotate for bearing: fly to a point, rotate in place, get one bearing.
+    Rfb,
+}
+
+impl SensorKind {
+    pub const ALL: [SensorKind; 5] =
+        [SensorKind::Fov, SensorKind::FovCalibrated, SensorKind::Soft, SensorKind::Ib, SensorKind::Rfb];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            SensorKind::Fov => "fov",
+            SensorKind::FovCalibrated => "fov-calibrated",
+            SensorKind::Soft => "soft",
+            SensorKind::Ib => "ib",
+            SensorKind::Rfb => "rfb",
+        }
+    }
+
+    /// Whether two antennas and two dongles can feed it (every sensor but the bearing ones, which need
+    /// beam steering or a rotation and a bearing estimator).
+    pub fn from_two_antennas(&self) -> bool {
+        matches!(self, SensorKind::Fov | SensorKind::FovCalibrated | SensorKind::Soft)
+    }
+}
+
+impl std::str::FromStr for SensorKind {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| ConfigError::new("sensor", "fov, fov-calibrated, soft, ib or rfb", s))
+    }
+}
+
+/// A named starting point for every option: `Paper` is the paper's model exactly; `Product` is the
+/// best configuration measured (see the README's "Beyond the paper").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    Paper,
+    Product,
+}
+
+impl Preset {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Product => "product",
+        }
+    }
+}
+
+impl std::str::FromStr for Preset {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        match s {
+            "paper" => Ok(Preset::Paper),
+            "product" => Ok(Preset::Product),
+            other => Err(ConfigError::new("preset", "paper or product", other)),
+        }
+    }
+}
+
+/// The product preset's approach weight, chosen by a paired sweep (README, "Beyond the paper").
+pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
+
+/// Every number a hunt depends on. `Default` is the paper's setting (`Preset::Paper`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HuntConfig {
+    /// Sensing modality [paper fov; product soft].
+    pub sensor: SensorKind,
+    /// Planner [greedy].
+    pub planner: Planner,
+    /// Side of the square search area, m [200].
+    pub area_m: f64,
+    /// Cell size, m [5].
+    pub cell_m: f64,
+    /// FOV cone width α, degrees [120].
+    pub cone_width_deg: f64,
+    /// FOV mistake rate μ [0.1].
+    pub mistake_rate: f64,
+    /// Bearing noise σ of the IB and RFB sensors, degrees [5].
+    pub bearing_sd_deg: f64,
+    /// Use the Gaussian density of a bearing reading instead of the paper's 10° bin mass [false].
+    pub bearing_density: bool,
+    /// Observations per second (every sensor but RFB) [1].
+    pub rate_hz: f64,
+    /// Cruise speed, m/s [5].
+    pub speed_mps: f64,
+    /// Yaw-rate magnitudes, each used in both directions, deg/s [paper 0,10; product 0,10,30,60].
+    pub yaw_rates_deg_s: Vec<f64>,
+    /// Add the hover actions (speed 0) to the action set [false].
+    pub hover: bool,
+    /// Weight of the planner's bonus for closing on the transmitter, nats (`Approach`; 0: information
+    /// only, the paper's planner) [paper 0; product 0.3].
+    pub approach_nats: f64,
+    /// Time for one RFB rotation, s [24].
+    pub rotation_s: f64,
+    /// Localized when one cell's belief (the max-norm) reaches this [0.5].
+    pub threshold: f64,
+    /// A hunt not concluded by this time stops with the verdict "capped", s [2000].
+    pub max_time_s: f64,
+    /// Noise σ of the front-minus-rear difference (`soft`, `fov-calibrated`), dB [5].
+    pub soft_sd_db: f64,
+    /// The antenna-pair model of the `soft` and `fov-calibrated` sensors, and the calibrated channel
+    /// offset the radio removes from every difference; `None` is the shipped default
+    /// (`antenna::default_model`).
+    pub antenna_model: Option<AntennaModel>,
+    /// Filter samples per cell side: the filter runs on cells this many times finer and reports their
+    /// sums (1: the paper's centre-only likelihood) [paper 1; product 4].
+    pub subcells: usize,
+    /// Ring around the search area holding the "transmitter is outside" hypothesis, m (0: none)
+    /// [paper 0; product 50].
+    pub outside_margin_m: f64,
+    /// Prior probability that the transmitter is in that ring [paper 0; product 0.05].
+    pub outside_prior: f64,
+    /// The planner keeps the vehicle within the search area grown by this margin, m (none: it may
+    /// fly anywhere, as in the paper's simulation) [paper none; product 50].
+    pub geofence_margin_m: Option<f64>,
+    /// Prior standard deviation of the soft sensor's residual channel offset, dB, marginalised by the
+    /// filter (0: the calibrated offset is exact) [0].
+    pub offset_prior_sd_db: f64,
+}
+
+impl Default for HuntConfig {
+    fn default() -> Self {
+        Self {
+            sensor: SensorKind::Fov,
+            planner: Planner::Greedy,
+            area_m: 200.0,
+            cell_m: 5.0,
+            cone_width_deg: 120.0,
+            mistake_rate: 0.1,
+            bearing_sd_deg: 5.0,
+            bearing_density: false,
+            rate_hz: 1.0,
+            speed_mps: 5.0,
+            yaw_rates_deg_s: vec![0.0, 10.0],
+            hover: false,
+            approach_nats: 0.0,
+            rotation_s: 24.0,
+            threshold: 0.5,
+            max_time_s: 2000.0,
+            soft_sd_db: 5.0,
+            antenna_model: None,
+            subcells: 1,
+            outside_margin_m: 0.0,
+            outside_prior: 0.0,
+            geofence_margin_m: None,
+            offset_prior_sd_db: 0.0,
+        }
+    }
+}
+
+impl HuntConfig {
+    pub fn preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Paper => Self::default(),
+            Preset::Product => Self {
+                // The same two antennas and dongles; the difference keeps what the bit throws away.
+                sensor: SensorKind::Soft,
+                yaw_rates_deg_s: vec![0.0, 10.0, 30.0, 60.0],
+                approach_nats: PRODUCT_APPROACH_NATS,
+                subcells: 4,
+                outside_margin_m: 50.0,
+                outside_prior: 0.05,
+                geofence_margin_m: Some(50.0),
+                ..Self::default()
+            },
+        }
+    }
+
+    /// Parses a TOML table of fields, each one missing taken from `base` (a preset, say), and
+    /// checks the result. Unknown keys are errors.
+    pub fn from_toml_over(base: &HuntConfig, text: &str) -> Result<Self, ConfigFileError> {
+        let patch: toml::Table = toml::from_str(text)?;
+        Self::from_table_over(base, patch)
+    }
+
+    /// `base` with the fields of `patch` replaced, checked.
+    pub fn from_table_over(base: &HuntConfig, patch: toml::Table) -> Result<Self, ConfigFileError> {
+        let mut table = toml::Table::try_from(base).map_err(|e| ConfigFileError::Write(e.to_string()))?;
+        for (key, value) in patch {
+            table.insert(key, value);
+        }
+        let config: HuntConfig = table.try_into()?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The TOML text `from_toml_over` reads back (every field; `None`s left out).
+    pub fn to_toml_string(&self) -> Result<String, ConfigFileError> {
+        toml::to_string(self).map_err(|e| ConfigFileError::Write(e.to_string()))
+    }
+
+    /// The antenna model in force: the configured one or the shipped default.
+    pub fn antenna_model(&self) -> AntennaModel {
+        self.antenna_model.clone().unwrap_or_else(crate::antenna::default_model)
+    }
+
+    /// The antenna model tabulated with the configured noise σ (what `soft` and `fov-calibrated` use).
+    pub fn pattern(&self) -> Result<Pattern, ConfigError> {
+        Pattern::new(&self.antenna_model(), Some(self.soft_sd_db))
+    }
+
+    /// The paper's cone model with the configured α and μ.
+    pub fn fov_sensor(&self) -> Result<FovSensor, ConfigError> {
+        FovSensor::new(self.cone_width_deg, self.mistake_rate)
+    }
+
+    /// The time between observations (for RFB: between planning decisions is variable), s.
+    pub fn dt_s(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+
+    /// The search area: a square of `area_m` with its south-west corner at the local origin.
+    pub fn area(&self) -> Result<Grid, ConfigError> {
+        Grid::square(self.area_m, self.cell_m)
+    }
+
+    /// The box the vehicle may fly in, if any: the area grown by `geofence_margin_m`.
+    pub fn geofence(&self) -> Option<crate::Geofence> {
+        let m = self.geofence_margin_m?;
+        Some(crate::Geofence::new(Ne::new(-m, -m), Ne::new(self.area_m + m, self.area_m + m)))
+    }
+
+    /// Checks every field, naming the option of the first one out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.build().map(|_| ())
+    }
+
+    /// The model objects of this configuration, every field checked.
+    pub(crate) fn build(&self) -> Result<Built, ConfigError> {
+        let area = self.area()?;
+        let margin = self.outside_margin_m;
+        if !(margin.is_finite() && margin >= 0.0) {
+            return Err(ConfigError::new("outside-margin-m", "a distance >= 0 m", margin));
+        }
+        let grid = if margin > 0.0 {
+            let side = self.area_m + 2.0 * margin;
+            Grid::new(Ne::new(-margin, -margin), side, side, self.cell_m)
+                .map_err(|e| ConfigError::new("outside-margin-m", "a whole number of cells", e.value))?
+        } else {
+            area.clone()
+        };
+        if !(0.0..1.0).contains(&self.outside_prior) || (margin > 0.0) != (self.outside_prior > 0.0) {
+            return Err(ConfigError::new(
+                "outside-prior",
+                "a probability in (0, 1) with a margin, 0 without one",
+                self.outside_prior,
+            ));
+        }
+        if !(1..=16).contains(&self.subcells) {
+            return Err(ConfigError::new("subcells", "1 to 16 samples per cell side", self.subcells));
+        }
+        let pattern = self.pattern()?;
+        let fov = self.fov_sensor()?;
+        let mode = if self.bearing_density { BearingLikelihood::Density } else { BearingLikelihood::Binned };
+        let bearing = BearingSensor::new(self.bearing_sd_deg, mode)?;
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
+            return Err(ConfigError::new("rate-hz", "a rate in (0, 1000] Hz", self.rate_hz));
+        }
+        let actions = ActionSet::new(self.speed_mps, 8, &self.yaw_rates_deg_s, self.hover)?;
+        if let Some(m) = self.geofence_margin_m
+            && !(m.is_finite() && m >= 0.0)
+        {
+            return Err(ConfigError::new("geofence-margin-m", "a distance >= 0 m", m));
+        }
+        if !(self.offset_prior_sd_db.is_finite() && self.offset_prior_sd_db >= 0.0) {
+            return Err(ConfigError::new(
+                "offset-prior-sd-db",
+                "a deviation >= 0 dB",
+                self.offset_prior_sd_db,
+            ));
+        }
+        if !(self.approach_nats.is_finite() && self.approach_nats >= 0.0) {
+            return Err(ConfigError::new("approach-nats", "a weight >= 0 nats", self.approach_nats));
+        }
+        if !(self.rotation_s.is_finite() && self.rotation_s >= 0.0) {
+            return Err(ConfigError::new("rotation-s", "a duration >= 0 s", self.rotation_s));
+        }
+        if !(self.threshold > 0.0 && self.threshold <= 1.0) {
+            return Err(ConfigError::new("threshold", "a max-norm in (0, 1]", self.threshold));
+        }
+        if !(self.max_time_s.is_finite() && self.max_time_s > 0.0) {
+            return Err(ConfigError::new("max-time-s", "a finite time > 0 s", self.max_time_s));
+        }
+        if self.sensor == SensorKind::Rfb && self.planner != Planner::Greedy {
+            return Err(ConfigError::new(
+                "planner",
+                "greedy for the rfb sensor (it chooses a measurement point, not a move)",
+                self.planner.name(),
+            ));
+        }
+        let sensor = match self.sensor {
+            SensorKind::Fov => SensorModel::Fov(fov),
+            SensorKind::FovCalibrated => SensorModel::FovCalibrated(CalibratedFov::new(pattern.clone())),
+            SensorKind::Soft => SensorModel::Soft(SoftSensor::new(pattern.clone())),
+            SensorKind::Ib | SensorKind::Rfb => SensorModel::Bearing(bearing),
+        };
+        Ok(Built { area, grid, sensor, actions })
+    }
+}
+
+/// A configuration turned into model objects (`HuntConfig::build`).
+#[derive(Debug, Clone)]
+pub(crate) struct Built {
+    pub area: Grid,
+    /// The filter's grid: the search area plus the outside ring, if any.
+    pub grid: Grid,
+    pub sensor: SensorModel,
+    pub actions: ActionSet,
+}
+
+/// Why a configuration file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigFileError {
+    #[error("not valid TOML, or a field has the wrong type or an unknown name: {0}")]
+    Parse(#[from] toml::de::Error),
+    #[error(transparent)]
+    Invalid(#[from] ConfigError),
+    #[error("cannot write the configuration as TOML: {0}")]
+    Write(String),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_changes_only_what_it_names() {
+        let base = HuntConfig::preset(Preset::Product);
+        let c = HuntConfig::from_toml_over(&base, "area_m = 400\nsensor = \"fov\"").unwrap();
+        assert_eq!(c.area_m, 400.0);
+        assert_eq!(c.sensor, SensorKind::Fov);
+        assert_eq!(HuntConfig { area_m: base.area_m, sensor: base.sensor, ..c }, base);
+    }
+
+    #[test]
+    fn every_preset_round_trips_through_toml() {
+        for p in [Preset::Paper, Preset::Product] {
+            let c = HuntConfig::preset(p);
+            let text = c.to_toml_string().unwrap();
+            assert_eq!(HuntConfig::from_toml_over(&HuntConfig::default(), &text).unwrap(), c, "{text}");
+        }
+    }
+
+    #[test]
+    fn bad_files_name_the_field() {
+        let base = HuntConfig::default();
+        let err = HuntConfig::from_toml_over(&base, "area_mm = 3").unwrap_err().to_string();
+        assert!(err.contains("area_mm"), "{err}");
+        let err = HuntConfig::from_toml_over(&base, "subcells = 99").unwrap_err().to_string();
+        assert!(err.contains("subcells"), "{err}");
+        let err = HuntConfig::from_toml_over(&base, "rate_hz = \"fast\"").unwrap_err().to_string();
+        assert!(err.contains("rate_hz"), "{err}");
+        let err = HuntConfig::from_toml_over(&base, "sensor = \"rfb\"\nplanner = \"random\"").unwrap_err();
+        assert!(err.to_string().contains("planner"), "{err}");
+    }
+}

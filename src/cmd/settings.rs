@@ -1,0 +1,209 @@
+//! Where a hunt's settings come from, in increasing precedence: a preset, the `[hunt]` table of
+//! `foxhunt.toml`, then command-line flags. Every command that runs a hunt (`sim`, `demo`, `fly`,
+//! `replay`) reads its `HuntConfig` through here, so a setting means the same everywhere.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use foxhunt_core::antenna::AntennaModel;
+use foxhunt_core::{HuntConfig, Planner, Preset, SensorKind};
+use serde::Deserialize;
+
+/// Every `HuntConfig` field as an optional flag; a flag left out keeps the value from the preset and
+/// the configuration file.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct HuntFlags {
+    /// Starting values for every option below: paper or product.
+    #[arg(long)]
+    pub preset: Option<Preset>,
+    /// Sensing modality: fov, fov-calibrated, soft, ib or rfb [paper fov; product soft].
+    #[arg(long)]
+    pub sensor: Option<SensorKind>,
+    /// Planner: greedy, two-step or random [greedy].
+    #[arg(long)]
+    pub planner: Option<Planner>,
+    /// Side of the square search area, m [200].
+    #[arg(long)]
+    pub area_m: Option<f64>,
+    /// Cell size, m [5].
+    #[arg(long)]
+    pub cell_m: Option<f64>,
+    /// FOV cone width α, degrees [120] (a comma-separated list in `sim sweep`).
+    #[arg(long, value_delimiter = ',')]
+    pub cone_width_deg: Option<Vec<f64>>,
+    /// FOV mistake rate μ [0.1] (a list in `sim sweep`).
+    #[arg(long, value_delimiter = ',')]
+    pub mistake_rate: Option<Vec<f64>>,
+    /// Observations per second [1] (a list in `sim sweep`).
+    #[arg(long, value_delimiter = ',')]
+    pub rate_hz: Option<Vec<f64>>,
+    /// Bearing noise of the IB and RFB sensors, degrees [5].
+    #[arg(long)]
+    pub bearing_sd_deg: Option<f64>,
+    /// Use the exact Gaussian density for bearings instead of the paper's 10° bin mass.
+    #[arg(long)]
+    pub bearing_density: bool,
+    /// Cruise speed, m/s [5].
+    #[arg(long)]
+    pub speed_mps: Option<f64>,
+    /// Yaw-rate magnitudes, each used in both directions [paper 0,10; product 0,10,30,60].
+    #[arg(long, value_delimiter = ',')]
+    pub yaw_rates_deg_s: Option<Vec<f64>>,
+    /// Add the three hover actions.
+    #[arg(long)]
+    pub hover: bool,
+    /// Planner's bonus for closing on the transmitter, nats [paper 0; product 0.3].
+    #[arg(long)]
+    pub approach_nats: Option<f64>,
+    /// Duration of one rotate-for-bearing rotation, s [24].
+    #[arg(long)]
+    pub rotation_s: Option<f64>,
+    /// Localized when the belief max-norm reaches this [0.5].
+    #[arg(long)]
+    pub threshold: Option<f64>,
+    /// Hunts still running at this time stop as capped, s [2000].
+    #[arg(long)]
+    pub max_time_s: Option<f64>,
+    /// Noise σ of the front-minus-rear difference for `soft` and `fov-calibrated`, dB [5].
+    #[arg(long)]
+    pub soft_sd_db: Option<f64>,
+    /// Antenna model file (TOML, written by `foxhunt calibrate`) [the shipped default].
+    #[arg(long)]
+    pub antenna_model: Option<PathBuf>,
+    /// Likelihood samples per cell side in the filter [paper 1; product 4].
+    #[arg(long)]
+    pub subcells: Option<usize>,
+    /// Ring around the area for the "transmitter is outside" hypothesis, m [paper 0; product 50].
+    #[arg(long)]
+    pub outside_margin_m: Option<f64>,
+    /// Prior probability of that hypothesis [paper 0; product 0.05].
+    #[arg(long)]
+    pub outside_prior: Option<f64>,
+    /// The planner keeps the vehicle within the area grown by this margin, m [paper: anywhere;
+    /// product 50].
+    #[arg(long)]
+    pub geofence_margin_m: Option<f64>,
+    /// Filter: prior deviation of the soft sensor's residual channel offset, marginalised, dB [0].
+    #[arg(long)]
+    pub offset_prior_sd_db: Option<f64>,
+}
+
+impl HuntFlags {
+    /// `base` with every flag given here applied on top (the first value of a list), validated.
+    /// `--preset` replaces `base` by that preset first.
+    pub fn apply(&self, mut c: HuntConfig) -> anyhow::Result<HuntConfig> {
+        if let Some(p) = self.preset {
+            c = HuntConfig::preset(p);
+        }
+        let first = |v: &Option<Vec<f64>>| v.as_ref().and_then(|l| l.first().copied());
+        macro_rules! set {
+            ($($field:ident),*) => {$(
+                if let Some(v) = self.$field {
+                    c.$field = v;
+                }
+            )*};
+        }
+        set!(sensor, planner, area_m, cell_m, bearing_sd_deg, speed_mps, rotation_s, threshold, max_time_s);
+        set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
+        if self.geofence_margin_m.is_some() {
+            c.geofence_margin_m = self.geofence_margin_m;
+        }
+        if let Some(v) = first(&self.cone_width_deg) {
+            c.cone_width_deg = v;
+        }
+        if let Some(v) = first(&self.mistake_rate) {
+            c.mistake_rate = v;
+        }
+        if let Some(v) = first(&self.rate_hz) {
+            c.rate_hz = v;
+        }
+        if let Some(v) = &self.yaw_rates_deg_s {
+            c.yaw_rates_deg_s = v.clone();
+        }
+        c.bearing_density |= self.bearing_density;
+        c.hover |= self.hover;
+        if let Some(path) = &self.antenna_model {
+            c.antenna_model = Some(read_antenna_model(path)?);
+        }
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Refuses lists where one value is expected (lists are for `foxhunt sim sweep`).
+    pub fn check_single(&self) -> anyhow::Result<()> {
+        for (name, list) in [
+            ("cone-width-deg", &self.cone_width_deg),
+            ("mistake-rate", &self.mistake_rate),
+            ("rate-hz", &self.rate_hz),
+        ] {
+            if list.as_ref().is_some_and(|l| l.len() != 1) {
+                bail!("--{name}: expected one value here (lists are for `foxhunt sim sweep`)");
+            }
+        }
+        Ok(())
+    }
+
+    /// The preset these flags start from, `default` unless `--preset` is given.
+    pub fn preset_or(&self, default: Preset) -> Preset {
+        self.preset.unwrap_or(default)
+    }
+}
+
+/// Reads an antenna model written by `foxhunt calibrate`.
+pub fn read_antenna_model(path: &Path) -> anyhow::Result<AntennaModel> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    AntennaModel::from_toml_str(&text).with_context(|| format!("{}", path.display()))
+}
+
+/// `foxhunt.toml`: every table optional, every key inside optional.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SettingsFile {
+    /// The preset the `[hunt]` table and the flags start from.
+    pub preset: Option<Preset>,
+    /// A model file for `antenna_model`, relative to the configuration file.
+    pub antenna_model_file: Option<PathBuf>,
+    /// `HuntConfig` fields.
+    pub hunt: Option<toml::Table>,
+}
+
+impl SettingsFile {
+    pub fn read(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut file: SettingsFile = toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        if let Some(model) = &file.antenna_model_file {
+            let resolved = path.parent().map_or_else(|| model.clone(), |dir| dir.join(model));
+            file.antenna_model_file = Some(resolved);
+        }
+        Ok(file)
+    }
+
+    /// The hunt configuration: the preset (`--preset`, else the file's, else `default`), the file's
+    /// `[hunt]` table over it, then the flags.
+    pub fn hunt_config(&self, flags: &HuntFlags, default: Preset, path: &Path) -> anyhow::Result<HuntConfig> {
+        let preset = flags.preset.or(self.preset).unwrap_or(default);
+        let mut config = HuntConfig::preset(preset);
+        if let Some(table) = &self.hunt {
+            config = HuntConfig::from_table_over(&config, table.clone())
+                .with_context(|| format!("{}: [hunt]", path.display()))?;
+        }
+        if let Some(model) = &self.antenna_model_file {
+            config.antenna_model = Some(read_antenna_model(model)?);
+        }
+        // The preset has been applied; the flags add only what they name.
+        HuntFlags { preset: None, ..flags.clone() }.apply(config)
+    }
+}
+
+/// The hunt configuration of a command: from `config_file` if given, else the preset and the flags.
+pub fn hunt_config(
+    flags: &HuntFlags,
+    config_file: Option<&Path>,
+    default: Preset,
+) -> anyhow::Result<HuntConfig> {
+    flags.check_single()?;
+    match config_file {
+        Some(path) => SettingsFile::read(path)?.hunt_config(flags, default, path),
+        None => flags.apply(HuntConfig::preset(flags.preset_or(default))),
+    }
+}
