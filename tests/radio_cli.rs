@@ -50,13 +50,55 @@ fn observe_reports_no_observation_without_a_transmitter_and_writes_csv() {
     assert!(output.status.success());
     let text = String::from_utf8(output.stdout).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], "t_s,front_db,rear_db,snr_db,z,reason");
+    assert_eq!(lines[0], "t_s,front_db,rear_db,diff_db,snr_db,z,reason");
     assert_eq!(lines.len(), 3);
     for line in &lines[1..] {
-        let fields: Vec<&str> = line.splitn(6, ',').collect();
-        assert_eq!(fields[4], "", "no z for noise: {line}");
-        assert!(fields[5].contains("below SNR margin"), "{line}");
+        let fields: Vec<&str> = line.splitn(7, ',').collect();
+        assert_eq!(fields[5], "", "no z for noise: {line}");
+        assert!(fields[6].contains("below SNR margin"), "{line}");
     }
+}
+
+#[test]
+fn observe_subtracts_the_antenna_models_channel_offset_once() {
+    // The rear dongle reads 9 dB low; the transmitter is 100° off the nose, where the rear antenna is
+    // about 3 dB louder. Raw, the front looks louder; with the calibrated offset (+9 dB, front minus
+    // rear) the record says rear, and diff_db = front_db - rear_db - offset.
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model.toml");
+    std::fs::write(&model, "sigma_db = 2.0\noffset_db = 9.0\ncos_db = [0.0, 10.0]\nsin_db = [0.0, 0.0]\n")
+        .unwrap();
+    let scenario = format!("{FAST}&bearing_deg=100&snr_db=25");
+    let observe = |extra: &[&str]| {
+        let output = foxhunt()
+            .args(["observe", "--fft-size", "128", "--max-windows", "2"])
+            .args(["--front", &format!("sim:front?{scenario}")])
+            .args(["--rear", &format!("sim:rear?{scenario}&gain_db=-9")])
+            .args(extra)
+            .output()
+            .unwrap();
+        records(&output)
+    };
+    let check = |records: &[serde_json::Value], offset_db: f64, z: u8| {
+        assert_eq!(records.len(), 2);
+        for r in records {
+            let (front, rear, diff) = (
+                r["front_db"].as_f64().unwrap(),
+                r["rear_db"].as_f64().unwrap(),
+                r["diff_db"].as_f64().unwrap(),
+            );
+            assert!((diff - (front - rear - offset_db)).abs() < 0.02, "offset {offset_db}: {r}");
+            assert_eq!(r["z"], z, "offset {offset_db}: {r}");
+        }
+    };
+    check(&observe(&["--channel-offset-db", "0"]), 0.0, 1);
+    let calibrated = observe(&["--antenna-model", model.to_str().unwrap()]);
+    check(&calibrated, 9.0, 0);
+    // The shipped model's offset (the paper's dongles, -0.15 dB) is the default.
+    let shipped = foxhunt_core::antenna::default_model().offset_db;
+    check(&observe(&[]), shipped, 1);
+    // The override wins over the file.
+    check(&observe(&["--antenna-model", model.to_str().unwrap(), "--channel-offset-db", "-1.5"]), -1.5, 1);
 }
 
 #[test]
@@ -69,6 +111,18 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         (
             vec!["observe", "--front", "sim:front", "--rear", "sim:rear?freq_mhz=100"],
             "must watch the same band",
+        ),
+        (
+            vec![
+                "observe",
+                "--front",
+                "sim:front",
+                "--rear",
+                "sim:rear",
+                "--antenna-model",
+                "/nonexistent.toml",
+            ],
+            "/nonexistent.toml",
         ),
         (vec!["spectrum", "--source", "sim:front", "--from-mhz", "5", "--to-mhz", "1"], "from < to"),
         (vec!["rtltcp-serve", "--source", "sim:front?gain=3", "--listen", "127.0.0.1:0"], "unknown option"),

@@ -3,18 +3,21 @@
 mod spectrum;
 
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
+use foxhunt_core::antenna::{AntennaModel, default_model};
 use foxhunt_dsp::{BandSpec, PairConfig, WelchConfig, Window};
 use foxhunt_sdr::{
-    CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observation, Observer, ObserverConfig,
+    CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
 
 #[derive(Debug, Subcommand)]
 pub enum RadioCommand {
-    /// Front/rear observations (z = 1 when the front antenna is louder), one record per window.
+    /// Front/rear records, one per window: raw strengths, the offset-corrected difference
+    /// d = front − rear − offset, and z = 1 when d > 0 (the front antenna is louder).
     Observe(ObserveArgs),
     /// Hopping spectrum survey like rtl_power: CSV, waterfall PNG and the strongest emitters.
     Spectrum(spectrum::SpectrumArgs),
@@ -68,11 +71,14 @@ pub struct ObserveArgs {
     /// The louder channel must be this far above its noise floor for an observation.
     #[arg(long, default_value_t = 6.0)]
     snr_margin_db: f32,
-    /// Calibrated offsets added to each channel's strength (from `foxhunt calibrate`).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-    front_offset_db: f32,
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-    rear_offset_db: f32,
+    /// Antenna model (TOML written by `foxhunt calibrate --out`); its `offset_db`, the front-minus-rear
+    /// gain difference of the dongles and cables, is subtracted from every difference. Default: the
+    /// shipped model.
+    #[arg(long, value_name = "FILE")]
+    antenna_model: Option<PathBuf>,
+    /// Use this front-minus-rear channel offset instead of the antenna model's.
+    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    channel_offset_db: Option<f64>,
     /// Stop after this many windows (default: until a source ends).
     #[arg(long)]
     max_windows: Option<usize>,
@@ -134,10 +140,10 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
         }
     };
     let welch = WelchConfig { fft_size: args.fft_size, window, ..WelchConfig::default() };
+    let channel_offset_db = channel_offset_db(args.antenna_model.as_deref(), args.channel_offset_db)?;
     let config = ObserverConfig {
         pair: PairConfig { welch, band, ..PairConfig::default() },
-        front_offset_db: args.front_offset_db,
-        rear_offset_db: args.rear_offset_db,
+        channel_offset_db,
         snr_margin_db: args.snr_margin_db,
     };
     let mut observer = Observer::new(config, sample_rate_hz).context("observer settings")?;
@@ -150,16 +156,16 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if args.format == RecordFormat::Csv {
-        writeln!(out, "t_s,front_db,rear_db,snr_db,z,reason")?;
+        writeln!(out, "t_s,front_db,rear_db,diff_db,snr_db,z,reason")?;
     }
     for (index, event) in capture.enumerate() {
-        let observation = match event {
+        let record = match event {
             CaptureEvent::Window { t_s, front, rear } => observer.observe(t_s, &front, &rear)?,
             CaptureEvent::Stalled { t_s, channel, silent_s } => {
-                Observation::none(t_s, NoObservation::Stalled { channel, silent_s })
+                RadioRecord::none(t_s, NoObservation::Stalled { channel, silent_s })
             }
             CaptureEvent::Ended { t_s, channel, error: Some(error) } => {
-                let record = Observation::none(
+                let record = RadioRecord::none(
                     t_s,
                     NoObservation::ChannelFailed { channel, message: error.to_string() },
                 );
@@ -171,7 +177,7 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
                 break;
             }
         };
-        write_record(&mut out, args.format, &observation)?;
+        write_record(&mut out, args.format, &record)?;
         if args.max_windows.is_some_and(|max| index + 1 >= max) {
             break;
         }
@@ -179,45 +185,69 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// One observation as printed, fields in the documented order.
+/// The channel offset to subtract: `--channel-offset-db` if given, else the antenna model's (the
+/// shipped one without `--antenna-model`).
+fn channel_offset_db(model_path: Option<&std::path::Path>, override_db: Option<f64>) -> anyhow::Result<f64> {
+    let model = match model_path {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading --antenna-model {}", path.display()))?;
+            AntennaModel::from_toml_str(&text)
+                .with_context(|| format!("--antenna-model {}", path.display()))?
+        }
+        None => default_model(),
+    };
+    let offset_db = override_db.unwrap_or(model.offset_db);
+    if !offset_db.is_finite() {
+        bail!("--channel-offset-db {offset_db}: expected a finite number of dB");
+    }
+    let from = match (override_db, model_path) {
+        (Some(_), _) => "--channel-offset-db".to_string(),
+        (None, Some(path)) => path.display().to_string(),
+        (None, None) => "the shipped antenna model".to_string(),
+    };
+    tracing::info!("channel offset (front − rear) {offset_db:+.2} dB, from {from}");
+    Ok(offset_db)
+}
+
+/// One record as printed, fields in the documented order.
 #[derive(serde::Serialize)]
-struct Record {
+struct Printed {
     t_s: f64,
     front_db: Option<f64>,
     rear_db: Option<f64>,
+    diff_db: Option<f64>,
     snr_db: Option<f64>,
     z: Option<u8>,
     reason: Option<String>,
 }
 
-fn write_record(out: &mut impl Write, format: RecordFormat, obs: &Observation) -> anyhow::Result<()> {
-    let reason = obs.reason.as_ref().map(|r| r.to_string());
-    let z = obs.z.map(u8::from);
+fn write_record(out: &mut impl Write, format: RecordFormat, record: &RadioRecord) -> anyhow::Result<()> {
+    let round = |v: Option<f64>| v.map(|v| (v * 100.0).round() / 100.0);
+    let printed = Printed {
+        t_s: record.t_s,
+        front_db: round(record.front_db.map(f64::from)),
+        rear_db: round(record.rear_db.map(f64::from)),
+        diff_db: round(record.diff_db),
+        snr_db: round(record.snr_db.map(f64::from)),
+        z: record.z.map(u8::from),
+        reason: record.reason.as_ref().map(|r| r.to_string()),
+    };
     match format {
-        RecordFormat::Json => {
-            let round = |v: Option<f32>| v.map(|v| (v as f64 * 100.0).round() / 100.0);
-            let record = Record {
-                t_s: obs.t_s,
-                front_db: round(obs.front_db),
-                rear_db: round(obs.rear_db),
-                snr_db: round(obs.snr_db),
-                z,
-                reason,
-            };
-            writeln!(out, "{}", serde_json::to_string(&record)?)?;
-        }
+        RecordFormat::Json => writeln!(out, "{}", serde_json::to_string(&printed)?)?,
         RecordFormat::Csv => {
-            let num = |v: Option<f32>| v.map(|v| format!("{v:.2}")).unwrap_or_default();
+            let num = |v: Option<f64>| v.map(|v| format!("{v:.2}")).unwrap_or_default();
             // Reasons contain no commas or quotes except from device errors; quote to be safe.
-            let reason = reason.map(|r| format!("\"{}\"", r.replace('"', "'"))).unwrap_or_default();
-            let z = z.map(|z| z.to_string()).unwrap_or_default();
+            let reason = printed.reason.map(|r| format!("\"{}\"", r.replace('"', "'"))).unwrap_or_default();
+            let z = printed.z.map(|z| z.to_string()).unwrap_or_default();
             writeln!(
                 out,
-                "{},{},{},{},{z},{reason}",
-                obs.t_s,
-                num(obs.front_db),
-                num(obs.rear_db),
-                num(obs.snr_db)
+                "{},{},{},{},{},{z},{reason}",
+                printed.t_s,
+                num(printed.front_db),
+                num(printed.rear_db),
+                num(printed.diff_db),
+                num(printed.snr_db)
             )?;
         }
     }

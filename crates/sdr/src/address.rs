@@ -1,5 +1,6 @@
 //! Address strings: `scheme:body?key=value&key=value`, opened into boxed sources.
 
+use crate::paced::Paced;
 use crate::source::{IqSource, SdrError};
 
 /// A parsed address. Every option must be consumed by the source that opens it; leftovers are
@@ -83,14 +84,24 @@ impl Address {
     }
 }
 
-/// Opens any source from its address string.
+/// Opens any source from its address string. `file:` and `sim:` take `realtime=1`, which wraps them
+/// in [`Paced`] so they stand in for a dongle.
 pub fn open(address: &str) -> Result<Box<dyn IqSource>, SdrError> {
-    let parsed = Address::parse(address)?;
+    let mut parsed = Address::parse(address)?;
+    let paced = |source: Box<dyn IqSource>, realtime: Option<bool>| -> Box<dyn IqSource> {
+        if realtime == Some(true) { Box::new(Paced::new(source)) } else { source }
+    };
     match parsed.scheme.as_str() {
-        "file" => Ok(Box::new(crate::file::FileSource::open_address(parsed)?)),
+        "file" => {
+            let realtime = parsed.take_bool("realtime")?;
+            Ok(paced(Box::new(crate::file::FileSource::open_address(parsed)?), realtime))
+        }
         "rtltcp" => Ok(Box::new(crate::rtltcp::RtlTcpSource::open_address(parsed)?)),
         "rtlsdr" => Ok(Box::new(crate::rtlsdr::RtlSdrSource::open_address(parsed)?)),
-        "sim" => Ok(Box::new(crate::sim::SimSource::open_address(parsed)?)),
+        "sim" => {
+            let realtime = parsed.take_bool("realtime")?;
+            Ok(paced(Box::new(crate::sim::SimSource::open_address(parsed)?), realtime))
+        }
         other => Err(SdrError::BadAddress {
             address: address.to_string(),
             reason: format!("unknown scheme {other:?}; expected file:, rtltcp:, rtlsdr: or sim:"),

@@ -7,6 +7,8 @@
 //! | `rtlsdr:serial=XXXX` / `rtlsdr:index=N` (same options) | RTL-SDR dongle (pure-Rust driver) |
 //! | `sim:front\|rear[?bearing_deg=..&snr_db=..&pulse_ms=..]` | synthetic antenna + transmitter |
 //!
+//! `file:` and `sim:` take `realtime=1`: [`Paced`] then releases their samples at the sample rate.
+//!
 //! See `docs/radio.md` for every option.
 
 pub mod address;
@@ -14,6 +16,7 @@ pub mod capture;
 pub mod file;
 pub mod format;
 pub mod observer;
+pub mod paced;
 pub mod rtlsdr;
 pub mod rtltcp;
 pub mod sim;
@@ -23,15 +26,6 @@ pub use address::open;
 pub use capture::{CaptureConfig, CaptureEvent, DualCapture};
 /// The sample type of every source, re-exported so users need not depend on num-complex themselves.
 pub use num_complex::Complex32;
-pub use observer::{NoObservation, Observation, Observer, ObserverConfig};
+pub use observer::{NoObservation, Observer, ObserverConfig, RadioRecord};
+pub use paced::Paced;
 pub use source::{Channel, IqSource, SdrError};
-
-/// Vehicle pose in the local north/east frame, as the synthetic source needs it.
-/// (A copy of what `foxhunt-core` will own; kept local so this crate builds on its own.)
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Pose {
-    pub north_m: f64,
-    pub east_m: f64,
-    /// Degrees east of north.
-    pub heading_deg: f64,
-}

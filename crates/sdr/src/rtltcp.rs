@@ -7,12 +7,13 @@
 use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use num_complex::Complex32;
 
 use crate::address::{Address, freq_mhz_to_hz, rate_hz};
 use crate::format::{SampleFormat, encode_cu8};
+use crate::paced::Pacer;
 use crate::source::{IqSource, SdrError};
 
 pub const MAGIC: [u8; 4] = *b"RTL0";
@@ -340,20 +341,24 @@ impl RtlTcpServer {
         });
         let mut samples = vec![Complex32::default(); 16_384];
         let mut bytes = Vec::with_capacity(samples.len() * 2);
-        let mut start = Instant::now();
-        let mut sent: u64 = 0;
-        let mut rate_hz = self.source.sample_rate_hz();
+        // Each client's stream is paced from its own first read.
+        let mut pacer = self.throttle.then(Pacer::default);
+        let poll = Duration::from_millis(200);
         loop {
             while let Ok(command) = commands.try_recv() {
-                if let Command::SetSampleRate(_) = command {
-                    // Restart pacing at the new rate.
-                    sent = 0;
-                    start = Instant::now();
+                if let (Command::SetSampleRate(_), Some(pacer)) = (&command, pacer.as_mut()) {
+                    pacer.restart();
                 }
                 self.apply(command);
-                rate_hz = self.source.sample_rate_hz();
             }
-            let n = match self.source.read(&mut samples, Duration::from_millis(200)) {
+            let want = match pacer.as_mut() {
+                Some(pacer) => pacer.allowance(samples.len(), self.source.sample_rate_hz(), poll),
+                None => samples.len(),
+            };
+            if want == 0 {
+                continue;
+            }
+            let n = match self.source.read(&mut samples[..want], poll) {
                 Ok(0) => {
                     // Close our half only, so commands the client is still sending do not hit a reset
                     // socket, and give the client a moment to read the end and hang up.
@@ -374,12 +379,8 @@ impl RtlTcpServer {
                 tracing::info!(%peer, "rtl_tcp client left");
                 return Ok(ServeEnd::ClientLeft);
             }
-            sent += n as u64;
-            if self.throttle {
-                let due = Duration::from_secs_f64(sent as f64 / rate_hz);
-                if let Some(wait) = due.checked_sub(start.elapsed()) {
-                    std::thread::sleep(wait);
-                }
+            if let Some(pacer) = pacer.as_mut() {
+                pacer.released(n);
             }
         }
     }

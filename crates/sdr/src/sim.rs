@@ -9,13 +9,14 @@
 use std::f64::consts::PI;
 use std::path::Path;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use num_complex::{Complex32, Complex64};
 use rand::{Rng, SeedableRng, rngs::SmallRng};
 use rand_distr::StandardNormal;
 
-use crate::Pose;
+use foxhunt_core::{Ne, Pose};
+
 use crate::address::{Address, freq_mhz_to_hz, rate_hz};
 use crate::source::{Channel, IqSource, SdrError};
 
@@ -27,7 +28,7 @@ pub const SNR_REFERENCE_BW_HZ: f64 = 2.4e6 / 1024.0;
 /// Distance at which `snr_db` holds; free-space loss (20 dB/decade) applies from there.
 pub const REFERENCE_DISTANCE_M: f64 = 100.0;
 
-/// Where the vehicle is at time `t_s` (seconds since the source started).
+/// Where the vehicle is at time `t_s` (seconds of sample time since the source started).
 pub trait PoseSource: Send + Sync {
     fn pose_at(&self, t_s: f64) -> Pose;
 }
@@ -47,7 +48,7 @@ pub struct Turning {
 
 impl PoseSource for Turning {
     fn pose_at(&self, t_s: f64) -> Pose {
-        Pose { heading_deg: (self.pose.heading_deg + self.rate_deg_s * t_s).rem_euclid(360.0), ..self.pose }
+        Pose::new(self.pose.pos, self.pose.heading_deg + self.rate_deg_s * t_s)
     }
 }
 
@@ -172,8 +173,8 @@ pub enum Emission {
 /// One transmitter and the radio environment, shared by the front and rear channels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
-    pub tx_north_m: f64,
-    pub tx_east_m: f64,
+    /// Transmitter position in the local frame.
+    pub tx_pos: Ne,
     pub tx_freq_hz: f64,
     /// Carrier-to-noise ratio at 0 dB antenna gain, [`REFERENCE_DISTANCE_M`] away, in
     /// [`SNR_REFERENCE_BW_HZ`].
@@ -250,8 +251,6 @@ pub struct SimSource {
     carrier: Complex64,
     /// End of the stream, if finite.
     total_samples: Option<u64>,
-    /// Wall-clock start, when pacing to real time.
-    realtime_start: Option<Instant>,
 }
 
 impl SimSource {
@@ -279,19 +278,12 @@ impl SimSource {
             samples_done: 0,
             carrier: Complex64::new(1.0, 0.0),
             total_samples: None,
-            realtime_start: None,
         }
     }
 
     /// Ends the stream after `duration_s`.
     pub fn with_duration(mut self, duration_s: f64) -> Self {
         self.total_samples = Some((duration_s * self.sample_rate_hz).round() as u64);
-        self
-    }
-
-    /// Paces reads to the sample rate, like a dongle.
-    pub fn with_realtime(mut self) -> Self {
-        self.realtime_start = Some(Instant::now());
         self
     }
 
@@ -313,25 +305,22 @@ impl SimSource {
         let center_freq_hz = freq_mhz_to_hz(&mut address, "freq_mhz")?
             .unwrap_or(tx_freq_hz + (sample_rate_hz / 4.0).min(250e3));
         let heading_deg = address.take_f64("heading_deg")?.unwrap_or(0.0);
-        let pose = Pose {
-            north_m: address.take_f64("north_m")?.unwrap_or(0.0),
-            east_m: address.take_f64("east_m")?.unwrap_or(0.0),
-            heading_deg,
-        };
+        let pos =
+            Ne::new(address.take_f64("north_m")?.unwrap_or(0.0), address.take_f64("east_m")?.unwrap_or(0.0));
+        let pose = Pose::new(pos, heading_deg);
         let rate_deg_s = address.take_f64("rotate_dps")?.unwrap_or(0.0);
         let bearing_deg = address.take_f64("bearing_deg")?;
         let distance_m = address.take_f64("distance_m")?;
         let tx_north = address.take_f64("tx_north_m")?;
         let tx_east = address.take_f64("tx_east_m")?;
-        let (tx_north_m, tx_east_m) = match (tx_north, tx_east) {
-            (Some(n), Some(e)) if bearing_deg.is_none() && distance_m.is_none() => (n, e),
+        let tx_pos = match (tx_north, tx_east) {
+            (Some(n), Some(e)) if bearing_deg.is_none() && distance_m.is_none() => Ne::new(n, e),
             (None, None) => {
                 let d = distance_m.unwrap_or(REFERENCE_DISTANCE_M);
                 if d <= 0.0 {
                     return Err(SdrError::out_of_range("sim option distance_m", "a positive distance", d));
                 }
-                let b = bearing_deg.unwrap_or(0.0).to_radians();
-                (pose.north_m + d * b.cos(), pose.east_m + d * b.sin())
+                pos + Ne::unit(bearing_deg.unwrap_or(0.0)) * d
             }
             _ => {
                 return Err(SdrError::BadAddress {
@@ -371,11 +360,9 @@ impl SimSource {
         let dc_spike_db = address.take_f64("dc_db")?.unwrap_or(10.0);
         let seed = address.take_f64("seed")?.unwrap_or(1.0) as u64;
         let duration_s = address.take_f64("duration_s")?;
-        let realtime = address.take_bool("realtime")?.unwrap_or(false);
         address.finish()?;
         let scenario = Arc::new(Scenario {
-            tx_north_m,
-            tx_east_m,
+            tx_pos,
             tx_freq_hz,
             snr_db,
             emission,
@@ -392,9 +379,6 @@ impl SimSource {
             }
             source = source.with_duration(d);
         }
-        if realtime {
-            source = source.with_realtime();
-        }
         Ok(source)
     }
 
@@ -405,11 +389,9 @@ impl SimSource {
             return 0.0;
         }
         let pose = self.pose.pose_at(t_s);
-        let d_north = self.scenario.tx_north_m - pose.north_m;
-        let d_east = self.scenario.tx_east_m - pose.east_m;
-        let distance_m = d_north.hypot(d_east).max(1.0);
-        let bearing_deg = d_east.atan2(d_north).to_degrees();
-        let gain_db = self.scenario.pattern(self.channel).gain_db(bearing_deg - pose.heading_deg);
+        let distance_m = pose.pos.distance_m(self.scenario.tx_pos).max(1.0);
+        let gain_db =
+            self.scenario.pattern(self.channel).gain_db(pose.relative_bearing_deg(self.scenario.tx_pos));
         let path_db = -20.0 * (distance_m / REFERENCE_DISTANCE_M).log10();
         let noise_in_ref = NOISE_POWER * SNR_REFERENCE_BW_HZ / self.sample_rate_hz;
         let power = noise_in_ref * 10f64.powf((self.scenario.snr_db + gain_db + path_db) / 10.0) * factor;
@@ -418,23 +400,10 @@ impl SimSource {
 }
 
 impl IqSource for SimSource {
-    fn read(&mut self, buf: &mut [Complex32], timeout: Duration) -> Result<usize, SdrError> {
+    fn read(&mut self, buf: &mut [Complex32], _timeout: Duration) -> Result<usize, SdrError> {
         let mut n = buf.len();
         if let Some(total) = self.total_samples {
             n = n.min((total - self.samples_done.min(total)) as usize);
-        }
-        if let Some(start) = self.realtime_start {
-            let due = (start.elapsed().as_secs_f64() * self.sample_rate_hz) as u64;
-            if due <= self.samples_done {
-                let wait_s = (self.samples_done + 1 - due) as f64 / self.sample_rate_hz;
-                if wait_s > timeout.as_secs_f64() {
-                    std::thread::sleep(timeout);
-                    return Err(SdrError::Timeout);
-                }
-                std::thread::sleep(Duration::from_secs_f64(wait_s));
-            }
-            let due = (start.elapsed().as_secs_f64() * self.sample_rate_hz) as u64;
-            n = n.min(due.saturating_sub(self.samples_done).max(1) as usize);
         }
         let offset_hz = self.scenario.tx_freq_hz - self.center_freq_hz;
         // Out of the sampled band the tuner's filter removes the carrier.
@@ -483,8 +452,9 @@ impl IqSource for SimSource {
         self.samples_done = (t_s * rate_hz) as u64;
         Ok(())
     }
+    /// As fast as it is read; wrap it in [`crate::Paced`] to stand in for a dongle.
     fn is_live(&self) -> bool {
-        self.realtime_start.is_some()
+        false
     }
     fn describe(&self) -> String {
         format!("sim:{}", self.channel)
@@ -521,8 +491,7 @@ mod tests {
     #[test]
     fn pulses_follow_the_schedule_on_both_channels() {
         let scenario = Scenario {
-            tx_north_m: 100.0,
-            tx_east_m: 0.0,
+            tx_pos: Ne::new(100.0, 0.0),
             tx_freq_hz: 1e8,
             snr_db: 10.0,
             emission: Emission::Pulsed { pulse_s: 0.02, period_s: 1.0, phase_s: 0.25 },

@@ -8,9 +8,10 @@
 
 use std::sync::Arc;
 
+use foxhunt_core::{Ne, Pose};
 use foxhunt_dsp::{PairConfig, WelchConfig};
 use foxhunt_sdr::sim::{Emission, GainPattern, PoseSource, Scenario, SimSource};
-use foxhunt_sdr::{IqSource, Observer, ObserverConfig, Pose};
+use foxhunt_sdr::{IqSource, Observer, ObserverConfig};
 use num_complex::Complex32;
 use std::time::Duration;
 
@@ -43,10 +44,8 @@ fn scenario_with(
     (front, rear): (GainPattern, GainPattern),
 ) -> Arc<Scenario> {
     let louder_db = front.gain_db(bearing_deg).max(rear.gain_db(bearing_deg));
-    let b = bearing_deg.to_radians();
     Arc::new(Scenario {
-        tx_north_m: 100.0 * b.cos(),
-        tx_east_m: 100.0 * b.sin(),
+        tx_pos: Ne::unit(bearing_deg) * 100.0,
         tx_freq_hz: TX_HZ,
         snr_db: snr_db - louder_db,
         emission,
@@ -89,9 +88,9 @@ fn run_with(
             let (mut front, mut rear) = s.pair(still.clone(), RATE_HZ, CENTER_HZ, 0.0);
             let n = RATE_HZ as usize;
             let (f, r) = (window(&mut front, n), window(&mut rear, n));
-            let obs = observer.observe(0.0, &f, &r).unwrap();
+            let record = observer.observe(0.0, &f, &r).unwrap();
             trials += 1;
-            if let Some(z) = obs.z {
+            if let Some(z) = record.z {
                 observed += 1;
                 if z == expected_z {
                     right += 1;
@@ -135,10 +134,15 @@ fn a_dongle_gain_offset_is_removed_by_the_calibrated_offset() {
     let n = RATE_HZ as usize / 2;
     let (mut front, mut rear) = s.pair(still, RATE_HZ, CENTER_HZ, 12.0);
     let (f, r) = (window(&mut front, n), window(&mut rear, n));
-    let mut raw = Observer::new(observer_config(), RATE_HZ).unwrap();
-    assert_eq!(raw.observe(0.0, &f, &r).unwrap().z, Some(false));
-    let calibrated = ObserverConfig { rear_offset_db: -12.0, ..observer_config() };
-    assert_eq!(Observer::new(calibrated, RATE_HZ).unwrap().observe(0.0, &f, &r).unwrap().z, Some(true));
+    let raw = Observer::new(observer_config(), RATE_HZ).unwrap().observe(0.0, &f, &r).unwrap();
+    assert_eq!(raw.z, Some(false));
+    // The offset is front minus rear: a rear dongle 12 dB hot is an offset of -12 dB.
+    let calibrated = ObserverConfig { channel_offset_db: -12.0, ..observer_config() };
+    let corrected = Observer::new(calibrated, RATE_HZ).unwrap().observe(0.0, &f, &r).unwrap();
+    assert_eq!(corrected.z, Some(true));
+    assert_eq!((corrected.front_db, corrected.rear_db), (raw.front_db, raw.rear_db), "raw strengths kept");
+    let shift_db = corrected.diff_db.unwrap() - raw.diff_db.unwrap();
+    assert!((shift_db - 12.0).abs() < 1e-9, "{shift_db}");
 }
 
 #[test]
