@@ -17,3 +17,4 @@ pub use geodesy::{GeodesyError, LatLon, LocalFrame};
 pub use mode::{Autopilot, FlightMode};
 pub use pose_history::{FixRejected, PoseError, PoseHistory, PoseHistoryConfig};
 pub use supervisor::{HoldReason, Output, Plan, RadioState, Silence, Supervisor, SupervisorConfig};
+pub mod copter;
