@@ -165,5 +165,10 @@ mod tests {
             assert_eq!(source.is_live(), address.ends_with("=1"), "{address}");
         }
         assert!(crate::open("sim:rear?realtime=maybe").is_err());
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.cu8");
+        std::fs::write(&path, [127u8; 64]).unwrap();
+        let file = crate::open(&format!("file:{}?realtime=1", path.display())).unwrap();
+        assert!(file.is_live(), "{}", file.describe());
     }
 }
