@@ -6,15 +6,21 @@ pub mod clock;
 pub mod event;
 pub mod fence_guard;
 pub mod geodesy;
+pub mod link;
 pub mod mode;
 pub mod pose_history;
+pub mod streamer;
 pub mod supervisor;
 
 pub use clock::Clock;
 pub use event::{Event, EventKind};
 pub use fence_guard::{FenceConfig, FenceGuard};
 pub use geodesy::{GeodesyError, LatLon, LocalFrame};
+pub use link::{
+    Link, LinkAddress, LinkError, LinkOptions, ProtocolVersion, Snapshot, Telemetry, VehicleInfo,
+};
 pub use mode::{Autopilot, FlightMode};
 pub use pose_history::{FixRejected, PoseError, PoseHistory, PoseHistoryConfig};
+pub use streamer::{Streamer, StreamerConfig};
 pub use supervisor::{HoldReason, Output, Plan, RadioState, Silence, Supervisor, SupervisorConfig};
 pub mod copter;
