@@ -1,11 +1,18 @@
-//! A simulated ArduCopter: flight dynamics (`model`, pure and usable in-process for Monte Carlo
-//! runs) and the autopilot around it that speaks MAVLink like ArduCopter in GUIDED.
+//! A simulated ArduCopter: flight dynamics (`model`, pure, also used in-process for Monte Carlo
+//! runs), the autopilot's MAVLink behaviour around it (`firmware`, pure), and a thread that serves it
+//! on a real socket in real time (`server`).
 
+pub mod endpoint;
+pub mod firmware;
 mod gps;
 pub mod model;
 mod noise;
+pub mod server;
 mod wind;
 
+pub use endpoint::{Endpoint, EndpointError};
+pub use firmware::{Firmware, Snapshot};
 pub use gps::GpsNoise;
 pub use model::{CopterModel, CopterState, Fix, ModelConfig, VelocityCommand, YawCommand};
+pub use server::{SimVehicle, SimVehicleConfig, SimVehicleError};
 pub use wind::Wind;
