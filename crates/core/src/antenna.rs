@@ -5,7 +5,9 @@
 //! The measured difference is `d = front_db - rear_db = offset_db + m(b) + noise`, with `b` the relative
 //! bearing (transmitter bearing minus heading, degrees), `m(b)` a short Fourier series and the noise
 //! Gaussian with standard deviation `sigma_db`. `offset_db` is the dongle-to-dongle gain difference,
-//! which the observer subtracts before anything else sees the difference.
+//! which the radio's observer subtracts once (`foxhunt_sdr::ObserverConfig::channel_offset_db`), so
+//! every sensor sees `d = front_db − rear_db − offset_db ~ N(m(b), σ²)`: positive when the front
+//! antenna is louder. That is the one sign convention of the system.
 
 use serde::{Deserialize, Serialize};
 
@@ -16,7 +18,8 @@ use serde::{Deserialize, Serialize};
 pub struct AntennaModel {
     /// Standard deviation of one measured difference about the mean curve, dB.
     pub sigma_db: f64,
-    /// Front-minus-rear channel gain offset to subtract from raw differences, dB.
+    /// Front-minus-rear channel gain offset, dB: what the dongles and cables add to
+    /// `front_db − rear_db` by themselves (a rear dongle 3 dB low gives +3). The observer subtracts it.
     pub offset_db: f64,
     /// `cos_db[k]` multiplies `cos(k b)`; `cos_db[0]` is the constant term.
     pub cos_db: Vec<f64>,
