@@ -207,3 +207,63 @@ pub fn hunt_config(
         None => flags.apply(HuntConfig::preset(flags.preset_or(default))),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/foxhunt.toml")
+    }
+
+    #[test]
+    fn the_example_file_lists_every_hunt_field_at_the_product_default() {
+        let file = SettingsFile::read(&example()).unwrap();
+        assert_eq!(file.preset, Some(Preset::Product));
+        let listed: Vec<&String> = file.hunt.as_ref().unwrap().keys().collect();
+        let product = HuntConfig::preset(Preset::Product);
+        let fields = toml::Table::try_from(&product).unwrap();
+        // Every field but the antenna model (a file, named at the top level) is listed.
+        for key in fields.keys().filter(|k| *k != "antenna_model") {
+            assert!(listed.contains(&key), "examples/foxhunt.toml does not list [hunt] {key}");
+        }
+        assert_eq!(listed.len(), fields.len() - usize::from(fields.contains_key("antenna_model")));
+        let read = file.hunt_config(&HuntFlags::default(), Preset::Paper, &example()).unwrap();
+        assert_eq!(read, product);
+    }
+
+    #[test]
+    fn flags_override_the_file_and_the_file_overrides_the_preset() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f.toml");
+        std::fs::write(&path, "preset = \"paper\"\n[hunt]\narea_m = 400\nsubcells = 2\n").unwrap();
+        let flags = HuntFlags { subcells: Some(3), ..HuntFlags::default() };
+        let c = hunt_config(&flags, Some(&path), Preset::Product).unwrap();
+        let expected = HuntConfig { area_m: 400.0, subcells: 3, ..HuntConfig::preset(Preset::Paper) };
+        assert_eq!(c, expected);
+        // `--preset` on the command line wins over the file's.
+        let flags = HuntFlags { preset: Some(Preset::Product), ..HuntFlags::default() };
+        let c = hunt_config(&flags, Some(&path), Preset::Paper).unwrap();
+        assert_eq!(c.sensor, SensorKind::Soft);
+        assert_eq!(c.area_m, 400.0);
+    }
+
+    #[test]
+    fn a_bad_file_names_the_file_and_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.toml");
+        for (text, expect) in [
+            ("[hunt]\narea_mm = 3\n", "area_mm"),
+            ("[hunt]\nsubcells = 0\n", "subcells"),
+            ("[hnut]\n", "hnut"),
+            ("preset = \"fast\"\n", "preset"),
+        ] {
+            std::fs::write(&path, text).unwrap();
+            let err = format!(
+                "{:#}",
+                hunt_config(&HuntFlags::default(), Some(&path), Preset::Product).unwrap_err()
+            );
+            assert!(err.contains("bad.toml") && err.contains(expect), "{text}: {err}");
+        }
+    }
+}
