@@ -20,6 +20,10 @@ enum Command {
     Sim(Box<cmd::sim::SimArgs>),
     /// A full simulated hunt, no hardware needed.
     Demo(cmd::demo::DemoArgs),
+    /// A simulated ArduCopter speaking MAVLink (GUIDED velocity setpoints, modes, wind, GPS noise), for
+    /// flying with no hardware; MAVProxy, QGroundControl and pymavlink connect to it.
+    #[command(name = "sim-vehicle")]
+    SimVehicle(cmd::sim_vehicle::SimVehicleArgs),
     #[command(flatten)]
     Radio(cmd::radio::RadioCommand),
     #[command(flatten)]
@@ -47,6 +51,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Sim(args) => cmd::sim::run(*args),
         Command::Demo(args) => cmd::demo::run(args),
+        Command::SimVehicle(args) => cmd::sim_vehicle::run(args),
         Command::Radio(command) => cmd::radio::run(command),
         Command::Antenna(command) => cmd::antenna::run(command),
     }

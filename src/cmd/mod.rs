@@ -5,3 +5,4 @@ pub mod antenna;
 pub mod demo;
 pub mod radio;
 pub mod sim;
+pub mod sim_vehicle;
