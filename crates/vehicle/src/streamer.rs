@@ -95,6 +95,19 @@ impl Streamer {
             sent: AtomicU64::new(0),
         });
         let telemetry = shared.link.subscribe();
+        // What the link already knows counts from the start: without it, commanding would wait
+        // for the next heartbeat, up to a second. Arriving again on the channel is harmless.
+        let known = link.snapshot();
+        for t in [
+            known.heartbeat.map(Telemetry::Heartbeat),
+            known.attitude.map(Telemetry::Attitude),
+            known.position.map(Telemetry::Position),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            shared.feed(t);
+        }
         let period = Duration::from_secs_f64(1.0 / config.rate_hz);
         let running = shared.clone();
         let thread = std::thread::Builder::new()
