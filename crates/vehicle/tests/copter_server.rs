@@ -288,6 +288,33 @@ fn tcpin_serves_one_ground_station_after_another() {
 }
 
 #[test]
+fn time_scale_runs_the_copter_faster_than_the_wall_clock() {
+    let mut config = SimVehicleConfig::new(Endpoint::parse("udpin:127.0.0.1:0").unwrap(), home());
+    config.start_alt_m = 10.0;
+    config.time_scale = 10.0;
+    let copter = SimVehicle::spawn(config).unwrap();
+    let mut gcs = udp_client(copter.local_addr());
+    gcs.heartbeat(MavlinkVersion::V2);
+    let boot_ms = |gcs: &mut Gcs<UdpRead, UdpWriter>| {
+        gcs.wait_for(|m| match m {
+            MavMessage::ATTITUDE(a) => Some((Instant::now(), a.time_boot_ms)),
+            _ => None,
+        })
+        .1
+    };
+    let (wall_0, sim_0) = boot_ms(&mut gcs);
+    let mut last = (wall_0, sim_0);
+    while last.0 - wall_0 < Duration::from_millis(500) {
+        last = boot_ms(&mut gcs);
+    }
+    let wall_s = (last.0 - wall_0).as_secs_f64();
+    let sim_s = f64::from(last.1 - sim_0) / 1e3;
+    // Generous bounds: a loaded machine delays the reader, not the copter's clock.
+    assert!(sim_s / wall_s > 7.0 && sim_s / wall_s < 13.0, "{sim_s} s simulated in {wall_s} s");
+    copter.shutdown().unwrap();
+}
+
+#[test]
 fn shutdown_is_prompt_and_bad_settings_are_errors() {
     let copter = spawn("udpin:127.0.0.1:0", 0.0);
     let t = Instant::now();

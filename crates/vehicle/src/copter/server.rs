@@ -58,8 +58,11 @@ pub struct SimVehicleConfig {
     pub start_heading_deg: f64,
     /// Seeds the wind gusts and the GPS error.
     pub seed: u64,
-    /// How often the dynamics are stepped (and telemetry checked for being due).
+    /// How often the dynamics are stepped (and telemetry checked for being due), in simulated time.
     pub step_hz: f64,
+    /// Simulated seconds per wall-clock second: above 1 the copter flies (and streams, and times out
+    /// its setpoints) faster than real time, for a demo whose other parts share the same scaled clock.
+    pub time_scale: f64,
 }
 
 impl SimVehicleConfig {
@@ -72,6 +75,7 @@ impl SimVehicleConfig {
             start_heading_deg: 0.0,
             seed: 0,
             step_hz: 50.0,
+            time_scale: 1.0,
         }
     }
 }
@@ -92,6 +96,9 @@ impl SimVehicle {
         if !(config.step_hz.is_finite() && config.step_hz >= 1.0) {
             return Err(ConfigError::new("step-hz", "a finite rate >= 1 Hz", config.step_hz).into());
         }
+        if !(config.time_scale.is_finite() && config.time_scale > 0.0) {
+            return Err(ConfigError::new("time-scale", "a finite factor > 0", config.time_scale).into());
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let model = CopterModel::new(
             config.model,
@@ -106,7 +113,7 @@ impl SimVehicle {
         let runner = Runner {
             firmware,
             rng,
-            pacer: Pacer::new(1.0 / config.step_hz),
+            pacer: Pacer::new(1.0 / config.step_hz, config.time_scale),
             stop: stop.clone(),
             snapshot: snapshot.clone(),
             endpoint,
@@ -208,26 +215,28 @@ impl Transport {
     }
 }
 
-/// Steps the firmware to keep up with the monotonic clock.
+/// Steps the firmware to keep up with the monotonic clock (scaled by `time_scale`).
 struct Pacer {
     start: Instant,
     step_s: f64,
+    time_scale: f64,
     steps_done: u64,
 }
 
 impl Pacer {
-    fn new(step_s: f64) -> Self {
-        Self { start: Instant::now(), step_s, steps_done: 0 }
+    fn new(step_s: f64, time_scale: f64) -> Self {
+        Self { start: Instant::now(), step_s, time_scale, steps_done: 0 }
     }
 
+    /// Simulated seconds since the start.
     fn now_s(&self) -> f64 {
-        self.start.elapsed().as_secs_f64()
+        self.start.elapsed().as_secs_f64() * self.time_scale
     }
 
-    /// Time until the next step is due, at least a millisecond (a zero read timeout means "block").
+    /// Wall time until the next step is due, at least a millisecond (a zero read timeout blocks).
     fn until_next(&self) -> Duration {
         let next_s = (self.steps_done + 1) as f64 * self.step_s;
-        Duration::from_secs_f64((next_s - self.now_s()).max(1e-3))
+        Duration::from_secs_f64(((next_s - self.now_s()) / self.time_scale).max(1e-3))
     }
 
     /// Steps the firmware over the steps now due, in one call (the model splits it); whether any were.
