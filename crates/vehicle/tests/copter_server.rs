@@ -204,15 +204,9 @@ fn garbage_truncated_and_corrupt_frames_are_skipped() {
     let len = unknown_cmd.len();
     let crc = mavlink::calculate_crc(&unknown_cmd[1..len - 2], MavMessage::extra_crc(76));
     unknown_cmd[len - 2..].copy_from_slice(&crc.to_le_bytes());
-    for junk in [
-        &[0u8; 0][..],
-        &[0xfd],
-        &[0xfe, 3, 0, 0],
-        &frame[..frame.len() / 2],
-        &corrupt,
-        &unknown_cmd,
-        b"hello",
-    ] {
+    // An empty datagram (write_all would send nothing at all).
+    gcs.writer.0.send(&[]).unwrap();
+    for junk in [&[0xfd][..], &[0xfe, 3, 0, 0], &frame[..frame.len() / 2], &corrupt, &unknown_cmd, b"hello"] {
         gcs.send_bytes(junk);
     }
     for _ in 0..200 {

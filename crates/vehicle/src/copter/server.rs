@@ -251,6 +251,13 @@ impl Pacer {
     }
 }
 
+/// How bytes arrive: whole datagrams (UDP) or a stream that can end (TCP).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Framing {
+    Datagrams,
+    Stream,
+}
+
 /// How serving one connection ended.
 enum Ended {
     Stopped,
@@ -276,7 +283,7 @@ impl Runner {
                 let timeouts = socket.try_clone().map_err(io("opening"))?;
                 let config = UdpConfig::from_socket(socket, mode).map_err(io("opening"))?;
                 let mut conn = config.connect::<MavMessage>().map_err(io("opening"))?;
-                self.serve(&mut conn, &|d| timeouts.set_read_timeout(Some(d))).map(|_| ())
+                self.serve(&mut conn, Framing::Datagrams, &|d| timeouts.set_read_timeout(Some(d))).map(|_| ())
             }
             Transport::Tcp(stream) => match self.serve_stream(stream)? {
                 Ended::Stopped => Ok(()),
@@ -312,7 +319,7 @@ impl Runner {
         stream.set_nonblocking(false).map_err(io)?;
         let timeouts = stream.try_clone().map_err(io)?;
         let mut conn = TcpConfig::from_stream(stream).map_err(io)?.connect::<MavMessage>().map_err(io)?;
-        self.serve(&mut conn, &|d| timeouts.set_read_timeout(Some(d)))
+        self.serve(&mut conn, Framing::Stream, &|d| timeouts.set_read_timeout(Some(d)))
     }
 
     fn tick_unconnected(&mut self) {
@@ -329,6 +336,7 @@ impl Runner {
     fn serve(
         &mut self,
         conn: &mut Connection<MavMessage>,
+        framing: Framing,
         set_read_timeout: &dyn Fn(Duration) -> io::Result<()>,
     ) -> Result<Ended, SimVehicleError> {
         let endpoint = self.endpoint;
@@ -346,6 +354,10 @@ impl Runner {
                 Ok(raw) => self.receive(conn, &raw),
                 Err(MessageReadError::Io(e)) => match e.kind() {
                     ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted => {}
+                    // An empty datagram reads as end of file; UDP has no end.
+                    ErrorKind::UnexpectedEof if framing == Framing::Datagrams => {
+                        debug!("sim-vehicle: empty datagram skipped")
+                    }
                     ErrorKind::UnexpectedEof
                     | ErrorKind::ConnectionReset
                     | ErrorKind::ConnectionAborted
