@@ -133,9 +133,14 @@ struct Flight {
 
 impl Flight {
     fn start(link: Link) -> Flight {
+        Self::start_at(link, Ne::new(AREA_M / 2.0, AREA_M / 2.0))
+    }
+
+    /// With the aircraft's first fix at `start` in the area's frame.
+    fn start_at(link: Link, start: Ne) -> Flight {
         link.wait_for_vehicle(Duration::from_secs(10)).expect("vehicle");
         let fix = link.wait_for_position(Duration::from_secs(10)).expect("position");
-        let frame = LocalFrame::new(fix.lat_lon, Ne::new(AREA_M / 2.0, AREA_M / 2.0));
+        let frame = LocalFrame::new(fix.lat_lon, start);
         let area = Geofence::new(Ne::new(0.0, 0.0), Ne::new(AREA_M, AREA_M));
         let streamer = Streamer::start(&link, frame, area, &StreamerConfig::default()).expect("streamer");
         let command = Action { velocity_mps: Ne::new(2.0, 1.0), yaw_rate_deg_s: 5.0 };
@@ -203,7 +208,8 @@ fn histogram(title: &str, values: &[f64], bin: f64, unit: &str) {
 fn hunt_session(mavlink: u8) {
     let Some(python) = python() else { return };
     let takeovers = 5;
-    let mut schedule = String::from("1.0:intruder=1.5,1.4:garbage,1.6:truncated,1.8:duplicate,2.0:reorder");
+    let mut schedule =
+        String::from("1.0:intruder=1.5,1.4:garbage,1.6:truncated,1.8:duplicate,2.0:reorder,2.2:jump");
     for i in 0..takeovers {
         let t = 2.6 + 1.2 * f64::from(i);
         schedule += &format!(",{t:.1}:mode=LOITER,{:.1}:mode=GUIDED", t + 0.6);
@@ -249,8 +255,8 @@ fn hunt_session(mavlink: u8) {
         assert_eq!(s["frame"].as_u64(), Some(1), "MAV_FRAME_LOCAL_NED: {s}");
         assert_eq!(s["type_mask"].as_u64(), Some(0x05c7), "{s}");
         assert_eq!(s["stx"].as_u64(), Some(stx), "{s}");
-        // The command, untouched: the aircraft stays well inside the fence and never sees the
-        // second vehicle's position (500 m away) as its own.
+        // The command, untouched: the aircraft stays well inside the fence and takes neither the
+        // second vehicle's position (500 m away) nor the glitch (300 m) for its own.
         assert!(
             (f(s, "vx") - 2.0).abs() < 1e-6 && (f(s, "vy") - 1.0).abs() < 1e-6 && f(s, "vz") == 0.0,
             "{s}"
@@ -369,7 +375,7 @@ fn hunt_session(mavlink: u8) {
     assert_eq!(count_of(|k| matches!(k, EventKind::ResumedCommanding { .. })), takeovers as usize);
     assert_eq!(count_of(|k| matches!(k, EventKind::TelemetryLost { .. })), 1);
     assert_eq!(count_of(|k| matches!(k, EventKind::TelemetryRestored)), 1);
-    assert_eq!(count_of(|k| matches!(k, EventKind::GpsJumpRejected { .. })), 0);
+    assert_eq!(count_of(|k| matches!(k, EventKind::GpsJumpRejected { .. })), 1, "the 300 m glitch");
     assert_eq!(events.iter().filter(|e| e.kind == EventKind::Shutdown).count(), 1);
 }
 
@@ -590,4 +596,63 @@ fn a_vehicle_that_never_answers_is_a_clear_timeout() {
     let e =
         Link::open("serial:/dev/foxhunt-no-such-port:57600", LinkOptions::default()).err().expect("no port");
     assert!(e.to_string().contains("serial:/dev/foxhunt-no-such-port:57600"), "{e}");
+}
+
+/// An aircraft outside the fence is sent back towards it, whatever the hunt wants.
+#[test]
+fn the_fence_brings_an_aircraft_outside_back_in() {
+    let Some(python) = python() else { return };
+    let link = Link::open("udpin:127.0.0.1:0", LinkOptions::default()).expect("open");
+    let port = link.local_addr().expect("bound").port();
+    let peer = Peer::spawn(&python, &["--connect", &format!("udpout:127.0.0.1:{port}"), "--duration", "2.5"]);
+    // 50 m north of the area, 30 m beyond the 20 m margin; the hunt asks for north-east.
+    let flight = Flight::start_at(link, Ne::new(AREA_M + 50.0, AREA_M / 2.0));
+    let (lines, events, _) = flight.fly_until_done(peer, 2.5);
+    let setpoints: Vec<&Value> = of(&lines, "setpoint").collect();
+    assert!(setpoints.len() >= 5);
+    for s in &setpoints {
+        assert!((f(s, "vx") + 3.0).abs() < 1e-4 && f(s, "vy").abs() < 1e-4, "not straight back south: {s}");
+    }
+    assert!(events.iter().any(|e| matches!(e.kind, EventKind::OutsideFence { .. })), "{events:?}");
+}
+
+/// Radio trouble for N ticks holds position (zero velocity), and a shutdown streams zero, then
+/// silence.
+#[test]
+fn radio_trouble_holds_and_shutdown_ends_in_silence() {
+    let Some(python) = python() else { return };
+    let link = Link::open("udpin:127.0.0.1:0", LinkOptions::default()).expect("open");
+    let port = link.local_addr().expect("bound").port();
+    let mut peer =
+        Peer::spawn(&python, &["--connect", &format!("udpout:127.0.0.1:{port}"), "--duration", "5"]);
+    let flight = Flight::start(link);
+    let plan = Plan::Command(flight.command);
+    while of(&peer.seen, "setpoint").count() < 5 {
+        peer.seen.push(peer.lines.recv_timeout(Duration::from_secs(5)).expect("setpoints"));
+    }
+    for _ in 0..3 {
+        flight.streamer.update(RadioState::NoSignal, plan);
+    }
+    let deadline = Instant::now() + Duration::from_secs(2);
+    let hold =
+        std::iter::from_fn(|| flight.link.next_event(deadline.saturating_duration_since(Instant::now())))
+            .find(|e| matches!(e.kind, EventKind::RadioHold { .. }))
+            .expect("a radio hold");
+    assert_eq!(hold.kind, EventKind::RadioHold { radio: RadioState::NoSignal, ticks: 3 });
+    while of(&peer.seen, "setpoint").filter(|s| f(s, "vx") == 0.0).count() < 5 {
+        peer.seen.push(peer.lines.recv_timeout(Duration::from_secs(5)).expect("zero setpoints"));
+    }
+    flight.streamer.shutdown();
+    let lines = peer.finish(Duration::from_secs(10));
+    let setpoints: Vec<&Value> = of(&lines, "setpoint").collect();
+    let first_zero = setpoints.iter().position(|s| f(s, "vx") == 0.0).expect("held");
+    assert!(
+        first_zero >= 5
+            && setpoints[first_zero..]
+                .iter()
+                .all(|s| f(s, "vx") == 0.0 && f(s, "vy") == 0.0 && f(s, "yaw_rate") == 0.0)
+    );
+    let done = f(of(&lines, "done").next().expect("done"), "t");
+    let last = f(setpoints[setpoints.len() - 1], "t");
+    assert!(done - last >= 0.8, "setpoints went on after the shutdown: last at {last}, peer done at {done}");
 }

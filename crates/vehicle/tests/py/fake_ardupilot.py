@@ -16,6 +16,7 @@ Schedule: comma-separated T:ACTION items, T in seconds since start:
   T:truncated      the first half of a GLOBAL_POSITION_INT frame
   T:duplicate      one GLOBAL_POSITION_INT frame sent twice
   T:reorder        two GLOBAL_POSITION_INT frames, the newer one first
+  T:jump           one GLOBAL_POSITION_INT 300 m away (a GPS glitch), then the true position again
   T:intruder=S     for S seconds a second vehicle (system id + 1) streams on the same link
   T:stop           exit
 """
@@ -296,6 +297,9 @@ def main():
                 conn.write(newer)
                 conn.write(older)
                 log("reorder", newer_ms=ms + 50, older_ms=ms)
+            elif name == "jump":
+                conn.mav.send(position(conn.mav, v, boot_ms(), north=v.north + 300.0))
+                log("jump", metres=300.0)
             elif name == "intruder":
                 intruder_until = now() + float(arg)
                 log("intruder", system_id=args.sysid + 1, seconds=float(arg))
