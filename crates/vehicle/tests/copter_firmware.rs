@@ -65,11 +65,11 @@ impl Sim {
     }
 
     fn mode(&self) -> u32 {
-        self.fw.snapshot().mode.custom_mode
+        self.fw.status().mode.custom_mode
     }
 
     fn pos(&self) -> Ne {
-        self.fw.snapshot().state.pos_ne
+        self.fw.status().state.pos_ne
     }
 }
 
@@ -272,7 +272,7 @@ fn velocity_setpoints_fly_in_guided_only() {
         sim.send(velocity(2.0, -1.0, 0.2));
         sim.run(0.2);
     }
-    let s = sim.fw.snapshot().state;
+    let s = sim.fw.status().state;
     assert!((s.vel_ne_mps - Ne::new(2.0, -1.0)).norm_m() < 1e-6, "{s:?}");
     assert!((s.yaw_rate_deg_s - 0.2f64.to_degrees()).abs() < 1e-3, "{s:?}");
     // 3 s at 2.24 m/s less the ramp's lag v²/(2a).
@@ -293,9 +293,9 @@ fn velocity_setpoints_fly_in_guided_only() {
     sim.command(MavCmd::MAV_CMD_DO_SET_MODE, set_mode(arducopter::GUIDED));
     sim.send(velocity(0.0, 3.0, 0.0));
     sim.run(2.9);
-    assert!((sim.fw.snapshot().state.vel_ne_mps.east_m - 3.0).abs() < 1e-6);
+    assert!((sim.fw.status().state.vel_ne_mps.east_m - 3.0).abs() < 1e-6);
     sim.run(2.0);
-    assert!(sim.fw.snapshot().state.vel_ne_mps.norm_m() < 1e-6);
+    assert!(sim.fw.status().state.vel_ne_mps.norm_m() < 1e-6);
 }
 
 #[test]
@@ -315,7 +315,7 @@ fn type_mask_selects_position_or_velocity_and_yaw() {
     (m.x, m.y, m.z) = (20.0, 5.0, -12.0);
     sim.send(MavMessage::SET_POSITION_TARGET_LOCAL_NED(m.clone()));
     sim.run(20.0);
-    let s = sim.fw.snapshot().state;
+    let s = sim.fw.status().state;
     assert!(s.pos_ne.distance_m(Ne::new(20.0, 5.0)) < 0.1 && (s.alt_m - 12.0).abs() < 0.1, "{s:?}");
 
     // Velocity with a yaw angle: turns to 270° while holding still.
@@ -329,11 +329,11 @@ fn type_mask_selects_position_or_velocity_and_yaw() {
         sim.send(MavMessage::SET_POSITION_TARGET_LOCAL_NED(v.clone()));
         sim.run(0.2);
     }
-    let s = sim.fw.snapshot().state;
+    let s = sim.fw.status().state;
     assert!((s.heading_deg - 270.0).abs() < 0.5, "{s:?}");
 
     // Other frames, non-finite values and an empty mask change nothing.
-    let before = sim.fw.snapshot().state;
+    let before = sim.fw.status().state;
     let mut body = v.clone();
     body.coordinate_frame = MavFrame::MAV_FRAME_BODY_FRD;
     body.vx = 5.0;
@@ -351,7 +351,7 @@ fn type_mask_selects_position_or_velocity_and_yaw() {
 #[test]
 fn arm_take_off_in_guided_then_land_disarms() {
     let mut sim = Sim::new(0.0);
-    let snap = sim.fw.snapshot();
+    let snap = sim.fw.status();
     assert!(!snap.armed && snap.state.landed && snap.mode.custom_mode == arducopter::STABILIZE);
     let takeoff = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 10.0];
     assert_eq!(sim.command(MavCmd::MAV_CMD_NAV_TAKEOFF, takeoff), MavResult::MAV_RESULT_FAILED, "not GUIDED");
@@ -365,7 +365,7 @@ fn arm_take_off_in_guided_then_land_disarms() {
     assert!(heartbeats(&sim.run(DT_S))[0].1.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
     assert_eq!(sim.command(MavCmd::MAV_CMD_NAV_TAKEOFF, takeoff), MavResult::MAV_RESULT_ACCEPTED);
     sim.run(12.0);
-    let s = sim.fw.snapshot().state;
+    let s = sim.fw.status().state;
     assert!(!s.landed && (s.alt_m - 10.0).abs() < 0.1, "{s:?}");
     assert_eq!(
         sim.command(MavCmd::MAV_CMD_NAV_TAKEOFF, takeoff),
@@ -382,7 +382,7 @@ fn arm_take_off_in_guided_then_land_disarms() {
     assert_eq!(sim.command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]), MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.mode(), arducopter::LAND);
     let msgs = sim.run(25.0);
-    let snap = sim.fw.snapshot();
+    let snap = sim.fw.status();
     assert!(snap.state.landed && !snap.armed, "{snap:?}");
     let last = heartbeats(&msgs).last().copied().unwrap();
     assert!(!last.1.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
@@ -401,9 +401,9 @@ fn rtl_climbs_returns_home_and_lands() {
     assert_eq!(sim.command(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, [0.0; 7]), MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(sim.mode(), arducopter::RTL);
     sim.run(10.0);
-    assert!(sim.fw.snapshot().state.alt_m > 14.0, "climbs to 15 m: {:?}", sim.fw.snapshot().state);
+    assert!(sim.fw.status().state.alt_m > 14.0, "climbs to 15 m: {:?}", sim.fw.status().state);
     sim.run(50.0);
-    let snap = sim.fw.snapshot();
+    let snap = sim.fw.status();
     assert!(snap.state.landed && !snap.armed, "{snap:?}");
     assert!(snap.state.pos_ne.norm_m() < 1.5, "{:?}", snap.state.pos_ne);
     assert_eq!(snap.mode.custom_mode, arducopter::RTL, "ArduCopter stays in RTL after landing");
@@ -417,7 +417,7 @@ fn global_position_int_is_the_local_position_in_wgs84() {
         sim.run(0.2);
     }
     let msgs = sim.run(0.2);
-    let s = sim.fw.snapshot().state;
+    let s = sim.fw.status().state;
     let gpi = msgs.iter().rev().find_map(|m| match m {
         MavMessage::GLOBAL_POSITION_INT(g) => Some(g.clone()),
         _ => None,
@@ -451,7 +451,7 @@ proptest! {
             sim.send(msg);
         }
         sim.run(0.5);
-        let s = sim.fw.snapshot().state;
+        let s = sim.fw.status().state;
         prop_assert!(s.pos_ne.norm_m().is_finite() && s.alt_m.is_finite() && s.heading_deg.is_finite(), "{s:?}");
     }
 }

@@ -131,7 +131,7 @@ fn fly(mavlink20: bool) {
     assert!(held.fold(0.0, f64::max) < 0.05, "holding");
 
     // What pymavlink saw is where the copter is (no GPS noise configured).
-    let truth = copter.snapshot();
+    let truth = copter.status();
     assert!(truth.state.pos_ne.distance_m(end.pos) < 0.1, "{:?} vs {:?}", truth.state.pos_ne, end.pos);
     assert_eq!(truth.mode.custom_mode, arducopter::LOITER);
     let sent = report["setpoints_sent"].as_u64().unwrap();

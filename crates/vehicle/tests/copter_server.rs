@@ -172,7 +172,7 @@ fn udpin_answers_the_ground_station_in_the_version_it_speaks() {
     assert_eq!((version, result), (MavlinkVersion::V1, MavResult::MAV_RESULT_ACCEPTED));
     let (version, mode) = gcs.heartbeat_mode();
     assert_eq!((version, mode), (MavlinkVersion::V1, arducopter::LOITER));
-    let snap = copter.snapshot();
+    let snap = copter.status();
     assert_eq!(snap.mode.custom_mode, arducopter::LOITER);
     assert!(snap.armed && !snap.state.landed);
     copter.shutdown().unwrap();
@@ -216,7 +216,7 @@ fn garbage_truncated_and_corrupt_frames_are_skipped() {
     // Still alive, still in GUIDED (nothing above was a valid LAND), still answering.
     gcs.send(MavlinkVersion::V2, &do_set_mode(arducopter::BRAKE));
     assert_eq!(gcs.ack(MavCmd::MAV_CMD_DO_SET_MODE), MavResult::MAV_RESULT_ACCEPTED);
-    assert_eq!(copter.snapshot().mode.custom_mode, arducopter::BRAKE);
+    assert_eq!(copter.status().mode.custom_mode, arducopter::BRAKE);
     copter.shutdown().unwrap();
 }
 

@@ -82,7 +82,7 @@ impl Telemetry {
 
 /// The autopilot as a caller (a test, the server) sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Snapshot {
+pub struct CopterStatus {
     pub state: CopterState,
     pub mode: FlightMode,
     pub armed: bool,
@@ -158,8 +158,8 @@ impl Firmware {
         }
     }
 
-    pub fn snapshot(&self) -> Snapshot {
-        Snapshot {
+    pub fn status(&self) -> CopterStatus {
+        CopterStatus {
             state: self.model.true_state(),
             mode: FlightMode::new(Autopilot::ArduPilot, self.custom_mode),
             armed: self.armed,
@@ -416,7 +416,7 @@ impl Firmware {
                     | arducopter::POSHOLD
             );
             if !armable && !self.armed {
-                warn!("sim-vehicle: mode {} not armable", self.snapshot().mode);
+                warn!("sim-vehicle: mode {} not armable", self.status().mode);
                 return MavResult::MAV_RESULT_FAILED;
             }
             self.set_armed(true);

@@ -6,7 +6,7 @@ use foxhunt_core::{ConfigError, Ne};
 use rand::Rng;
 
 use super::noise::{GaussMarkov, normal_ne};
-use super::wind::non_negative;
+use super::non_negative;
 
 /// Share of the error variance that wanders; the rest is white jitter.
 const WANDER_VARIANCE_SHARE: f64 = 0.8;

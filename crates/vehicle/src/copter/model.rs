@@ -20,7 +20,8 @@ use foxhunt_core::{Action, ConfigError, Ne, Pose};
 use rand::Rng;
 
 use super::gps::{GpsError, GpsNoise};
-use super::wind::{Wind, WindField, non_negative};
+use super::non_negative;
+use super::wind::{Wind, WindField};
 
 pub const GRAVITY_MPS2: f64 = 9.80665;
 

@@ -24,7 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use tracing::{debug, info, warn};
 
 use super::endpoint::Endpoint;
-use super::firmware::{COMPONENT_ID, Firmware, SYSTEM_ID, Snapshot};
+use super::firmware::{COMPONENT_ID, CopterStatus, Firmware, SYSTEM_ID};
 use super::model::{CopterModel, ModelConfig};
 use crate::geodesy::LatLon;
 
@@ -86,7 +86,7 @@ pub struct SimVehicle {
     endpoint: Endpoint,
     local_addr: SocketAddr,
     stop: Arc<AtomicBool>,
-    snapshot: Arc<Mutex<Snapshot>>,
+    status: Arc<Mutex<CopterStatus>>,
     thread: Option<JoinHandle<Result<(), SimVehicleError>>>,
 }
 
@@ -109,13 +109,13 @@ impl SimVehicle {
         let firmware = Firmware::new(model, config.home);
         let (transport, endpoint, local_addr) = Transport::open(config.endpoint)?;
         let stop = Arc::new(AtomicBool::new(false));
-        let snapshot = Arc::new(Mutex::new(firmware.snapshot()));
+        let status = Arc::new(Mutex::new(firmware.status()));
         let runner = Runner {
             firmware,
             rng,
             pacer: Pacer::new(1.0 / config.step_hz, config.time_scale),
             stop: stop.clone(),
-            snapshot: snapshot.clone(),
+            status: status.clone(),
             endpoint,
         };
         let thread = std::thread::Builder::new()
@@ -123,7 +123,7 @@ impl SimVehicle {
             .spawn(move || runner.run(transport))
             .map_err(|source| SimVehicleError::Io { what: "starting the thread for", endpoint, source })?;
         info!("sim-vehicle: ArduCopter (system {SYSTEM_ID}) on {endpoint}, local address {local_addr}");
-        Ok(Self { endpoint, local_addr, stop, snapshot, thread: Some(thread) })
+        Ok(Self { endpoint, local_addr, stop, status, thread: Some(thread) })
     }
 
     /// The endpoint with its port resolved (port 0 becomes the one the OS chose).
@@ -142,8 +142,8 @@ impl SimVehicle {
     }
 
     /// The true state, mode and arming, as of the last model step.
-    pub fn snapshot(&self) -> Snapshot {
-        *self.snapshot.lock().unwrap_or_else(PoisonError::into_inner)
+    pub fn status(&self) -> CopterStatus {
+        *self.status.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
     /// Stops the copter and waits for its thread (at most one model step).
@@ -270,7 +270,7 @@ struct Runner {
     rng: ChaCha8Rng,
     pacer: Pacer,
     stop: Arc<AtomicBool>,
-    snapshot: Arc<Mutex<Snapshot>>,
+    status: Arc<Mutex<CopterStatus>>,
     endpoint: Endpoint,
 }
 
@@ -329,7 +329,7 @@ impl Runner {
     }
 
     fn publish(&self) {
-        *self.snapshot.lock().unwrap_or_else(PoisonError::into_inner) = self.firmware.snapshot();
+        *self.status.lock().unwrap_or_else(PoisonError::into_inner) = self.firmware.status();
     }
 
     /// Serves one connection until told to stop or the peer goes away.
@@ -393,7 +393,7 @@ impl Runner {
         match MavMessage::parse(version, raw.message_id(), raw.payload()) {
             Ok(msg) => {
                 let replies = self.firmware.handle(self.pacer.now_s(), &from, &msg);
-                // Before the replies go out, so whoever reads an ack sees its effect in `snapshot`.
+                // Before the replies go out, so whoever reads an ack sees its effect in `status`.
                 self.publish();
                 for reply in replies {
                     send(conn, &reply);

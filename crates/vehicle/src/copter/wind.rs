@@ -5,6 +5,7 @@ use foxhunt_core::{ConfigError, Ne};
 use rand::Rng;
 
 use super::noise::GaussMarkov;
+use super::non_negative;
 
 /// The wind's settings. `from_deg` is where it blows from (meteorological), degrees east of north.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,14 +42,6 @@ impl Wind {
             return Err(ConfigError::new("gust-s", "a finite duration > 0", self.gust_s));
         }
         Ok(())
-    }
-}
-
-pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<(), ConfigError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::new(name, "a finite value >= 0", value))
     }
 }
 
