@@ -73,7 +73,7 @@ pub use event::{Event, EventKind};
 pub use fence_guard::{FenceConfig, FenceGuard};
 pub use geodesy::{GeodesyError, LatLon, LocalFrame};
 pub use link::{
-    Link, LinkAddress, LinkError, LinkOptions, ProtocolVersion, Snapshot, Telemetry, VehicleInfo,
+    Link, LinkAddress, LinkError, LinkOptions, PositionFix, ProtocolVersion, Snapshot, Telemetry, VehicleInfo,
 };
 pub use mode::{Autopilot, FlightMode};
 pub use pose_history::{FixRejected, PoseError, PoseHistory, PoseHistoryConfig};

@@ -3,7 +3,7 @@
 //! explicitly, mode changes, arming, takeoff, RTL and LAND.
 //!
 //! Two threads run behind a `Link`: one reads and decodes frames, one sends our HEARTBEAT at 1 Hz
-//! and asks for the telemetry streams. Frames are judged by the [`gate`]: the first autopilot heard
+//! and asks for the telemetry streams. Frames are judged by its gate: the first autopilot heard
 //! (or `target_system`) is locked onto, everything from another system id is rejected with one
 //! warning per id, duplicated and reordered telemetry is dropped. Out: MAVLink 1 before the vehicle
 //! is found (every implementation reads it), then the version the vehicle speaks, unless forced.
@@ -24,7 +24,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use foxhunt_core::Action;
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult};
 use mavlink::{MavHeader, MavlinkVersion, Message};
 
 pub use address::LinkAddress;
@@ -598,15 +598,14 @@ impl Inner {
                 return;
             }
             Admit::Lock => {
-                let MavMessage::HEARTBEAT(hb) = &msg else { return };
-                let mode =
-                    FlightMode::new(Autopilot::from_mav_autopilot(hb.autopilot as u32 as u8), hb.custom_mode);
+                // The gate locks only on a heartbeat, which always decodes.
+                let Ok(Some(Telemetry::Heartbeat(hb))) = codec::decode(time_s, &msg) else { return };
                 let info = VehicleInfo {
                     system_id: system_id as u8,
                     component_id,
-                    autopilot: mode.autopilot,
-                    mode,
-                    armed: hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+                    autopilot: hb.mode.autopilot,
+                    mode: hb.mode,
+                    armed: hb.armed,
                     mavlink_version: version_number(version),
                 };
                 state.snapshot.vehicle = Some(info);
