@@ -6,3 +6,4 @@ pub mod demo;
 pub mod radio;
 pub mod settings;
 pub mod sim;
+pub mod sim_vehicle;

@@ -172,7 +172,7 @@ fn udpin_answers_the_ground_station_in_the_version_it_speaks() {
     assert_eq!((version, result), (MavlinkVersion::V1, MavResult::MAV_RESULT_ACCEPTED));
     let (version, mode) = gcs.heartbeat_mode();
     assert_eq!((version, mode), (MavlinkVersion::V1, arducopter::LOITER));
-    let snap = copter.snapshot();
+    let snap = copter.status();
     assert_eq!(snap.mode.custom_mode, arducopter::LOITER);
     assert!(snap.armed && !snap.state.landed);
     copter.shutdown().unwrap();
@@ -204,15 +204,9 @@ fn garbage_truncated_and_corrupt_frames_are_skipped() {
     let len = unknown_cmd.len();
     let crc = mavlink::calculate_crc(&unknown_cmd[1..len - 2], MavMessage::extra_crc(76));
     unknown_cmd[len - 2..].copy_from_slice(&crc.to_le_bytes());
-    for junk in [
-        &[0u8; 0][..],
-        &[0xfd],
-        &[0xfe, 3, 0, 0],
-        &frame[..frame.len() / 2],
-        &corrupt,
-        &unknown_cmd,
-        b"hello",
-    ] {
+    // An empty datagram (write_all would send nothing at all).
+    gcs.writer.0.send(&[]).unwrap();
+    for junk in [&[0xfd][..], &[0xfe, 3, 0, 0], &frame[..frame.len() / 2], &corrupt, &unknown_cmd, b"hello"] {
         gcs.send_bytes(junk);
     }
     for _ in 0..200 {
@@ -222,7 +216,7 @@ fn garbage_truncated_and_corrupt_frames_are_skipped() {
     // Still alive, still in GUIDED (nothing above was a valid LAND), still answering.
     gcs.send(MavlinkVersion::V2, &do_set_mode(arducopter::BRAKE));
     assert_eq!(gcs.ack(MavCmd::MAV_CMD_DO_SET_MODE), MavResult::MAV_RESULT_ACCEPTED);
-    assert_eq!(copter.snapshot().mode.custom_mode, arducopter::BRAKE);
+    assert_eq!(copter.status().mode.custom_mode, arducopter::BRAKE);
     copter.shutdown().unwrap();
 }
 
@@ -284,6 +278,33 @@ fn tcpin_serves_one_ground_station_after_another() {
         assert_eq!(gcs.heartbeat_mode().1, mode);
         // Dropping the stream closes it; the copter goes back to listening.
     }
+    copter.shutdown().unwrap();
+}
+
+#[test]
+fn time_scale_runs_the_copter_faster_than_the_wall_clock() {
+    let mut config = SimVehicleConfig::new(Endpoint::parse("udpin:127.0.0.1:0").unwrap(), home());
+    config.start_alt_m = 10.0;
+    config.time_scale = 10.0;
+    let copter = SimVehicle::spawn(config).unwrap();
+    let mut gcs = udp_client(copter.local_addr());
+    gcs.heartbeat(MavlinkVersion::V2);
+    let boot_ms = |gcs: &mut Gcs<UdpRead, UdpWriter>| {
+        gcs.wait_for(|m| match m {
+            MavMessage::ATTITUDE(a) => Some((Instant::now(), a.time_boot_ms)),
+            _ => None,
+        })
+        .1
+    };
+    let (wall_0, sim_0) = boot_ms(&mut gcs);
+    let mut last = (wall_0, sim_0);
+    while last.0 - wall_0 < Duration::from_millis(500) {
+        last = boot_ms(&mut gcs);
+    }
+    let wall_s = (last.0 - wall_0).as_secs_f64();
+    let sim_s = f64::from(last.1 - sim_0) / 1e3;
+    // Generous bounds: a loaded machine delays the reader, not the copter's clock.
+    assert!(sim_s / wall_s > 7.0 && sim_s / wall_s < 13.0, "{sim_s} s simulated in {wall_s} s");
     copter.shutdown().unwrap();
 }
 

@@ -24,7 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use tracing::{debug, info, warn};
 
 use super::endpoint::Endpoint;
-use super::firmware::{COMPONENT_ID, Firmware, SYSTEM_ID, Snapshot};
+use super::firmware::{COMPONENT_ID, CopterStatus, Firmware, SYSTEM_ID};
 use super::model::{CopterModel, ModelConfig};
 use crate::geodesy::LatLon;
 
@@ -58,8 +58,11 @@ pub struct SimVehicleConfig {
     pub start_heading_deg: f64,
     /// Seeds the wind gusts and the GPS error.
     pub seed: u64,
-    /// How often the dynamics are stepped (and telemetry checked for being due).
+    /// How often the dynamics are stepped (and telemetry checked for being due), in simulated time.
     pub step_hz: f64,
+    /// Simulated seconds per wall-clock second: above 1 the copter flies (and streams, and times out
+    /// its setpoints) faster than real time, for a demo whose other parts share the same scaled clock.
+    pub time_scale: f64,
 }
 
 impl SimVehicleConfig {
@@ -72,6 +75,7 @@ impl SimVehicleConfig {
             start_heading_deg: 0.0,
             seed: 0,
             step_hz: 50.0,
+            time_scale: 1.0,
         }
     }
 }
@@ -82,7 +86,7 @@ pub struct SimVehicle {
     endpoint: Endpoint,
     local_addr: SocketAddr,
     stop: Arc<AtomicBool>,
-    snapshot: Arc<Mutex<Snapshot>>,
+    status: Arc<Mutex<CopterStatus>>,
     thread: Option<JoinHandle<Result<(), SimVehicleError>>>,
 }
 
@@ -91,6 +95,9 @@ impl SimVehicle {
     pub fn spawn(config: SimVehicleConfig) -> Result<Self, SimVehicleError> {
         if !(config.step_hz.is_finite() && config.step_hz >= 1.0) {
             return Err(ConfigError::new("step-hz", "a finite rate >= 1 Hz", config.step_hz).into());
+        }
+        if !(config.time_scale.is_finite() && config.time_scale > 0.0) {
+            return Err(ConfigError::new("time-scale", "a finite factor > 0", config.time_scale).into());
         }
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let model = CopterModel::new(
@@ -102,13 +109,13 @@ impl SimVehicle {
         let firmware = Firmware::new(model, config.home);
         let (transport, endpoint, local_addr) = Transport::open(config.endpoint)?;
         let stop = Arc::new(AtomicBool::new(false));
-        let snapshot = Arc::new(Mutex::new(firmware.snapshot()));
+        let status = Arc::new(Mutex::new(firmware.status()));
         let runner = Runner {
             firmware,
             rng,
-            pacer: Pacer::new(1.0 / config.step_hz),
+            pacer: Pacer::new(1.0 / config.step_hz, config.time_scale),
             stop: stop.clone(),
-            snapshot: snapshot.clone(),
+            status: status.clone(),
             endpoint,
         };
         let thread = std::thread::Builder::new()
@@ -116,7 +123,7 @@ impl SimVehicle {
             .spawn(move || runner.run(transport))
             .map_err(|source| SimVehicleError::Io { what: "starting the thread for", endpoint, source })?;
         info!("sim-vehicle: ArduCopter (system {SYSTEM_ID}) on {endpoint}, local address {local_addr}");
-        Ok(Self { endpoint, local_addr, stop, snapshot, thread: Some(thread) })
+        Ok(Self { endpoint, local_addr, stop, status, thread: Some(thread) })
     }
 
     /// The endpoint with its port resolved (port 0 becomes the one the OS chose).
@@ -135,8 +142,8 @@ impl SimVehicle {
     }
 
     /// The true state, mode and arming, as of the last model step.
-    pub fn snapshot(&self) -> Snapshot {
-        *self.snapshot.lock().unwrap_or_else(PoisonError::into_inner)
+    pub fn status(&self) -> CopterStatus {
+        *self.status.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
     /// Stops the copter and waits for its thread (at most one model step).
@@ -208,26 +215,28 @@ impl Transport {
     }
 }
 
-/// Steps the firmware to keep up with the monotonic clock.
+/// Steps the firmware to keep up with the monotonic clock (scaled by `time_scale`).
 struct Pacer {
     start: Instant,
     step_s: f64,
+    time_scale: f64,
     steps_done: u64,
 }
 
 impl Pacer {
-    fn new(step_s: f64) -> Self {
-        Self { start: Instant::now(), step_s, steps_done: 0 }
+    fn new(step_s: f64, time_scale: f64) -> Self {
+        Self { start: Instant::now(), step_s, time_scale, steps_done: 0 }
     }
 
+    /// Simulated seconds since the start.
     fn now_s(&self) -> f64 {
-        self.start.elapsed().as_secs_f64()
+        self.start.elapsed().as_secs_f64() * self.time_scale
     }
 
-    /// Time until the next step is due, at least a millisecond (a zero read timeout means "block").
+    /// Wall time until the next step is due, at least a millisecond (a zero read timeout blocks).
     fn until_next(&self) -> Duration {
         let next_s = (self.steps_done + 1) as f64 * self.step_s;
-        Duration::from_secs_f64((next_s - self.now_s()).max(1e-3))
+        Duration::from_secs_f64(((next_s - self.now_s()) / self.time_scale).max(1e-3))
     }
 
     /// Steps the firmware over the steps now due, in one call (the model splits it); whether any were.
@@ -242,6 +251,13 @@ impl Pacer {
     }
 }
 
+/// How bytes arrive: whole datagrams (UDP) or a stream that can end (TCP).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Framing {
+    Datagrams,
+    Stream,
+}
+
 /// How serving one connection ended.
 enum Ended {
     Stopped,
@@ -254,7 +270,7 @@ struct Runner {
     rng: ChaCha8Rng,
     pacer: Pacer,
     stop: Arc<AtomicBool>,
-    snapshot: Arc<Mutex<Snapshot>>,
+    status: Arc<Mutex<CopterStatus>>,
     endpoint: Endpoint,
 }
 
@@ -267,7 +283,7 @@ impl Runner {
                 let timeouts = socket.try_clone().map_err(io("opening"))?;
                 let config = UdpConfig::from_socket(socket, mode).map_err(io("opening"))?;
                 let mut conn = config.connect::<MavMessage>().map_err(io("opening"))?;
-                self.serve(&mut conn, &|d| timeouts.set_read_timeout(Some(d))).map(|_| ())
+                self.serve(&mut conn, Framing::Datagrams, &|d| timeouts.set_read_timeout(Some(d))).map(|_| ())
             }
             Transport::Tcp(stream) => match self.serve_stream(stream)? {
                 Ended::Stopped => Ok(()),
@@ -303,7 +319,7 @@ impl Runner {
         stream.set_nonblocking(false).map_err(io)?;
         let timeouts = stream.try_clone().map_err(io)?;
         let mut conn = TcpConfig::from_stream(stream).map_err(io)?.connect::<MavMessage>().map_err(io)?;
-        self.serve(&mut conn, &|d| timeouts.set_read_timeout(Some(d)))
+        self.serve(&mut conn, Framing::Stream, &|d| timeouts.set_read_timeout(Some(d)))
     }
 
     fn tick_unconnected(&mut self) {
@@ -313,13 +329,14 @@ impl Runner {
     }
 
     fn publish(&self) {
-        *self.snapshot.lock().unwrap_or_else(PoisonError::into_inner) = self.firmware.snapshot();
+        *self.status.lock().unwrap_or_else(PoisonError::into_inner) = self.firmware.status();
     }
 
     /// Serves one connection until told to stop or the peer goes away.
     fn serve(
         &mut self,
         conn: &mut Connection<MavMessage>,
+        framing: Framing,
         set_read_timeout: &dyn Fn(Duration) -> io::Result<()>,
     ) -> Result<Ended, SimVehicleError> {
         let endpoint = self.endpoint;
@@ -337,6 +354,10 @@ impl Runner {
                 Ok(raw) => self.receive(conn, &raw),
                 Err(MessageReadError::Io(e)) => match e.kind() {
                     ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted => {}
+                    // An empty datagram reads as end of file; UDP has no end.
+                    ErrorKind::UnexpectedEof if framing == Framing::Datagrams => {
+                        debug!("sim-vehicle: empty datagram skipped")
+                    }
                     ErrorKind::UnexpectedEof
                     | ErrorKind::ConnectionReset
                     | ErrorKind::ConnectionAborted
@@ -372,7 +393,7 @@ impl Runner {
         match MavMessage::parse(version, raw.message_id(), raw.payload()) {
             Ok(msg) => {
                 let replies = self.firmware.handle(self.pacer.now_s(), &from, &msg);
-                // Before the replies go out, so whoever reads an ack sees its effect in `snapshot`.
+                // Before the replies go out, so whoever reads an ack sees its effect in `status`.
                 self.publish();
                 for reply in replies {
                     send(conn, &reply);
