@@ -62,6 +62,19 @@ struct Shared {
     sent: AtomicU64,
 }
 
+/// The streamer's pose history, readable from any thread (`Streamer::poses`).
+#[derive(Clone)]
+pub struct Poses {
+    shared: Arc<Shared>,
+}
+
+impl Poses {
+    /// The aircraft's pose at `time_s` on the link's clock.
+    pub fn pose_at(&self, time_s: f64) -> Result<Pose, PoseError> {
+        self.shared.lock().history.pose_at(time_s)
+    }
+}
+
 /// Streams setpoints to the link's vehicle until dropped or shut down.
 pub struct Streamer {
     shared: Arc<Shared>,
@@ -131,6 +144,12 @@ impl Streamer {
     /// The aircraft's pose at `time_s` on the link's clock (a radio window's mid-time).
     pub fn pose_at(&self, time_s: f64) -> Result<Pose, PoseError> {
         self.shared.lock().history.pose_at(time_s)
+    }
+
+    /// A shareable view of the pose history, for readers on other threads (the virtual radio, which
+    /// synthesises each sample block from the aircraft's pose at that instant).
+    pub fn poses(&self) -> Poses {
+        Poses { shared: self.shared.clone() }
     }
 
     /// The pose now (the latest, held for at most `pose.max_extrapolation_s`).
