@@ -264,7 +264,7 @@ fn hunt_session(mavlink: u8) {
         assert!((f(s, "yaw_rate") - 5f64.to_radians()).abs() < 1e-6, "{s}");
     }
     // Our heartbeat: an onboard controller, component 191, at 1 Hz, and everything we sent in the
-    // vehicle's version (MAVLink 1 before the lock too).
+    // vehicle's version (on `udpin:` nothing goes out before the vehicle is heard).
     let ours: Vec<&Value> = of(&lines, "heartbeat").filter(|h| h["src_component"] == 191).collect();
     assert!(ours.len() >= 9, "{} heartbeats in {duration_s} s", ours.len());
     assert!(ours.iter().all(|h| h["type"] == 18 && h["autopilot"] == 8), "MAV_TYPE_ONBOARD_CONTROLLER");
@@ -461,7 +461,13 @@ fn transports_udpout_tcpin_tcp() {
     if python().is_none() {
         return;
     }
-    transport("udpout:127.0.0.1", |_| "udpin:127.0.0.1:0".into(), LinkOptions::default(), 2);
+    // We speak first here, so this is also `ProtocolVersion::Auto` from the very first frame: all
+    // MAVLink 2 against a MAVLink 2 vehicle.
+    let lines = transport("udpout:127.0.0.1", |_| "udpin:127.0.0.1:0".into(), LinkOptions::default(), 2);
+    let sent = ours(&lines);
+    assert_eq!(sent[0]["ev"], "heartbeat", "the first frame the vehicle heard from us");
+    assert!(sent.iter().all(|m| m["stx"].as_u64() == Some(STX_V2)), "not all MAVLink 2: {sent:?}");
+    assert_eq!(of(&lines, "bad_data").count(), 0);
     transport("tcpin:127.0.0.1:0", |port| format!("tcp:127.0.0.1:{port}"), LinkOptions::default(), 2);
     transport("tcp:127.0.0.1", |_| "tcpin:127.0.0.1:0".into(), LinkOptions::default(), 1);
 }
@@ -481,6 +487,39 @@ fn a_forced_version_is_kept() {
     let lines = transport("udpin:127.0.0.1:0", |port| format!("udpout:127.0.0.1:{port}"), v2, 2);
     let ours = || of(&lines, "heartbeat").filter(|h| h["src_component"] == 191).chain(of(&lines, "setpoint"));
     assert!(ours().all(|m| m["stx"].as_u64() == Some(STX_V2)));
+}
+
+/// Our frames, as the peer logged them: heartbeats and setpoints.
+fn ours(lines: &[Value]) -> Vec<Value> {
+    lines
+        .iter()
+        .filter(|m| (m["ev"] == "heartbeat" && m["src_component"] == 191) || m["ev"] == "setpoint")
+        .cloned()
+        .collect()
+}
+
+/// `ProtocolVersion::Auto` towards a MAVLink 1 vehicle that waits to be spoken to (we connect, it
+/// listens): the first heartbeat goes out in 2 (pymavlink in MAVLink 1 still parses it; a
+/// MAVLink-1-only parser would drop it), the vehicle's heartbeats switch us to 1, and the rest of
+/// the session runs in 1. (Against a MAVLink 2 vehicle, `transports_udpout_tcpin_tcp`.)
+#[test]
+fn auto_follows_a_mavlink1_vehicle() {
+    let Some(python) = python() else { return };
+    let mut peer =
+        Peer::spawn(&python, &["--connect", "udpin:127.0.0.1:0", "--duration", "3", "--mavlink", "1"]);
+    let port = peer.wait_for("ready", Duration::from_secs(10))["port"].as_u64().expect("port") as u16;
+    let link = Link::open(&format!("udpout:127.0.0.1:{port}"), LinkOptions::default()).expect("open");
+    assert_eq!(link.version_out(), 2, "before the vehicle is heard");
+    let flight = Flight::start(link);
+    assert_eq!(flight.link.snapshot().vehicle.expect("found").mavlink_version, 1);
+    let (lines, _, link) = flight.fly_until_done(peer, 3.0);
+    let stats = link.snapshot().stats;
+    assert_eq!((link.version_out(), stats.vehicle_v2), (1, 0), "{stats:?}");
+    assert!(stats.vehicle_v1 > 20, "{stats:?}");
+    let sent = ours(&lines);
+    assert!(of(&lines, "setpoint").count() >= 10, "setpoints did not arrive");
+    assert_eq!((&sent[0]["ev"], sent[0]["stx"].as_u64()), (&Value::from("heartbeat"), Some(STX_V2)));
+    assert!(sent[1..].iter().all(|m| m["stx"].as_u64() == Some(STX_V1)), "{sent:?}");
 }
 
 /// Mode changes, arming, takeoff, RTL and LAND happen only when asked, and are acknowledged.

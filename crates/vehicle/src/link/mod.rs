@@ -5,8 +5,14 @@
 //! Two threads run behind a `Link`: one reads and decodes frames, one sends our HEARTBEAT at 1 Hz
 //! and asks for the telemetry streams. Frames are judged by its gate: the first autopilot heard
 //! (or `target_system`) is locked onto, everything from another system id is rejected with one
-//! warning per id, duplicated and reordered telemetry is dropped. Out: MAVLink 1 before the vehicle
-//! is found (every implementation reads it), then the version the vehicle speaks, unless forced.
+//! warning per id, duplicated and reordered telemetry is dropped.
+//!
+//! Out, unless a version is forced: MAVLink 2 until the vehicle is heard, then the version of its
+//! latest frame. Peers follow what they hear (the sim copter answers in the version it last heard,
+//! pymavlink switches to 2 on a 2 frame, ArduPilot upgrades a channel when it hears 2), so a first
+//! MAVLink 1 heartbeat from us could pull the vehicle down to 1, we would mirror it, and the whole
+//! session would stay on 1. A MAVLink-1-only vehicle cannot parse our first frames, but it sends
+//! its heartbeats anyway: the first one switches us to 1, and from then on it understands us.
 
 mod address;
 mod codec;
@@ -40,7 +46,7 @@ use transport::{Read1, Reader, Writer};
 /// Which MAVLink version to send.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ProtocolVersion {
-    /// MAVLink 1 until the vehicle is found, then whatever it sends.
+    /// MAVLink 2 until the vehicle is heard, then the version of its latest frame.
     #[default]
     Auto,
     V1,
@@ -126,6 +132,9 @@ pub struct LinkStats {
     pub stale: u64,
     /// Frames from another system than the locked vehicle.
     pub foreign: u64,
+    /// Frames from the locked vehicle, by the MAVLink version they came in.
+    pub vehicle_v1: u64,
+    pub vehicle_v2: u64,
     pub sent: u64,
     pub send_failures: u64,
 }
@@ -198,8 +207,8 @@ impl Link {
         let (reader, writer, local_addr) = transport::open(&parsed, options.connect_timeout)
             .map_err(|source| LinkError::Open { address: address.clone(), source })?;
         let version_out = match options.version {
-            ProtocolVersion::V2 => MavlinkVersion::V2,
-            ProtocolVersion::Auto | ProtocolVersion::V1 => MavlinkVersion::V1,
+            ProtocolVersion::Auto | ProtocolVersion::V2 => MavlinkVersion::V2,
+            ProtocolVersion::V1 => MavlinkVersion::V1,
         };
         let inner = Arc::new(Inner {
             state: Mutex::new(State {
@@ -271,6 +280,11 @@ impl Link {
     /// closes when the link does.
     pub fn subscribe(&self) -> Receiver<Telemetry> {
         self.inner.subscribe()
+    }
+
+    /// The MAVLink version (1 or 2) the link sends in now.
+    pub fn version_out(&self) -> u8 {
+        version_number(self.inner.lock().version_out)
     }
 
     /// The events since the last call (the link's and the streamer's), oldest first.
@@ -615,6 +629,10 @@ impl Inner {
         }
         if let Some(from) = frame.from {
             self.writer.reply_to(from);
+        }
+        match version {
+            MavlinkVersion::V1 => state.snapshot.stats.vehicle_v1 += 1,
+            MavlinkVersion::V2 => state.snapshot.stats.vehicle_v2 += 1,
         }
         if self.options.version == ProtocolVersion::Auto {
             state.version_out = version;
