@@ -3,13 +3,13 @@
 //! can be explained afterwards from its log alone.
 
 use foxhunt_core::Ne;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::mode::FlightMode;
 use crate::supervisor::{HoldReason, RadioState};
 
 /// One event, stamped on the flight's [`Clock`](crate::Clock).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Event {
     pub time_s: f64,
     #[serde(flatten)]
@@ -17,7 +17,7 @@ pub struct Event {
 }
 
 /// The telemetry stream whose silence stopped the commands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stream {
     /// GLOBAL_POSITION_INT, ≈10 Hz: silent for more than `position_timeout_s`.
@@ -27,7 +27,7 @@ pub enum Stream {
 }
 
 /// How the position and attitude streams were asked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StreamRequest {
     /// MAV_CMD_SET_MESSAGE_INTERVAL (511) per message, in COMMAND_LONG.
@@ -37,7 +37,7 @@ pub enum StreamRequest {
     DataStream,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "event", rename_all = "snake_case")]
 pub enum EventKind {
     /// The link locked onto this autopilot; everything from any other system is rejected from now on.
@@ -189,5 +189,8 @@ mod tests {
         assert_eq!(json["mode"]["custom_mode"], 5);
         let text = e.to_string();
         assert!(text.contains("LOITER") && text.contains("stopped commanding"), "{text}");
+        assert_eq!(serde_json::from_value::<Event>(json).unwrap(), e, "read back from the journal");
+        let unit = Event { time_s: 1.0, kind: EventKind::TelemetryRestored };
+        assert_eq!(serde_json::from_str::<Event>(&serde_json::to_string(&unit).unwrap()).unwrap(), unit);
     }
 }

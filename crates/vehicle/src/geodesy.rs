@@ -7,12 +7,29 @@
 
 use foxhunt_core::Ne;
 use map_3d::Ellipsoid;
+use serde::{Deserialize, Serialize};
 
-/// A WGS84 position, degrees.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// A WGS84 position, degrees. Read back from a file it is range-checked like [`LatLon::new`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(try_from = "UncheckedLatLon")]
 pub struct LatLon {
     pub lat_deg: f64,
     pub lon_deg: f64,
+}
+
+/// A `LatLon` as a file spells it, before the range check.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UncheckedLatLon {
+    lat_deg: f64,
+    lon_deg: f64,
+}
+
+impl TryFrom<UncheckedLatLon> for LatLon {
+    type Error = GeodesyError;
+    fn try_from(p: UncheckedLatLon) -> Result<Self, GeodesyError> {
+        LatLon::new("lat_deg/lon_deg", p.lat_deg, p.lon_deg)
+    }
 }
 
 /// Why a position was refused.
@@ -158,5 +175,15 @@ mod tests {
         let e7 = stanford().to_e7();
         assert_eq!(e7, (374_275_000, -1_221_697_000));
         assert_eq!(LatLon::from_e7("x", e7.0, e7.1).unwrap().to_e7(), e7);
+    }
+
+    #[test]
+    fn serialises_and_is_range_checked_when_read_back() {
+        let json = serde_json::to_string(&stanford()).unwrap();
+        assert_eq!(json, r#"{"lat_deg":37.4275,"lon_deg":-122.1697}"#);
+        assert_eq!(serde_json::from_str::<LatLon>(&json).unwrap(), stanford());
+        let e = serde_json::from_str::<LatLon>(r#"{"lat_deg":91.0,"lon_deg":0.0}"#).unwrap_err();
+        assert!(e.to_string().contains("latitude in [-90, 90]"), "{e}");
+        assert!(serde_json::from_str::<LatLon>(r#"{"lat_deg":1.0,"lon":0.0}"#).is_err());
     }
 }

@@ -6,10 +6,10 @@
 //! flying. ArduCopter's custom mode is its mode number (GUIDED = 4). PX4 packs its main mode into bits
 //! 16–23 of `custom_mode` and its sub mode into bits 24–31 (OFFBOARD is main mode 6).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The autopilot family on the other end, from HEARTBEAT `autopilot` (MAV_AUTOPILOT).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Autopilot {
     /// MAV_AUTOPILOT_ARDUPILOTMEGA (3).
     ArduPilot,
@@ -66,7 +66,7 @@ pub mod px4 {
 }
 
 /// One HEARTBEAT's mode, decoded for its autopilot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FlightMode {
     pub autopilot: Autopilot,
     pub custom_mode: u32,

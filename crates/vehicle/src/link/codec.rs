@@ -8,11 +8,13 @@ use mavlink::dialects::ardupilotmega::{
     MavType, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 
+use serde::{Deserialize, Serialize};
+
 use crate::geodesy::LatLon;
 use crate::mode::{Autopilot, FlightMode};
 
 /// A HEARTBEAT from the locked autopilot.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Heartbeat {
     pub time_s: f64,
     pub mode: FlightMode,
@@ -21,7 +23,7 @@ pub struct Heartbeat {
 }
 
 /// A GLOBAL_POSITION_INT.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionFix {
     /// When it arrived, on the link's clock.
     pub time_s: f64,
@@ -36,7 +38,7 @@ pub struct PositionFix {
 }
 
 /// An ATTITUDE's yaw.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Attitude {
     pub time_s: f64,
     pub time_boot_ms: u32,
@@ -44,7 +46,7 @@ pub struct Attitude {
 }
 
 /// A LOCAL_POSITION_NED: the autopilot's own local frame (its EKF origin), not foxhunt's.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LocalPosition {
     pub time_s: f64,
     pub time_boot_ms: u32,
@@ -53,8 +55,10 @@ pub struct LocalPosition {
     pub down_m: f64,
 }
 
-/// Telemetry from the locked vehicle, as subscribers receive it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Telemetry from the locked vehicle, as subscribers receive it. Serialised with its kind as a tag
+/// (`{"kind": "position", "time_s": …}`), one self-describing record per message for the journal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Telemetry {
     Heartbeat(Heartbeat),
     Position(PositionFix),

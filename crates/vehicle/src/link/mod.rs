@@ -107,7 +107,7 @@ pub enum LinkError {
 }
 
 /// The autopilot the link locked onto.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VehicleInfo {
     pub system_id: u8,
     pub component_id: u8,
@@ -120,7 +120,7 @@ pub struct VehicleInfo {
 }
 
 /// Counts of what arrived and what was made of it.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct LinkStats {
     /// CRC-valid frames (garbage and broken frames never get this far).
     pub frames: u64,
@@ -140,7 +140,7 @@ pub struct LinkStats {
 }
 
 /// The latest of everything, at one moment.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Snapshot {
     pub vehicle: Option<VehicleInfo>,
     pub heartbeat: Option<Heartbeat>,
@@ -748,5 +748,63 @@ fn log(event: &Event) {
         | EventKind::OutsideFence { .. }
         | EventKind::Shutdown => tracing::warn!("{event}"),
         _ => tracing::info!("{event}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geodesy::LatLon;
+    use crate::mode::arducopter;
+
+    /// What the journal records: a snapshot and each telemetry message, read back unchanged.
+    #[test]
+    fn snapshots_and_telemetry_round_trip_through_json() {
+        let mode = FlightMode::new(Autopilot::ArduPilot, arducopter::GUIDED);
+        let position = PositionFix {
+            time_s: 3.25,
+            time_boot_ms: 123_456,
+            lat_lon: LatLon::new("test", 37.4275, -122.1697).unwrap(),
+            alt_msl_m: 40.5,
+            relative_alt_m: 10.5,
+            heading_deg: None,
+        };
+        let snapshot = Snapshot {
+            vehicle: Some(VehicleInfo {
+                system_id: 1,
+                component_id: 1,
+                autopilot: Autopilot::ArduPilot,
+                mode,
+                armed: true,
+                mavlink_version: 2,
+            }),
+            heartbeat: Some(Heartbeat { time_s: 3.0, mode, armed: true }),
+            position: Some(position),
+            attitude: Some(Attitude { time_s: 3.2, time_boot_ms: 123_400, yaw_deg: 271.5 }),
+            local_position: Some(LocalPosition {
+                time_s: 3.2,
+                time_boot_ms: 123_400,
+                north_m: 1.0,
+                east_m: -2.0,
+                down_m: -10.0,
+            }),
+            stats: LinkStats { frames: 9, vehicle_v2: 9, sent: 4, ..LinkStats::default() },
+        };
+        let json = serde_json::to_string(&snapshot).unwrap();
+        assert_eq!(serde_json::from_str::<Snapshot>(&json).unwrap(), snapshot, "{json}");
+        for t in [
+            Telemetry::Position(position),
+            Telemetry::Heartbeat(Heartbeat { time_s: 1.0, mode, armed: false }),
+            Telemetry::Attitude(Attitude { time_s: 1.0, time_boot_ms: 7, yaw_deg: 0.5 }),
+        ] {
+            let value = serde_json::to_value(t).unwrap();
+            assert!(value["kind"].is_string() && value["time_s"].is_f64(), "{value}");
+            assert_eq!(serde_json::from_value::<Telemetry>(value).unwrap(), t);
+        }
+        let value = serde_json::to_value(Telemetry::Position(position)).unwrap();
+        assert_eq!(
+            (value["kind"].as_str(), value["lat_lon"]["lat_deg"].as_f64()),
+            (Some("position"), Some(37.4275))
+        );
     }
 }
