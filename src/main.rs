@@ -20,6 +20,9 @@ enum Command {
     Sim(Box<cmd::sim::SimArgs>),
     /// A full simulated hunt, no hardware needed.
     Demo(Box<cmd::demo::DemoArgs>),
+    /// The hunt on a real autopilot over MAVLink (ArduPilot GUIDED / PX4 OFFBOARD), with two dongles or
+    /// a virtual transmitter. Exit code 0 located, 2 not localized in time, 3 not found (outside).
+    Fly(Box<cmd::fly::FlyArgs>),
     /// A simulated ArduCopter speaking MAVLink (GUIDED velocity setpoints, modes, wind, GPS noise), for
     /// flying with no hardware; MAVProxy, QGroundControl and pymavlink connect to it.
     #[command(name = "sim-vehicle")]
@@ -39,7 +42,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::FAILURE
@@ -47,12 +50,14 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let done = |r: anyhow::Result<()>| r.map(|()| ExitCode::SUCCESS);
     match cli.command {
-        Command::Sim(args) => cmd::sim::run(*args),
+        Command::Sim(args) => done(cmd::sim::run(*args)),
         Command::Demo(args) => cmd::demo::run(*args),
-        Command::SimVehicle(args) => cmd::sim_vehicle::run(args),
-        Command::Radio(command) => cmd::radio::run(command),
-        Command::Antenna(command) => cmd::antenna::run(command),
+        Command::Fly(args) => cmd::fly::run(*args),
+        Command::SimVehicle(args) => done(cmd::sim_vehicle::run(args)),
+        Command::Radio(command) => done(cmd::radio::run(command)),
+        Command::Antenna(command) => done(cmd::antenna::run(command)),
     }
 }

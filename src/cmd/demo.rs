@@ -1,22 +1,29 @@
-//! `foxhunt demo`: one simulated hunt end to end, no hardware. Runs the product configuration by
-//! default (the dB-difference sensor, the honest sub-cell filter, the "outside the area" hypothesis
-//! and the approach-weighted planner) or the paper's with `--preset paper`. Prints the hunt as it goes
-//! and writes a picture of the trajectory over the final belief.
+//! `foxhunt demo`: the whole flight stack with no hardware. A simulated ArduCopter (`sim-vehicle`)
+//! on a loopback MAVLink socket, a virtual transmitter seen through synthetic front and rear antennas
+//! fed the copter's telemetry pose, the radio observer, and exactly the link, loop and safety code of
+//! `foxhunt fly`, in real time. It prints the hunt as it goes and writes a picture of the trajectory
+//! over the final belief, and the estimate as GeoJSON. The Monte Carlo view of one trial is
+//! `foxhunt sim trace`.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
-use anyhow::Context;
-use foxhunt_core::{Belief, Ne, Observation, Pose};
-use foxhunt_core::{Preset, Verdict};
+use anyhow::{Context, bail};
+use foxhunt_core::{Belief, Grid, Ne, Preset};
 use foxhunt_sim::SimConfig;
-
-use crate::cmd::settings::{self, HuntFlags};
-use foxhunt_sim::runner::{Observer, TrialStreams, draw_target, run_trial};
+use foxhunt_sim::runner::{TrialStreams, draw_target};
+use foxhunt_vehicle::copter::{Endpoint, GpsNoise, SimVehicle, SimVehicleConfig, Wind};
+use foxhunt_vehicle::{LatLon, LocalFrame};
 use plotters::prelude::*;
+
+use crate::cmd::fly::config::{FlyConfig, OnDone};
+use crate::cmd::fly::flight::{Flight, Tick};
+use crate::cmd::fly::{exit_code, report, stop_on_signal};
+use crate::cmd::settings::{self, HuntFlags};
 
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
-    /// Seed of the transmitter position and the sensor noise.
+    /// Seed of the transmitter position, the radio noise and the copter's wind and GPS error.
     #[arg(long, default_value_t = 3)]
     seed: u64,
     /// Put the transmitter here instead of at random: metres north,east of the area's south-west
@@ -29,142 +36,110 @@ pub struct DemoArgs {
     /// A `foxhunt.toml` whose `[hunt]` table the flags override.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Where to write the trajectory picture.
+    /// Where the simulated copter starts, hovering at 10 m in GUIDED: the search area's centre.
+    #[arg(long, default_value = "37.4275,-122.1697")]
+    home: String,
+    /// Wind on the simulated copter, m/s (from the west, gusting).
+    #[arg(long, default_value_t = 0.0)]
+    wind_mps: f64,
+    /// GPS error of the simulated copter's reported position, m (sd).
+    #[arg(long, default_value_t = 0.0)]
+    gps_sd_m: f64,
+    /// Where to write the trajectory picture; estimate.geojson goes beside it.
     #[arg(long, default_value = "out/demo.png")]
     out: PathBuf,
 }
 
-struct Step {
-    pose: Pose,
-    front_louder: bool,
-}
-
-/// Prints each tick and keeps what the picture needs.
-struct Printer {
-    steps: Vec<Step>,
-    last: Option<Belief>,
-}
-
-impl Observer for Printer {
-    fn on_observation(&mut self, time_s: f64, pose: &Pose, obs: &Observation, belief: &Belief) {
-        let (front_louder, shown) = match *obs {
-            Observation::Fov { front_louder } => (front_louder, format!("z={}", u8::from(front_louder))),
-            Observation::Soft { diff_db } => (diff_db > 0.0, format!("d={diff_db:+.1} dB")),
-            Observation::Bearing { bearing_deg } => (true, format!("{bearing_deg:.0}°")),
-        };
-        let s = belief.summary();
-        println!(
-            "{:>6.1} {:>7.1},{:>8.1} {:>8.1} {:>14} {:>9.3} {:>10.0}",
-            time_s,
-            pose.pos.north_m,
-            pose.pos.east_m,
-            pose.heading_deg.rem_euclid(360.0),
-            shown,
-            s.max_norm,
-            s.region95_area_m2
-        );
-        self.steps.push(Step { pose: *pose, front_louder });
-        self.last = Some(belief.clone());
-    }
-}
-
-pub fn run(args: DemoArgs) -> anyhow::Result<()> {
+pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let hunt = settings::hunt_config(&args.hunt, args.config.as_deref(), Preset::Product)?;
     let preset = args.hunt.preset_or(Preset::Product);
-    let config = SimConfig { hunt, ..SimConfig::default() };
-    let scenario = config.validate()?;
-    let mut streams = TrialStreams::new(args.seed, 0);
+    let scenario = SimConfig { hunt: hunt.clone(), ..SimConfig::default() }.validate()?;
     let target = match &args.target_ne_m {
         Some(v) => {
             let &[north_m, east_m] = v.as_slice() else {
-                anyhow::bail!("--target-ne-m: expected two numbers N,E in metres, got {} values", v.len());
+                bail!("--target-ne-m: expected two numbers N,E in metres, got {} values", v.len());
             };
             let t = Ne::new(north_m, east_m);
             let finite = t.north_m.is_finite() && t.east_m.is_finite();
             // Without the outside ring a transmitter outside the area can only be misplaced inside it.
-            if !finite || (config.hunt.outside_margin_m == 0.0 && !scenario.area().contains(t)) {
-                anyhow::bail!(
-                    "--target-ne-m: expected a point inside the {0} m × {0} m area (the paper preset has \
+            if !finite || (hunt.outside_margin_m == 0.0 && !scenario.area().contains(t)) {
+                bail!(
+                    "--target-ne-m: expected a point inside the {0} m × {0} m area (this configuration has \
                      no outside hypothesis), got {1},{2}",
-                    config.hunt.area_m,
+                    hunt.area_m,
                     north_m,
                     east_m
                 );
             }
             t
         }
-        None => draw_target(&scenario, &mut streams.target),
+        None => draw_target(&scenario, &mut TrialStreams::new(args.seed, 0).target),
     };
-    match preset {
-        Preset::Paper => println!(
-            "foxhunt demo, paper preset: FOV bit (α = {}°, μ = {}), greedy planner, {} m area in {} m \
-             cells, {} Hz",
-            config.hunt.cone_width_deg,
-            config.hunt.mistake_rate,
-            config.hunt.area_m,
-            config.hunt.cell_m,
-            config.hunt.rate_hz
-        ),
-        Preset::Product => println!(
-            "foxhunt demo, product preset: front-minus-rear difference (σ = {} dB, shipped antenna \
-             model), greedy planner with approach weight {} nats, yaw rates ±{:?}°/s, {} m area in {} m \
-             cells ({}×{} sub-cells), {} m outside ring (prior {}), {} Hz",
-            config.hunt.soft_sd_db,
-            config.hunt.approach_nats,
-            config.hunt.yaw_rates_deg_s,
-            config.hunt.area_m,
-            config.hunt.cell_m,
-            config.hunt.subcells,
-            config.hunt.subcells,
-            config.hunt.outside_margin_m,
-            config.hunt.outside_prior,
-            config.hunt.rate_hz
-        ),
-    }
+    let home = LatLon::parse("--home", &args.home)?;
+    let frame = LocalFrame::new(home, Ne::new(hunt.area_m / 2.0, hunt.area_m / 2.0));
+    let endpoint = Endpoint::parse("udpin:127.0.0.1:0").context("the simulated copter's socket")?;
+    let mut copter = SimVehicleConfig::new(endpoint, home);
+    copter.model.wind = Wind::new(args.wind_mps, 270.0);
+    copter.model.gps = GpsNoise::new(args.gps_sd_m);
+    copter.start_alt_m = 10.0;
+    copter.seed = args.seed;
+    copter.model.validate().context("--wind-mps / --gps-sd-m")?;
+    let copter = SimVehicle::spawn(copter).context("starting the simulated copter")?;
+
     println!(
-        "transmitter hidden at {:.1} m N, {:.1} m E (seed {})",
-        target.north_m, target.east_m, args.seed
+        "foxhunt demo, {} preset: {} sensor, {} planner, {} m area in {} m cells{}, {} Hz",
+        preset.name(),
+        hunt.sensor.name(),
+        hunt.planner.name(),
+        hunt.area_m,
+        hunt.cell_m,
+        if hunt.outside_margin_m > 0.0 {
+            format!(", {} m outside ring", hunt.outside_margin_m)
+        } else {
+            String::new()
+        },
+        hunt.rate_hz
     );
     println!(
-        "{:>6} {:>16} {:>8} {:>14} {:>9} {:>10}",
-        "t s", "UAV N,E m", "hdg deg", "observation", "max-norm", "95% m²"
+        "simulated ArduCopter in GUIDED at {home} ({}), virtual transmitter hidden at {:.1} m N, {:.1} m E (seed {})",
+        copter.peer_address(),
+        target.north_m,
+        target.east_m,
+        args.seed
     );
-    let mut printer = Printer { steps: Vec::new(), last: None };
-    let outcome = run_trial(&scenario, target, &mut streams, &mut printer);
-    let belief = printer.last.context("the hunt ended before its first observation")?;
-    let s = belief.summary();
-    let time_s = outcome.time_s;
-    match outcome.verdict {
-        Verdict::Located => println!(
-            "localized after {time_s:.0} s: estimate {:.1} m N, {:.1} m E (max-norm {:.2}), error {:.1} m; \
-             95% region {:.0} m²",
-            s.max_cell_centre.north_m,
-            s.max_cell_centre.east_m,
-            s.max_norm,
-            outcome.error_m,
-            s.region95_area_m2
-        ),
-        Verdict::Outside => println!(
-            "not found after {time_s:.0} s: the belief puts the transmitter outside the search area \
-             (most probable cell {:.1} m N, {:.1} m E)",
-            s.max_cell_centre.north_m, s.max_cell_centre.east_m
-        ),
-        Verdict::Capped => {
-            println!("not localized within {time_s:.0} s; best guess error {:.1} m", outcome.error_m)
-        }
-    }
-    draw(&args.out, &belief, scenario.area(), &printer.steps, target)
+    let run_dir = args
+        .out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .map_or_else(|| PathBuf::from("."), PathBuf::from);
+    let fly = FlyConfig {
+        mavlink: Some(copter.peer_address()),
+        radio: Some(format!("sim:tx={}&seed={}", frame.to_lat_lon(target), args.seed)),
+        on_done: OnDone::Exit,
+        journal: Some(run_dir),
+        wait_s: 10.0,
+        seed: args.seed,
+        ..FlyConfig::default()
+    };
+    let flight = Flight::new(hunt, fly)?;
+    let stop = stop_on_signal()?;
+    let stdout = std::io::stdout();
+    let outcome = flight.run(&stop, &mut stdout.lock())?;
+    copter.shutdown().context("stopping the simulated copter")?;
+    println!("{}", report::summary(&outcome));
+    println!("error {:.1} m from the hidden transmitter", outcome.estimate.ne.distance_m(target));
+    draw(&args.out, &outcome.belief, &outcome.area, &outcome.ticks, target)
         .with_context(|| format!("writing {}", args.out.display()))?;
-    println!("wrote {}", args.out.display());
-    Ok(())
+    println!("wrote {} and {}", args.out.display(), outcome.run_dir.join("estimate.geojson").display());
+    Ok(exit_code(outcome.end))
 }
 
 /// The final belief as a heat map, the flight path with the observations on it, truth and estimate.
 fn draw(
     path: &std::path::Path,
     belief: &Belief,
-    area: &foxhunt_core::Grid,
-    steps: &[Step],
+    area: &Grid,
+    ticks: &[Tick],
     target: Ne,
 ) -> anyhow::Result<()> {
     crate::plot::init_fonts();
@@ -200,17 +175,17 @@ fn draw(
         .map_err(|e| err(&e))?;
     chart
         .draw_series(LineSeries::new(
-            steps.iter().map(|s| (s.pose.pos.east_m, s.pose.pos.north_m)),
+            ticks.iter().map(|s| (s.pose.pos.east_m, s.pose.pos.north_m)),
             BLUE.stroke_width(2),
         ))
         .map_err(|e| err(&e))?
         .label("flight path (● front louder, ○ rear louder)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
     chart
-        .draw_series(steps.iter().map(|s| {
+        .draw_series(ticks.iter().filter_map(|s| {
             let at = (s.pose.pos.east_m, s.pose.pos.north_m);
-            let style = if s.front_louder { BLUE.filled() } else { BLUE.stroke_width(1) };
-            Circle::new(at, 3, style)
+            let style = if s.diff_db? > 0.0 { BLUE.filled() } else { BLUE.stroke_width(1) };
+            Some(Circle::new(at, 3, style))
         }))
         .map_err(|e| err(&e))?;
     if area.len() != grid.len() {

@@ -106,21 +106,22 @@ pub(crate) fn open_tuned(
     Ok(source)
 }
 
-fn observe(args: ObserveArgs) -> anyhow::Result<()> {
-    let window = Window::from_name(&args.window).with_context(|| {
-        format!("--window {:?}: expected hann, hamming, blackman-harris or rect", args.window)
-    })?;
-    if !(args.window_s > 0.0 && args.window_s <= 60.0) {
-        bail!("--window-s {}: expected a duration in (0, 60] s", args.window_s);
-    }
-    if !(args.stall_s > 0.0 && args.stall_s <= 60.0) {
-        bail!("--stall-s {}: expected a duration in (0, 60] s", args.stall_s);
-    }
-    let freq_hz = args.freq_mhz.map(|f| f * 1e6);
-    let offset_hz = args.tune_offset_khz * 1e3;
-    let front = open_tuned(&args.front, freq_hz, offset_hz)?;
-    let rear = open_tuned(&args.rear, freq_hz, offset_hz)?;
-    let sample_rate_hz = front.sample_rate_hz();
+/// A front and a rear source, and the band their carrier is looked for in.
+pub(crate) type SourcePair = (Box<dyn IqSource>, Box<dyn IqSource>, BandSpec);
+
+/// Opens the front and rear sources of a pair, tuned alike (`open_tuned`), and the band to look for
+/// the carrier in: `band_khz` around `freq_mhz`, or the whole band minus the bins around DC.
+pub(crate) fn open_pair(
+    front: &str,
+    rear: &str,
+    freq_mhz: Option<f64>,
+    tune_offset_khz: f64,
+    band_khz: Option<f64>,
+) -> anyhow::Result<SourcePair> {
+    let freq_hz = freq_mhz.map(|f| f * 1e6);
+    let offset_hz = tune_offset_khz * 1e3;
+    let front = open_tuned(front, freq_hz, offset_hz)?;
+    let rear = open_tuned(rear, freq_hz, offset_hz)?;
     if (front.center_freq_hz() - rear.center_freq_hz()).abs() > 1.0 {
         bail!(
             "front is tuned to {:.6} MHz but rear to {:.6} MHz; they must watch the same band",
@@ -128,7 +129,7 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
             rear.center_freq_hz() / 1e6
         );
     }
-    let band = match args.band_khz {
+    let band = match band_khz {
         None => BandSpec::default(),
         Some(khz) => {
             let target_hz = freq_hz.context("--band-khz needs --freq-mhz")?;
@@ -139,6 +140,22 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
             }
         }
     };
+    Ok((front, rear, band))
+}
+
+fn observe(args: ObserveArgs) -> anyhow::Result<()> {
+    let window = Window::from_name(&args.window).with_context(|| {
+        format!("--window {:?}: expected hann, hamming, blackman-harris or rect", args.window)
+    })?;
+    if !(args.window_s > 0.0 && args.window_s <= 60.0) {
+        bail!("--window-s {}: expected a duration in (0, 60] s", args.window_s);
+    }
+    if !(args.stall_s > 0.0 && args.stall_s <= 60.0) {
+        bail!("--stall-s {}: expected a duration in (0, 60] s", args.stall_s);
+    }
+    let (front, rear, band) =
+        open_pair(&args.front, &args.rear, args.freq_mhz, args.tune_offset_khz, args.band_khz)?;
+    let sample_rate_hz = front.sample_rate_hz();
     let welch = WelchConfig { fft_size: args.fft_size, window, ..WelchConfig::default() };
     let channel_offset_db = channel_offset_db(args.antenna_model.as_deref(), args.channel_offset_db)?;
     let config = ObserverConfig {

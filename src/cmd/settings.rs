@@ -165,6 +165,8 @@ pub struct SettingsFile {
     pub antenna_model_file: Option<PathBuf>,
     /// `HuntConfig` fields.
     pub hunt: Option<toml::Table>,
+    /// `foxhunt fly`'s settings (`cmd::fly::config::FlyConfig`).
+    pub fly: Option<toml::Table>,
 }
 
 impl SettingsFile {

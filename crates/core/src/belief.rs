@@ -150,6 +150,22 @@ impl Belief {
             .count()
     }
 
+    /// The radius of the smallest disc about `centre` holding at least `level` of the mass (cells
+    /// counted by their centres): the "± r" of a point estimate.
+    pub fn radius_containing_m(&self, centre: Ne, level: f64) -> f64 {
+        let mut cells: Vec<(f64, f64)> =
+            self.mass.iter().enumerate().map(|(i, &m)| (self.grid.centre(i).distance_m(centre), m)).collect();
+        cells.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        let mut acc = 0.0;
+        for (d, m) in cells {
+            acc += m;
+            if acc >= level {
+                return d;
+            }
+        }
+        f64::INFINITY
+    }
+
     pub fn summary(&self) -> BeliefSummary {
         let mut mean = Ne::default();
         for (i, &m) in self.mass.iter().enumerate() {
@@ -274,6 +290,20 @@ mod tests {
             b.update(&favour).unwrap();
         }
         assert_eq!(b.argmax(), 3);
+    }
+
+    #[test]
+    fn radius_containing_is_the_disc_that_holds_the_level() {
+        let mut b = Belief::uniform(grid());
+        let mut like = vec![1e-9; 16];
+        // Half the mass in cell 5 (centre 7.5, 7.5), half in cell 6 (7.5, 12.5), 5 m apart.
+        like[5] = 1.0;
+        like[6] = 1.0;
+        b.update(&like).unwrap();
+        let centre = Ne::new(7.5, 7.5);
+        assert_eq!(b.radius_containing_m(centre, 0.4), 0.0);
+        assert!((b.radius_containing_m(centre, 0.95) - 5.0).abs() < 1e-12);
+        assert!(b.radius_containing_m(centre, 1.0) > 10.0);
     }
 
     #[test]

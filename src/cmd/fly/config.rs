@@ -1,0 +1,258 @@
+//! The `[fly]` settings: where the autopilot and the radio are, the hard fence, and what to do at
+//! the end. Every field has a default; `foxhunt.toml`'s `[fly]` table and then the flags override it.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use foxhunt_vehicle::{LatLon, ProtocolVersion};
+use serde::{Deserialize, Serialize};
+
+/// What the aircraft does once the hunt has its verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnDone {
+    /// Stream zero velocity (hover) until the pilot changes mode or Ctrl-C.
+    Hold,
+    /// Ask the autopilot to return to launch.
+    Rtl,
+    /// Ask the autopilot to land where it is.
+    Land,
+    /// Zero velocity for 2 s, then exit.
+    Exit,
+}
+
+/// MAVLink version to speak.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum MavlinkVersion {
+    /// The vehicle's own.
+    Auto,
+    #[value(name = "1")]
+    #[serde(rename = "1")]
+    V1,
+    #[value(name = "2")]
+    #[serde(rename = "2")]
+    V2,
+}
+
+impl From<MavlinkVersion> for ProtocolVersion {
+    fn from(v: MavlinkVersion) -> Self {
+        match v {
+            MavlinkVersion::Auto => ProtocolVersion::Auto,
+            MavlinkVersion::V1 => ProtocolVersion::V1,
+            MavlinkVersion::V2 => ProtocolVersion::V2,
+        }
+    }
+}
+
+/// Everything `fly` needs beyond the hunt's own settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlyConfig {
+    /// The autopilot's MAVLink address: `udpin:0.0.0.0:14550`, `udpout:HOST:PORT`, `tcp:HOST:PORT`,
+    /// `tcpin:HOST:PORT`, `serial:/dev/ttyACM0:921600` [required].
+    pub mavlink: Option<String>,
+    /// MAVLink version: auto (the vehicle's), 1 or 2 [auto].
+    pub mavlink_version: MavlinkVersion,
+    /// Our system id; the component is MAV_COMP_ID_ONBOARD_COMPUTER (191) [1].
+    pub system_id: u8,
+    /// Only follow this autopilot system id [the first one heard].
+    pub target_system: Option<u8>,
+    /// How long to wait for the vehicle and its first position fix, s [30].
+    pub wait_s: f64,
+    /// The front antenna's source (`rtlsdr:serial=FRONT`, `rtltcp:HOST:PORT`, `file:...`) [required
+    /// unless `radio` is given].
+    pub front: Option<String>,
+    /// The rear antenna's source.
+    pub rear: Option<String>,
+    /// The transmitter's frequency, MHz (dongles are tuned `tune_offset_khz` above it).
+    pub freq_mhz: Option<f64>,
+    /// Tune this far above the transmitter, kHz, to keep its carrier off the RTL-SDR's DC spike [250].
+    pub tune_offset_khz: f64,
+    /// Look for the carrier only within this bandwidth around `freq_mhz`, kHz [the whole band].
+    pub band_khz: Option<f64>,
+    /// The louder channel must stand this far above its noise floor to count as an observation, dB [6].
+    pub snr_margin_db: f32,
+    /// A virtual transmitter instead of the dongles, for rehearsal with a real aircraft:
+    /// `sim:tx=LAT,LON[&snr_db=30][&pulse_ms=20&period_s=1][&seed=N]` (synthetic antennas following the
+    /// antenna model, fed the aircraft's telemetry pose).
+    pub radio: Option<String>,
+    /// Centre of the search area [where the aircraft is when the hunt starts].
+    pub centre: Option<String>,
+    /// The hard fence: the search area plus this margin, m. No setpoint whose 2 s extrapolation
+    /// leaves it is ever sent [20].
+    pub fence_margin_m: f64,
+    /// After the verdict: hold, rtl, land or exit [hold].
+    pub on_done: OnDone,
+    /// Resume commanding when the pilot selects GUIDED/OFFBOARD again after taking over [true].
+    pub resume_on_guided: bool,
+    /// Take off to this height first (arms and sets the commanding mode: only when asked), m.
+    pub takeoff_m: Option<f64>,
+    /// The run's folder, for `estimate.geojson` (and the journal) [a new folder under `runs/`].
+    pub journal: Option<PathBuf>,
+    /// Seed of the planner's random stream (the random planner only) [0].
+    pub seed: u64,
+}
+
+impl Default for FlyConfig {
+    fn default() -> Self {
+        Self {
+            mavlink: None,
+            mavlink_version: MavlinkVersion::Auto,
+            system_id: 1,
+            target_system: None,
+            wait_s: 30.0,
+            front: None,
+            rear: None,
+            freq_mhz: None,
+            tune_offset_khz: 250.0,
+            band_khz: None,
+            snr_margin_db: 6.0,
+            radio: None,
+            centre: None,
+            fence_margin_m: 20.0,
+            on_done: OnDone::Hold,
+            resume_on_guided: true,
+            takeoff_m: None,
+            journal: None,
+            seed: 0,
+        }
+    }
+}
+
+/// Where the observations come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RadioSpec {
+    /// Two dongles (or recordings, or rtl_tcp peers).
+    Dongles { front: String, rear: String },
+    /// A virtual transmitter seen through synthetic antennas.
+    Virtual(VirtualTx),
+}
+
+/// `sim:tx=LAT,LON&...`: a virtual transmitter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VirtualTx {
+    pub tx: LatLon,
+    /// Carrier-to-noise ratio at boresight 100 m away, dB.
+    pub snr_db: f64,
+    /// Pulses of this length once per `period_s` (a wildlife collar), or continuous.
+    pub pulse_ms: Option<f64>,
+    pub period_s: f64,
+    pub seed: u64,
+}
+
+impl VirtualTx {
+    pub fn parse(text: &str) -> anyhow::Result<Self> {
+        let Some(options) = text.strip_prefix("sim:") else {
+            bail!(
+                "--radio {text:?}: expected sim:tx=LAT,LON[&snr_db=..][&pulse_ms=..&period_s=..][&seed=..]"
+            );
+        };
+        let (mut tx, mut snr_db, mut pulse_ms, mut period_s, mut seed) = (None, 30.0, None, 1.0, 1);
+        for item in options.split('&').filter(|s| !s.is_empty()) {
+            let (key, value) = item
+                .split_once('=')
+                .ok_or_else(|| anyhow::anyhow!("--radio: expected KEY=VALUE, got {item:?}"))?;
+            let number = || -> anyhow::Result<f64> {
+                value
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| anyhow::anyhow!("--radio {key}: expected a number, got {value:?}"))
+            };
+            match key {
+                "tx" => tx = Some(LatLon::parse("--radio tx", value)?),
+                "snr_db" => snr_db = number()?,
+                "pulse_ms" => pulse_ms = Some(number()?).filter(|&ms| ms > 0.0),
+                "period_s" => period_s = number()?,
+                "seed" => seed = number()? as u64,
+                other => {
+                    bail!("--radio: unknown option {other:?} (expected tx, snr_db, pulse_ms, period_s, seed)")
+                }
+            }
+        }
+        let tx = tx.ok_or_else(|| anyhow::anyhow!("--radio {text:?}: tx=LAT,LON is required"))?;
+        // Every number here is finite (`number`).
+        if period_s <= 0.0 || pulse_ms.is_some_and(|ms| ms / 1e3 >= period_s) {
+            bail!("--radio: expected 0 < pulse_ms / 1000 < period_s, got {pulse_ms:?} ms every {period_s} s");
+        }
+        Ok(Self { tx, snr_db, pulse_ms, period_s, seed })
+    }
+}
+
+impl FlyConfig {
+    /// Checks the fields and says where the observations come from.
+    pub fn radio_spec(&self) -> anyhow::Result<RadioSpec> {
+        match (&self.radio, &self.front, &self.rear) {
+            (Some(radio), None, None) => Ok(RadioSpec::Virtual(VirtualTx::parse(radio)?)),
+            (None, Some(front), Some(rear)) => {
+                Ok(RadioSpec::Dongles { front: front.clone(), rear: rear.clone() })
+            }
+            (Some(_), _, _) => bail!("--radio replaces --front and --rear: give one or the other"),
+            _ => bail!("fly needs a radio: --front ADDR --rear ADDR --freq-mhz F, or --radio sim:tx=LAT,LON"),
+        }
+    }
+
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if self.mavlink.is_none() {
+            bail!(
+                "--mavlink: expected the autopilot's address, e.g. udpin:0.0.0.0:14550 or serial:/dev/ttyACM0:921600"
+            );
+        }
+        if !(self.fence_margin_m.is_finite() && self.fence_margin_m >= 0.0) {
+            bail!("--fence-margin-m: expected a distance >= 0 m, got {}", self.fence_margin_m);
+        }
+        if !(self.wait_s.is_finite() && self.wait_s > 0.0) {
+            bail!("--wait-s: expected a time > 0 s, got {}", self.wait_s);
+        }
+        if !(self.snr_margin_db.is_finite() && self.snr_margin_db >= 0.0) {
+            bail!("--snr-margin-db: expected a margin >= 0 dB, got {}", self.snr_margin_db);
+        }
+        if let Some(h) = self.takeoff_m
+            && !(h.is_finite() && h > 0.0 && h <= 120.0)
+        {
+            bail!("--takeoff-m: expected a height in (0, 120] m, got {h}");
+        }
+        if let Some(centre) = &self.centre {
+            LatLon::parse("--centre", centre)?;
+        }
+        self.radio_spec()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn virtual_transmitter_strings() {
+        let v = VirtualTx::parse("sim:tx=37.4280,-122.1690&snr_db=25&pulse_ms=20").unwrap();
+        assert_eq!(v.tx, LatLon { lat_deg: 37.428, lon_deg: -122.169 });
+        assert_eq!((v.snr_db, v.pulse_ms, v.period_s), (25.0, Some(20.0), 1.0));
+        for bad in [
+            "sim:",
+            "sim:snr_db=3",
+            "sim:tx=91,0",
+            "sim:tx=1,2&snr=3",
+            "sim:tx=1,2&snr_db=x",
+            "sim:tx=1,2&pulse_ms=2000",
+            "rtlsdr:tx=1,2",
+        ] {
+            assert!(VirtualTx::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_radio_and_an_autopilot_are_required() {
+        let mut c = FlyConfig::default();
+        assert!(c.validate().unwrap_err().to_string().contains("--mavlink"));
+        c.mavlink = Some("udpin:0.0.0.0:14550".into());
+        assert!(c.validate().unwrap_err().to_string().contains("radio"));
+        c.front = Some("rtlsdr:index=0".into());
+        c.rear = Some("rtlsdr:index=1".into());
+        c.validate().unwrap();
+        c.radio = Some("sim:tx=1,2".into());
+        assert!(c.validate().unwrap_err().to_string().contains("one or the other"));
+    }
+}

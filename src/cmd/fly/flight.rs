@@ -1,0 +1,438 @@
+//! One flight: the hunt loop on a MAVLink autopilot. Each measurement window of the two radio channels
+//! becomes a radio record; the pose at the window's mid-time comes from the telemetry; `Hunt::step`
+//! (core, the same step as simulation and replay) folds in the observation and decides; the decision
+//! goes to the setpoint streamer, which re-sends it at 10 Hz for as long as the supervisor allows
+//! (GUIDED/OFFBOARD, fresh telemetry) and clips it to the fence.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use foxhunt_core::antenna::AntennaModel;
+use foxhunt_core::{Belief, Command, Geofence, Grid, Hunt, HuntConfig, Ne, Pose, UpdateError, Verdict};
+use foxhunt_dsp::{BandSpec, PairConfig};
+use foxhunt_sdr::sim::{Emission, GainPattern, Scenario};
+use foxhunt_sdr::{
+    CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, Paced,
+    RadioRecord,
+};
+use foxhunt_vehicle::{
+    EventKind, FenceConfig, HoldReason, LatLon, Link, LinkOptions, LocalFrame, Plan, Poses, RadioState,
+    Streamer, StreamerConfig, SupervisorConfig,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::config::{FlyConfig, OnDone, RadioSpec, VirtualTx};
+
+/// The virtual radio's sample rate: enough for a carrier and a 20 ms pulse, light on the CPU.
+const VIRTUAL_RATE_HZ: f64 = 240e3;
+/// The virtual transmitter's frequency (a UV-5R in the 70 cm band, as in the paper).
+const VIRTUAL_TX_HZ: f64 = 432.7e6;
+/// After `--on-done exit`, zero velocity is streamed this long before foxhunt lets go.
+const EXIT_HOLD_S: f64 = 2.0;
+
+/// A flight's settings, merged and checked.
+#[derive(Debug, Clone)]
+pub struct Flight {
+    pub hunt: HuntConfig,
+    pub fly: FlyConfig,
+}
+
+/// How a flight ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum End {
+    Verdict(Verdict),
+    /// Ctrl-C or SIGTERM.
+    Interrupted,
+}
+
+/// Where the hunt thinks the transmitter is, in both frames.
+#[derive(Debug, Clone, Copy)]
+pub struct Estimate {
+    pub ne: Ne,
+    pub lat_lon: LatLon,
+    /// Radius about the estimate holding 95% of the belief, m.
+    pub radius95_m: f64,
+    pub max_norm: f64,
+}
+
+/// One measurement period, as the hunt saw it.
+#[derive(Debug, Clone, Copy)]
+pub struct Tick {
+    pub pose: Pose,
+    /// The offset-corrected front-minus-rear difference, when the window had a usable one.
+    pub diff_db: Option<f64>,
+}
+
+/// What a flight leaves behind.
+pub struct Outcome {
+    pub end: End,
+    /// Seconds from the first window to the end.
+    pub time_s: f64,
+    pub belief: Belief,
+    pub area: Grid,
+    pub frame: LocalFrame,
+    pub estimate: Estimate,
+    pub ticks: Vec<Tick>,
+    pub run_dir: PathBuf,
+}
+
+impl Flight {
+    /// `hunt` as given, except that its planner keeps inside the hard fence with room to spare: an
+    /// action that ends within `fence_margin_m − speed × (horizon − period)` of the area can be held
+    /// for the fence guard's whole 2 s horizon without leaving the fence, so the guard clips only
+    /// what wind and GPS error push out, not what the planner chose.
+    pub fn new(mut hunt: HuntConfig, fly: FlyConfig) -> anyhow::Result<Self> {
+        fly.validate()?;
+        if !hunt.sensor.from_two_antennas() {
+            bail!(
+                "--sensor {}: fly has two antennas; use fov, fov-calibrated or soft (ib and rfb are for simulation)",
+                hunt.sensor.name()
+            );
+        }
+        let horizon_s = FenceConfig::default().horizon_s;
+        let planner_margin_m =
+            (fly.fence_margin_m - hunt.speed_mps * (horizon_s - hunt.dt_s()).max(0.0)).max(0.0);
+        hunt.geofence_margin_m =
+            Some(hunt.geofence_margin_m.map_or(planner_margin_m, |m| m.min(planner_margin_m)));
+        hunt.validate()?;
+        Ok(Self { hunt, fly })
+    }
+
+    /// Flies the hunt to its verdict (or until `stop`), then does what `on_done` says. Prints as it
+    /// goes to `out`.
+    pub fn run(&self, stop: &AtomicBool, out: &mut impl Write) -> anyhow::Result<Outcome> {
+        let fly = &self.fly;
+        let address = fly.mavlink.as_deref().context("--mavlink is required")?;
+        let wait = Duration::from_secs_f64(fly.wait_s);
+        let options = LinkOptions {
+            system_id: fly.system_id,
+            target_system: fly.target_system,
+            version: fly.mavlink_version.into(),
+            connect_timeout: wait,
+            ..LinkOptions::default()
+        };
+        let link = Link::open(address, options).with_context(|| format!("--mavlink {address}"))?;
+        let vehicle = link.wait_for_vehicle(wait).with_context(|| format!("--mavlink {address}"))?;
+        writeln!(
+            out,
+            "vehicle: {:?} system {} in {}, MAVLink {}",
+            vehicle.autopilot, vehicle.system_id, vehicle.mode, vehicle.mavlink_version
+        )?;
+        if let Some(height_m) = fly.takeoff_m {
+            take_off(&link, height_m, wait, out)?;
+        }
+        let first_fix = link.wait_for_position(wait).with_context(|| format!("--mavlink {address}"))?;
+        let centre = match &fly.centre {
+            Some(text) => LatLon::parse("--centre", text)?,
+            None => first_fix.lat_lon,
+        };
+        let area_m = self.hunt.area_m;
+        let frame = LocalFrame::new(centre, Ne::new(area_m / 2.0, area_m / 2.0));
+        let area_box = Geofence::new(Ne::new(0.0, 0.0), Ne::new(area_m, area_m));
+        let mut hunt = Hunt::new(&self.hunt)?;
+        let streamer_config = StreamerConfig {
+            supervisor: SupervisorConfig {
+                resume_on_guided: fly.resume_on_guided,
+                ..SupervisorConfig::default()
+            },
+            fence: FenceConfig { margin_m: fly.fence_margin_m, ..FenceConfig::default() },
+            ..StreamerConfig::default()
+        };
+        let streamer = Streamer::start(&link, frame, area_box, &streamer_config)?;
+        let run_dir = run_dir(fly)?;
+        writeln!(
+            out,
+            "search area {area_m} m × {area_m} m centred on {centre}; fence {} m beyond it; run folder {}",
+            fly.fence_margin_m,
+            run_dir.display()
+        )?;
+        if !vehicle.mode.accepts_commands() {
+            writeln!(
+                out,
+                "waiting for the pilot to select {} (foxhunt commands only then)",
+                link.commanding_mode()?
+            )?;
+        }
+
+        let clock = link.clock();
+        let window_s = self.hunt.dt_s();
+        let model = self.hunt.antenna_model();
+        let (front, rear, band) = match fly.radio_spec()? {
+            RadioSpec::Dongles { front, rear } => {
+                crate::cmd::radio::open_pair(&front, &rear, fly.freq_mhz, fly.tune_offset_khz, fly.band_khz)?
+            }
+            RadioSpec::Virtual(tx) => {
+                let (f, r) = virtual_radio(&tx, &frame, &model, streamer.poses(), clock.now_s())?;
+                writeln!(
+                    out,
+                    "virtual transmitter at {} ({:.0} m N, {:.0} m E)",
+                    tx.tx,
+                    frame.to_ne(tx.tx).north_m,
+                    frame.to_ne(tx.tx).east_m
+                )?;
+                (f, r, BandSpec::default())
+            }
+        };
+        let observer_config = ObserverConfig {
+            pair: PairConfig { band, ..PairConfig::default() },
+            channel_offset_db: model.offset_db,
+            snr_margin_db: fly.snr_margin_db,
+        };
+        let mut observer =
+            Observer::new(observer_config, front.sample_rate_hz()).context("radio settings")?;
+        // The sample clock starts with the capture: a window at sample time t was heard at t0 + t.
+        let t0 = clock.now_s();
+        let capture = DualCapture::start(front, rear, CaptureConfig { window_s, ..CaptureConfig::default() })
+            .context("starting the radio")?;
+
+        writeln!(
+            out,
+            "{:>7} {:>15} {:>5} {:>13} {:>16} {:>8} {:>8}",
+            "t s", "UAV N,E m", "hdg", "front/rear dB", "observation", "max-norm", "r95 m"
+        )?;
+        let mut rng = ChaCha8Rng::seed_from_u64(fly.seed);
+        let mut ticks = Vec::new();
+        let mut end = End::Interrupted;
+        for event in capture {
+            if stop.load(Ordering::SeqCst) {
+                break;
+            }
+            let (record, stalled) = match event {
+                CaptureEvent::Window { t_s, front, rear } => (observer.observe(t_s, &front, &rear)?, false),
+                CaptureEvent::Stalled { t_s, channel, silent_s } => {
+                    (RadioRecord::none(t_s, NoObservation::Stalled { channel, silent_s }), true)
+                }
+                CaptureEvent::Ended { channel, error, .. } => {
+                    streamer.update(RadioState::Stalled, Plan::Hold(HoldReason::Capped));
+                    print_events(&link, out)?;
+                    streamer.shutdown();
+                    match error {
+                        Some(e) => return Err(e).with_context(|| format!("{channel} radio channel")),
+                        None => bail!("the {channel} radio source ended"),
+                    }
+                }
+            };
+            let mid_s = t0 + record.t_s + 0.5 * window_s;
+            let time_s = clock.now_s() - t0;
+            // Without a pose the observation cannot be placed; the supervisor is already silent
+            // (telemetry lost), so there is nothing to decide either.
+            let Ok(pose) = streamer.poses().pose_at(mid_s) else {
+                writeln!(out, "{time_s:>7.1} no pose for this window (telemetry): skipped")?;
+                print_events(&link, out)?;
+                continue;
+            };
+            let obs = record.to_observation(hunt.sensor());
+            let radio = match (&obs, stalled) {
+                (Some(_), _) => RadioState::Observation,
+                (None, true) => RadioState::Stalled,
+                (None, false) => RadioState::NoSignal,
+            };
+            let step = hunt.step(time_s, &pose, obs.as_ref(), &mut rng);
+            let plan = match (step.verdict, step.command) {
+                (Some(v), _) => Plan::Hold(hold_reason(v)),
+                // An observation that contradicts the belief everywhere: act on nothing this period.
+                _ if step.refused == Some(UpdateError::Degenerate) => {
+                    Plan::Hold(HoldReason::DegenerateBelief)
+                }
+                (None, Command::Move(action)) => Plan::Command(action),
+                (None, other) => bail!("the hunt asked for {other:?}, which fly cannot do"),
+            };
+            streamer.update(radio, plan);
+            ticks.push(Tick { pose, diff_db: record.diff_db.filter(|_| obs.is_some()) });
+            print_tick(out, time_s, &pose, &record, hunt.belief())?;
+            print_events(&link, out)?;
+            if let Some(refused) = &step.refused {
+                writeln!(out, "        observation refused: {refused}")?;
+            }
+            if let Some(v) = step.verdict {
+                end = End::Verdict(v);
+                break;
+            }
+        }
+        let time_s = clock.now_s() - t0;
+        let belief = hunt.belief().clone();
+        let best = belief.grid().centre(belief.argmax());
+        let estimate = Estimate {
+            ne: best,
+            lat_lon: frame.to_lat_lon(best),
+            radius95_m: belief.radius_containing_m(best, 0.95),
+            max_norm: belief.max_norm(),
+        };
+        let outcome =
+            Outcome { end, time_s, belief, area: hunt.area().clone(), frame, estimate, ticks, run_dir };
+        super::report::write_geojson(&outcome, &self.hunt)?;
+        finish(&link, streamer, fly.on_done, end, stop, out)?;
+        Ok(outcome)
+    }
+}
+
+fn hold_reason(v: Verdict) -> HoldReason {
+    match v {
+        Verdict::Located => HoldReason::Located,
+        Verdict::Outside => HoldReason::Outside,
+        Verdict::Capped => HoldReason::Capped,
+    }
+}
+
+/// What `--on-done` says, then silence.
+fn finish(
+    link: &Link,
+    streamer: Streamer,
+    on_done: OnDone,
+    end: End,
+    stop: &AtomicBool,
+    out: &mut impl Write,
+) -> anyhow::Result<()> {
+    let timeout = Duration::from_secs(5);
+    match (end, on_done) {
+        (End::Interrupted, _) => writeln!(out, "interrupted: zero velocity, then foxhunt lets go")?,
+        (_, OnDone::Hold) => {
+            writeln!(out, "holding position until the pilot changes mode or Ctrl-C")?;
+            while !stop.load(Ordering::SeqCst) {
+                let Some(event) = link.next_event(Duration::from_millis(200)) else { continue };
+                writeln!(out, "{event}")?;
+                if matches!(event.kind, EventKind::PilotTookOver { .. }) {
+                    break;
+                }
+            }
+        }
+        (_, OnDone::Exit) => {
+            let until = link.clock().now_s() + EXIT_HOLD_S;
+            while link.clock().now_s() < until {
+                // The streamer sends zero velocity meanwhile; the events say if the pilot took over.
+                if let Some(event) = link.next_event(Duration::from_millis(100)) {
+                    writeln!(out, "{event}")?;
+                }
+            }
+        }
+        (_, OnDone::Rtl) => {
+            link.return_to_launch(timeout).context("--on-done rtl")?;
+            writeln!(out, "return to launch requested and accepted")?;
+        }
+        (_, OnDone::Land) => {
+            link.land(timeout).context("--on-done land")?;
+            writeln!(out, "landing requested and accepted")?;
+        }
+    }
+    streamer.shutdown();
+    print_events(link, out)
+}
+
+/// `--takeoff-m`: explicitly asked for, so foxhunt sets the commanding mode, arms and climbs.
+fn take_off(link: &Link, height_m: f64, wait: Duration, out: &mut impl Write) -> anyhow::Result<()> {
+    let timeout = Duration::from_secs(5);
+    link.set_mode(link.commanding_mode()?, timeout).context("--takeoff-m: setting the mode")?;
+    link.arm(timeout).context("--takeoff-m: arming")?;
+    link.takeoff(height_m, timeout).context("--takeoff-m")?;
+    writeln!(out, "taking off to {height_m} m")?;
+    let deadline = link.clock().now_s() + wait.as_secs_f64();
+    loop {
+        if let Some(fix) = link.snapshot().position
+            && fix.relative_alt_m >= 0.9 * height_m
+        {
+            writeln!(out, "at {:.1} m", fix.relative_alt_m)?;
+            return Ok(());
+        }
+        if link.clock().now_s() > deadline {
+            bail!("--takeoff-m {height_m}: not at 90% of that height after {:.0} s", wait.as_secs_f64());
+        }
+        let _ = link.next_event(Duration::from_millis(200));
+    }
+}
+
+/// The two synthetic channels of a virtual transmitter: antennas whose front-minus-rear difference is
+/// the antenna model's m(b), a rear dongle carrying the model's channel offset (which the observer
+/// removes), each sample block computed from the aircraft's telemetry pose at that instant, released
+/// in real time.
+fn virtual_radio(
+    tx: &VirtualTx,
+    frame: &LocalFrame,
+    model: &AntennaModel,
+    poses: Poses,
+    t0_s: f64,
+) -> anyhow::Result<(Box<dyn IqSource>, Box<dyn IqSource>)> {
+    let half = |sign: f64| {
+        GainPattern::from_points((0..360).map(|b| (b as f64, sign * 0.5 * model.mean_db(b as f64))).collect())
+    };
+    let emission = match tx.pulse_ms {
+        Some(ms) => Emission::Pulsed { pulse_s: ms / 1e3, period_s: tx.period_s, phase_s: 0.25 },
+        None => Emission::Continuous,
+    };
+    let scenario = Arc::new(Scenario {
+        tx_pos: frame.to_ne(tx.tx),
+        tx_freq_hz: VIRTUAL_TX_HZ,
+        snr_db: tx.snr_db,
+        emission,
+        front_pattern: half(1.0)?,
+        rear_pattern: half(-1.0)?,
+        dc_spike_db: 10.0,
+        seed: tx.seed,
+    });
+    // Between fixes the pose is interpolated; while telemetry is stale the last one stands.
+    let last = Mutex::new(Pose::default());
+    let pose_at = move |t_s: f64| -> Pose {
+        let mut last = last.lock().unwrap_or_else(|e| e.into_inner());
+        if let Ok(p) = poses.pose_at(t0_s + t_s) {
+            *last = p;
+        }
+        *last
+    };
+    let (front, rear) =
+        scenario.pair(Arc::new(pose_at), VIRTUAL_RATE_HZ, VIRTUAL_TX_HZ + 50e3, -model.offset_db);
+    Ok((Box::new(Paced::new(front)), Box::new(Paced::new(rear))))
+}
+
+fn run_dir(fly: &FlyConfig) -> anyhow::Result<PathBuf> {
+    let dir = match &fly.journal {
+        Some(dir) => dir.clone(),
+        None => {
+            let stamp = time::OffsetDateTime::now_utc()
+                .format(time::macros::format_description!("[year]-[month]-[day]T[hour]-[minute]-[second]Z"))
+                .context("formatting the run folder's name")?;
+            PathBuf::from("runs").join(stamp)
+        }
+    };
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating the run folder {}", dir.display()))?;
+    Ok(dir)
+}
+
+fn print_events(link: &Link, out: &mut impl Write) -> anyhow::Result<()> {
+    for event in link.drain_events() {
+        writeln!(out, "{event}")?;
+    }
+    Ok(())
+}
+
+fn print_tick(
+    out: &mut impl Write,
+    time_s: f64,
+    pose: &Pose,
+    r: &RadioRecord,
+    belief: &Belief,
+) -> anyhow::Result<()> {
+    let strengths = match (r.front_db, r.rear_db) {
+        (Some(f), Some(b)) => format!("{f:.1}/{b:.1}"),
+        _ => "-".into(),
+    };
+    let shown = match (&r.reason, r.diff_db) {
+        (None, Some(d)) => format!("d={d:+.1} dB"),
+        (Some(reason), _) => format!("none: {reason}"),
+        (None, None) => "-".into(),
+    };
+    let best = belief.grid().centre(belief.argmax());
+    writeln!(
+        out,
+        "{time_s:>7.1} {:>7.1},{:>7.1} {:>5.0} {strengths:>13} {shown:>16} {:>8.3} {:>8.0}",
+        pose.pos.north_m,
+        pose.pos.east_m,
+        pose.heading_deg,
+        belief.max_norm(),
+        belief.radius_containing_m(best, 0.95)
+    )?;
+    Ok(())
+}
