@@ -11,7 +11,8 @@
 //! 2. [`Streamer::start`] with the area's [`LocalFrame`] and its box: from then on a thread feeds
 //!    telemetry into a [`PoseHistory`] and the [`Supervisor`], and re-sends the current decision at
 //!    10 Hz, each send gated by the supervisor (GUIDED / OFFBOARD only, fresh telemetry) and clipped
-//!    by the [`FenceGuard`]. Nothing is sent before the first decision.
+//!    by the [`FenceGuard`]. Nothing is sent before the first decision, except to PX4: zero-velocity
+//!    setpoints outside OFFBOARD, without which PX4 refuses the pilot's switch into it.
 //! 3. Each measurement period (1 s): the radio window's mid-time (on [`Link::clock`]) gives the pose
 //!    ([`Streamer::pose_at`]); the hunt steps (`hunt.step(pose, Option<Observation>)`, in core); its
 //!    result becomes a [`Plan`] (a command, or a hold for a verdict or a degenerate belief), handed to

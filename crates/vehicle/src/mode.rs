@@ -60,8 +60,8 @@ pub mod px4 {
     pub const AUTO_LAND: u8 = 6;
 
     /// `custom_mode` of a main and sub mode.
-    pub fn custom_mode(main: u8, sub: u8) -> u32 {
-        (u32::from(main) << 16) | (u32::from(sub) << 24)
+    pub const fn custom_mode(main: u8, sub: u8) -> u32 {
+        ((main as u32) << 16) | ((sub as u32) << 24)
     }
 }
 

@@ -22,7 +22,7 @@ use crate::fence_guard::{FenceConfig, FenceGuard};
 use crate::geodesy::LocalFrame;
 use crate::link::{Inner, Link, Telemetry};
 use crate::pose_history::{FixRejected, PoseError, PoseHistory, PoseHistoryConfig};
-use crate::supervisor::{Output, Plan, RadioState, Supervisor, SupervisorConfig};
+use crate::supervisor::{Plan, RadioState, Supervisor, SupervisorConfig};
 
 /// A GLOBAL_POSITION_INT heading stands in for ATTITUDE's yaw only when no ATTITUDE came this long.
 const ATTITUDE_STALE_S: f64 = 1.0;
@@ -84,7 +84,8 @@ pub struct Streamer {
 impl Streamer {
     /// Starts streaming for a hunt over `area` (local frame `frame`), fenced by `area` plus
     /// `config.fence.margin_m`. Sends nothing until the first [`Streamer::update`], GUIDED /
-    /// OFFBOARD and a fresh fix.
+    /// OFFBOARD and a fresh fix, except PX4's zero-velocity OFFBOARD keepalive (see
+    /// [`Supervisor`](crate::Supervisor)).
     pub fn start(
         link: &Link,
         frame: LocalFrame,
@@ -206,7 +207,7 @@ impl Shared {
                 let finished = core.supervisor.is_finished(time_s);
                 drop(core);
                 self.link.emit(events);
-                if let Output::Velocity(action) = output {
+                if let Some(action) = output.setpoint() {
                     match self.link.send_setpoint(&action) {
                         Ok(()) => {
                             self.sent.fetch_add(1, Ordering::Relaxed);

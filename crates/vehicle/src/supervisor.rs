@@ -14,6 +14,22 @@
 //!   velocity) and keep listening. A verdict or a degenerate belief from the hunt: hold and report.
 //! - Shutdown (Ctrl-C / SIGTERM): zero velocity for `shutdown_hold_s`, then nothing.
 //! - Every velocity that goes out passes the [`FenceGuard`] against the latest accepted fix.
+//!
+//! # PX4's OFFBOARD keepalive
+//!
+//! PX4 refuses a switch into OFFBOARD unless offboard setpoints are already arriving (at 2 Hz or
+//! more, the last within about half a second). A foxhunt that stayed silent outside OFFBOARD could
+//! therefore never be handed the aircraft: the pilot's switch would bounce. So for PX4 only
+//! (`px4_offboard_keepalive`, on by default), while the aircraft is not in OFFBOARD and foxhunt may
+//! still be given authority (waiting for the first handover, or after a takeover with
+//! `resume_on_guided` on), it streams ZERO-velocity, zero-yaw-rate setpoints at the streamer's rate
+//! ([`Output::Keepalive`]). PX4 ignores them in every other mode; on entering OFFBOARD the aircraft
+//! hovers until the next tick (100 ms) sends the real command, and before the hunt's first decision
+//! it keeps hovering on them rather than fall silent and trip PX4's offboard-loss failsafe. Never for
+//! ArduPilot, which takes setpoints in GUIDED only and needs none to enter it. The keepalive stops
+//! after a takeover when `resume_on_guided` is off (foxhunt will never command again), after a
+//! shutdown, and whenever telemetry is lost (as every other setpoint does). It is never anything but
+//! zero: a non-zero velocity goes out only in GUIDED / OFFBOARD (property-tested below).
 
 use foxhunt_core::error::positive;
 use foxhunt_core::{Action, ConfigError, Ne};
@@ -21,7 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::event::{Event, EventKind, Stream};
 use crate::fence_guard::FenceGuard;
-use crate::mode::FlightMode;
+use crate::mode::{Autopilot, FlightMode};
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -36,6 +52,9 @@ pub struct SupervisorConfig {
     pub radio_hold_ticks: u32,
     /// After a shutdown, zero velocity is streamed this long before falling silent.
     pub shutdown_hold_s: f64,
+    /// PX4 only: stream zero-velocity setpoints outside OFFBOARD while foxhunt may be handed the
+    /// aircraft, so that PX4 accepts the pilot's switch into OFFBOARD (see the module docs).
+    pub px4_offboard_keepalive: bool,
 }
 
 impl Default for SupervisorConfig {
@@ -46,6 +65,7 @@ impl Default for SupervisorConfig {
             heartbeat_timeout_s: 3.0,
             radio_hold_ticks: 3,
             shutdown_hold_s: 1.0,
+            px4_offboard_keepalive: true,
         }
     }
 }
@@ -114,8 +134,24 @@ pub enum Silence {
 pub enum Output {
     /// This setpoint, already through the fence guard.
     Velocity(Action),
+    /// PX4 outside OFFBOARD: a zero-velocity setpoint, so that the pilot can select OFFBOARD.
+    Keepalive,
     Silent(Silence),
 }
+
+impl Output {
+    /// The setpoint to send, if any.
+    pub fn setpoint(&self) -> Option<Action> {
+        match *self {
+            Output::Velocity(action) => Some(action),
+            Output::Keepalive => Some(HOLD),
+            Output::Silent(_) => None,
+        }
+    }
+}
+
+/// Zero velocity, zero yaw rate.
+const HOLD: Action = Action { velocity_mps: Ne { north_m: 0.0, east_m: 0.0 }, yaw_rate_deg_s: 0.0 };
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Authority {
@@ -142,6 +178,8 @@ pub struct Supervisor {
     fence: FenceGuard,
     authority: Authority,
     accepting: bool,
+    /// From the latest heartbeat.
+    autopilot: Option<Autopilot>,
     last_heartbeat_s: Option<f64>,
     last_fix: Option<(f64, Ne)>,
     freshness: Freshness,
@@ -160,6 +198,7 @@ impl Supervisor {
             fence,
             authority: Authority::Waiting,
             accepting: false,
+            autopilot: None,
             last_heartbeat_s: None,
             last_fix: None,
             freshness: Freshness::NotYet,
@@ -178,6 +217,7 @@ impl Supervisor {
     /// A HEARTBEAT from the locked autopilot.
     pub fn on_heartbeat(&mut self, time_s: f64, mode: FlightMode) -> Vec<Event> {
         self.last_heartbeat_s = Some(time_s);
+        self.autopilot = Some(mode.autopilot);
         let accepts = mode.accepts_commands();
         let newly_selected = accepts && !self.accepting;
         self.accepting = accepts;
@@ -257,6 +297,12 @@ impl Supervisor {
         vec![Event { time_s, kind: EventKind::Shutdown }]
     }
 
+    /// The latest accepted fix: when it arrived and where it put the aircraft. Every velocity that
+    /// goes out was fenced against it.
+    pub fn last_fix(&self) -> Option<(f64, Ne)> {
+        self.last_fix
+    }
+
     /// After a shutdown, once its zero-velocity hold is over.
     pub fn is_finished(&self, time_s: f64) -> bool {
         self.shutdown_at_s.is_some_and(|t0| time_s - t0 >= self.config.shutdown_hold_s)
@@ -273,23 +319,39 @@ impl Supervisor {
             return Output::Silent(Silence::Finished);
         }
         if self.authority != Authority::Commanding {
-            return Output::Silent(Silence::NoAuthority);
+            let may_be_handed_over =
+                matches!(self.authority, Authority::Waiting | Authority::PilotHasControl);
+            return if may_be_handed_over && self.px4_keepalive() {
+                Output::Keepalive
+            } else {
+                Output::Silent(Silence::NoAuthority)
+            };
         }
         let Some((_, pos)) = self.last_fix.filter(|_| self.freshness == Freshness::Fresh) else {
             return Output::Silent(Silence::TelemetryLost);
         };
-        let hold = Action { velocity_mps: Ne::default(), yaw_rate_deg_s: 0.0 };
         let wanted = if self.shutdown_at_s.is_some() || self.radio_hold.is_some() {
-            hold
+            HOLD
         } else {
             match self.plan {
+                // PX4 in OFFBOARD before the hunt's first decision: keep it hovering.
+                None if self.px4_keepalive() => HOLD,
                 None => return Output::Silent(Silence::NoPlan),
-                Some(Plan::Hold(_)) => hold,
+                Some(Plan::Hold(_)) => HOLD,
                 Some(Plan::Command(action)) => action,
             }
         };
         let yaw_rate_deg_s = if wanted.yaw_rate_deg_s.is_finite() { wanted.yaw_rate_deg_s } else { 0.0 };
         Output::Velocity(Action { velocity_mps: self.fence.guard(pos, wanted.velocity_mps), yaw_rate_deg_s })
+    }
+
+    /// Whether a PX4 keepalive may go out now, authority aside: PX4, enabled, fresh telemetry, no
+    /// shutdown.
+    fn px4_keepalive(&self) -> bool {
+        self.config.px4_offboard_keepalive
+            && self.autopilot == Some(Autopilot::Px4)
+            && self.freshness == Freshness::Fresh
+            && self.shutdown_at_s.is_none()
     }
 
     /// The first stale stream at `time_s`, with how long it has been silent.
@@ -333,6 +395,10 @@ mod tests {
         FlightMode { autopilot: Autopilot::ArduPilot, custom_mode: arducopter::GUIDED };
     const LOITER: FlightMode =
         FlightMode { autopilot: Autopilot::ArduPilot, custom_mode: arducopter::LOITER };
+    const OFFBOARD: FlightMode =
+        FlightMode { autopilot: Autopilot::Px4, custom_mode: px4::custom_mode(px4::OFFBOARD, 0) };
+    const POSCTL: FlightMode =
+        FlightMode { autopilot: Autopilot::Px4, custom_mode: px4::custom_mode(px4::POSCTL, 0) };
 
     fn fence() -> FenceGuard {
         FenceGuard::new(Geofence::new(Ne::new(0.0, 0.0), Ne::new(200.0, 200.0)), &FenceConfig::default())
@@ -405,15 +471,13 @@ mod tests {
 
     #[test]
     fn px4_offboard_is_commanded_and_position_control_is_a_takeover() {
-        let offboard = FlightMode::new(Autopilot::Px4, px4::custom_mode(px4::OFFBOARD, 0));
-        let posctl = FlightMode::new(Autopilot::Px4, px4::custom_mode(px4::POSCTL, 0));
         let mut s = supervisor(SupervisorConfig::default());
-        s.on_heartbeat(0.0, offboard);
+        s.on_heartbeat(0.0, OFFBOARD);
         s.on_fix(0.0, Ne::new(100.0, 100.0));
         s.on_plan(0.0, Plan::Command(east(5.0)));
         assert!(matches!(s.output(0.1).0, Output::Velocity(_)));
-        assert_eq!(kinds(s.on_heartbeat(0.2, posctl)), vec![EventKind::PilotTookOver { mode: posctl }]);
-        assert_eq!(s.output(0.2).0, Output::Silent(Silence::NoAuthority));
+        assert_eq!(kinds(s.on_heartbeat(0.2, POSCTL)), vec![EventKind::PilotTookOver { mode: POSCTL }]);
+        assert_eq!(s.output(0.2).0, Output::Keepalive, "no command: only PX4's zero keepalive");
     }
 
     #[test]
@@ -508,6 +572,75 @@ mod tests {
         assert!(s.fence().fence().contains(Ne::new(219.0, 100.0)));
     }
 
+    #[test]
+    fn px4_gets_zero_setpoints_outside_offboard_so_the_pilot_can_hand_over() {
+        let mut s = supervisor(SupervisorConfig::default());
+        s.on_heartbeat(0.0, POSCTL);
+        assert_eq!(s.output(0.0).0, Output::Silent(Silence::NoAuthority), "no fix yet");
+        s.on_fix(0.05, Ne::new(100.0, 100.0));
+        assert_eq!(s.output(0.1).0, Output::Keepalive, "before the hunt's first decision too");
+        assert_eq!(
+            Output::Keepalive.setpoint(),
+            Some(Action { velocity_mps: Ne::default(), yaw_rate_deg_s: 0.0 })
+        );
+        s.on_plan(0.2, Plan::Command(east(5.0)));
+        assert_eq!(s.output(0.25).0, Output::Keepalive, "the plan waits for OFFBOARD");
+        assert_eq!(
+            kinds(s.on_heartbeat(0.3, OFFBOARD)),
+            vec![EventKind::CommandingStarted { mode: OFFBOARD }]
+        );
+        assert_eq!(s.output(0.35).0, Output::Velocity(east(5.0)));
+        // A takeover with resume on: the keepalive again, so that OFFBOARD can be selected again.
+        s.on_heartbeat(0.5, POSCTL);
+        assert_eq!(s.output(0.55).0, Output::Keepalive);
+        // Telemetry lost: nothing at all.
+        s.on_heartbeat(1.5, POSCTL);
+        assert_eq!(s.output(1.6).0, Output::Silent(Silence::NoAuthority), "no fix for 1.55 s");
+        s.on_fix(1.7, Ne::new(100.0, 100.0));
+        assert_eq!(s.output(1.75).0, Output::Keepalive, "telemetry back");
+        // Shutdown: nothing at all.
+        s.on_shutdown(1.8);
+        assert_eq!(s.output(1.85).0, Output::Silent(Silence::NoAuthority));
+    }
+
+    #[test]
+    fn px4_in_offboard_before_the_first_decision_hovers_instead_of_falling_silent() {
+        let mut s = supervisor(SupervisorConfig::default());
+        s.on_heartbeat(0.0, OFFBOARD);
+        s.on_fix(0.0, Ne::new(100.0, 100.0));
+        assert_eq!(
+            s.output(0.1).0,
+            Output::Velocity(Action { velocity_mps: Ne::default(), yaw_rate_deg_s: 0.0 })
+        );
+        let mut s = supervisor(SupervisorConfig { px4_offboard_keepalive: false, ..Default::default() });
+        s.on_heartbeat(0.0, OFFBOARD);
+        s.on_fix(0.0, Ne::new(100.0, 100.0));
+        assert_eq!(s.output(0.1).0, Output::Silent(Silence::NoPlan));
+    }
+
+    #[test]
+    fn no_keepalive_for_ardupilot_when_switched_off_or_after_a_final_takeover() {
+        let fix = |s: &mut Supervisor, t| s.on_fix(t, Ne::new(100.0, 100.0));
+        let mut s = supervisor(SupervisorConfig::default());
+        s.on_heartbeat(0.0, LOITER);
+        fix(&mut s, 0.0);
+        s.on_plan(0.0, Plan::Command(east(5.0)));
+        assert_eq!(s.output(0.1).0, Output::Silent(Silence::NoAuthority), "ArduPilot LOITER");
+        let mut s = supervisor(SupervisorConfig { px4_offboard_keepalive: false, ..Default::default() });
+        s.on_heartbeat(0.0, POSCTL);
+        fix(&mut s, 0.0);
+        assert_eq!(s.output(0.1).0, Output::Silent(Silence::NoAuthority), "switched off");
+        let mut s = supervisor(SupervisorConfig { resume_on_guided: false, ..Default::default() });
+        s.on_heartbeat(0.0, POSCTL);
+        fix(&mut s, 0.0);
+        assert_eq!(s.output(0.1).0, Output::Keepalive, "the first handover is still to come");
+        s.on_heartbeat(0.2, OFFBOARD);
+        s.on_plan(0.2, Plan::Command(east(5.0)));
+        assert_eq!(s.output(0.3).0, Output::Velocity(east(5.0)));
+        s.on_heartbeat(0.4, POSCTL);
+        assert_eq!(s.output(0.5).0, Output::Silent(Silence::NoAuthority), "taken over for good");
+    }
+
     #[derive(Debug, Clone)]
     enum Input {
         Heartbeat(FlightMode),
@@ -522,6 +655,8 @@ mod tests {
         let mode = prop_oneof![
             Just(GUIDED),
             Just(LOITER),
+            Just(OFFBOARD),
+            Just(POSCTL),
             (0u32..30).prop_map(|m| FlightMode::new(Autopilot::ArduPilot, m)),
             (0u8..10).prop_map(|m| FlightMode::new(Autopilot::Px4, px4::custom_mode(m, 0))),
         ];
@@ -548,15 +683,17 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(500))]
-        /// Whatever arrives in whatever order: a setpoint goes out only in GUIDED / OFFBOARD with
-        /// fresh telemetry, never leaves the fence from inside, always heads back in from outside, is
-        /// zero while holding, and nothing goes out after a takeover until the mode comes back.
+        /// Whatever arrives in whatever order: a setpoint goes out only with fresh telemetry; a
+        /// non-zero one only in GUIDED / OFFBOARD, never leaving the fence from inside, always heading
+        /// back in from outside, and zero while holding; outside GUIDED / OFFBOARD only PX4's zero
+        /// keepalive, and only while foxhunt may still be handed the aircraft.
         #[test]
         fn no_setpoint_without_authority_fresh_telemetry_and_the_fence(
             inputs in proptest::collection::vec(input(), 1..200),
             resume_on_guided in any::<bool>(),
+            px4_offboard_keepalive in any::<bool>(),
         ) {
-            let config = SupervisorConfig { resume_on_guided, ..Default::default() };
+            let config = SupervisorConfig { resume_on_guided, px4_offboard_keepalive, ..Default::default() };
             let mut s = supervisor(config);
             let f = s.fence().fence();
             let (mut t, mut mode, mut last_hb, mut last_fix): (f64, Option<FlightMode>, f64, Option<(f64, Ne)>) =
@@ -583,13 +720,19 @@ mod tests {
                     Input::Tick => {}
                 }
                 let (out, _) = s.output(t);
+                let Some(a) = out.setpoint() else { continue };
+                let m = mode.expect("a setpoint without a heartbeat");
+                prop_assert!(t - last_hb <= 3.0);
+                let (fix_t, pos) = last_fix.expect("a setpoint without a fix");
+                prop_assert!(t - fix_t <= 1.0);
+                prop_assert!(resume_on_guided || !taken_over, "a setpoint after a final takeover");
+                if !m.accepts_commands() {
+                    prop_assert_eq!(out, Output::Keepalive, "commanding in {}", m);
+                    prop_assert_eq!(a, Action { velocity_mps: Ne::default(), yaw_rate_deg_s: 0.0 });
+                    prop_assert!(m.autopilot == Autopilot::Px4 && px4_offboard_keepalive && !shutdown, "{}", m);
+                }
                 if let Output::Velocity(a) = out {
-                    let m = mode.expect("commanding without a heartbeat");
                     prop_assert!(m.accepts_commands(), "commanding in {m}");
-                    prop_assert!(t - last_hb <= 3.0);
-                    let (fix_t, pos) = last_fix.expect("commanding without a fix");
-                    prop_assert!(t - fix_t <= 1.0);
-                    prop_assert!(resume_on_guided || !taken_over, "resumed without resume_on_guided");
                     let v = a.velocity_mps;
                     if f.contains(pos) {
                         prop_assert!(f.contains(pos + v * 2.0), "{pos:?} + 2 s of {v:?} leaves");

@@ -138,11 +138,15 @@ impl Flight {
 
     /// With the aircraft's first fix at `start` in the area's frame.
     fn start_at(link: Link, start: Ne) -> Flight {
+        Self::start_with(link, start, &StreamerConfig::default())
+    }
+
+    fn start_with(link: Link, start: Ne, config: &StreamerConfig) -> Flight {
         link.wait_for_vehicle(Duration::from_secs(10)).expect("vehicle");
         let fix = link.wait_for_position(Duration::from_secs(10)).expect("position");
         let frame = LocalFrame::new(fix.lat_lon, start);
         let area = Geofence::new(Ne::new(0.0, 0.0), Ne::new(AREA_M, AREA_M));
-        let streamer = Streamer::start(&link, frame, area, &StreamerConfig::default()).expect("streamer");
+        let streamer = Streamer::start(&link, frame, area, config).expect("streamer");
         let command = Action { velocity_mps: Ne::new(2.0, 1.0), yaw_rate_deg_s: 5.0 };
         streamer.update(RadioState::Observation, Plan::Command(command));
         Flight { link, streamer, command }
@@ -389,9 +393,11 @@ fn hunt_session_mavlink2() {
     hunt_session(2);
 }
 
-/// PX4: OFFBOARD is commanded, POSCTL is a takeover, and OFFBOARD again resumes.
+/// PX4: the pilot selects OFFBOARD, which the fake (like PX4) accepts only while setpoints arrive:
+/// the zero-velocity keepalive foxhunt streams outside OFFBOARD makes it possible. Then foxhunt
+/// commands; POSCTL is a takeover, with only the zero keepalive going out; OFFBOARD again resumes.
 #[test]
-fn px4_offboard_and_position_control() {
+fn px4_offboard_entry_takeover_and_resume() {
     let Some(python) = python() else { return };
     let link = Link::open("udp:127.0.0.1:0", LinkOptions::default()).expect("open");
     let port = link.local_addr().expect("bound").port();
@@ -402,24 +408,88 @@ fn px4_offboard_and_position_control() {
             &format!("udpout:127.0.0.1:{port}"),
             "--autopilot",
             "px4",
+            "--start-mode",
+            "POSCTL",
             "--duration",
-            "4.5",
+            "5.5",
             "--schedule",
-            "2.0:mode=POSCTL,3.0:mode=OFFBOARD",
+            "1.5:mode=OFFBOARD,3.0:mode=POSCTL,4.0:mode=OFFBOARD",
         ],
     );
     let flight = Flight::start(link);
     let vehicle = flight.link.snapshot().vehicle.expect("found");
-    assert_eq!(vehicle.autopilot, Autopilot::Px4);
-    assert_eq!(flight.link.commanding_mode().expect("px4"), vehicle.mode, "found in OFFBOARD");
-    let (lines, events, _) = flight.fly_until_done(peer, 4.5);
-    let modes: Vec<f64> = of(&lines, "mode").map(|m| f(m, "t")).collect();
-    let times: Vec<f64> = of(&lines, "setpoint").map(|s| f(s, "t")).collect();
-    assert!(times.iter().filter(|&&t| t < modes[0]).count() >= 5, "streamed in OFFBOARD");
-    assert!(times.iter().all(|&t| t <= modes[0] + 0.5 || t > modes[1]), "went on in POSCTL");
-    assert!(times.iter().filter(|&&t| t > modes[1]).count() >= 5, "resumed in OFFBOARD");
+    assert_eq!((vehicle.autopilot, vehicle.mode.name().as_str()), (Autopilot::Px4, "POSCTL"));
+    let (lines, events, _) = flight.fly_until_done(peer, 5.5);
+    assert_eq!(of(&lines, "mode_refused").count(), 0, "PX4 refused the pilot's OFFBOARD");
+    let modes: Vec<(f64, &str)> =
+        of(&lines, "mode").map(|m| (f(m, "t"), m["mode"].as_str().unwrap_or(""))).collect();
+    assert_eq!(modes.iter().map(|m| m.1).collect::<Vec<_>>(), ["OFFBOARD", "POSCTL", "OFFBOARD"]);
+    let (t_offboard, t_posctl, t_again) = (modes[0].0, modes[1].0, modes[2].0);
+    let setpoints: Vec<&Value> = of(&lines, "setpoint").collect();
+    let zero = |s: &Value| f(s, "vx") == 0.0 && f(s, "vy") == 0.0 && f(s, "yaw_rate") == 0.0;
+    let commanded = |s: &Value| (f(s, "vx") - 2.0).abs() < 1e-6 && (f(s, "vy") - 1.0).abs() < 1e-6;
+    // Outside OFFBOARD: zero only (PX4 ignores them there), bar the takeover's last tick or so.
+    for s in &setpoints {
+        if s["mode"] != "OFFBOARD" {
+            let t = f(s, "t");
+            assert!(zero(s) || (t > t_posctl && t - t_posctl <= 0.5), "a non-zero setpoint in POSCTL: {s}");
+        }
+    }
+    // The keepalive before the handover and during the takeover: streamed, fast enough for PX4.
+    for (from, to) in [(0.5, t_offboard), (t_posctl + 0.5, t_again)] {
+        let times: Vec<f64> =
+            setpoints.iter().filter(|s| zero(s)).map(|s| f(s, "t")).filter(|&t| t > from && t < to).collect();
+        let max_gap = times.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+        assert!(times.len() >= 5 && max_gap < 0.3, "keepalive {from:.2}..{to:.2}: {times:?}");
+    }
+    let commanded_in = |from: f64, to: f64| {
+        setpoints.iter().filter(|s| commanded(s) && f(s, "t") > from && f(s, "t") < to).count()
+    };
+    assert!(commanded_in(t_offboard, t_posctl) >= 5, "commanding after the handover");
+    assert!(commanded_in(t_again, f64::INFINITY) >= 5, "resumed in OFFBOARD");
+    let offboard = FlightMode::new(Autopilot::Px4, 6 << 16);
     let posctl = FlightMode::new(Autopilot::Px4, 3 << 16);
-    assert!(events.iter().any(|e| e.kind == EventKind::PilotTookOver { mode: posctl }), "{events:?}");
+    let kinds: Vec<&EventKind> = events.iter().map(|e| &e.kind).collect();
+    assert!(kinds.contains(&&EventKind::CommandingStarted { mode: offboard }), "{kinds:?}");
+    assert!(kinds.contains(&&EventKind::PilotTookOver { mode: posctl }), "{kinds:?}");
+    assert!(kinds.contains(&&EventKind::ResumedCommanding { mode: offboard }), "{kinds:?}");
+}
+
+/// Without the keepalive foxhunt is silent outside OFFBOARD, and PX4 (the fake, like PX4) refuses
+/// the pilot's switch into OFFBOARD: the reason the keepalive exists.
+#[test]
+fn px4_refuses_offboard_without_the_keepalive() {
+    let Some(python) = python() else { return };
+    let link = Link::open("udp:127.0.0.1:0", LinkOptions::default()).expect("open");
+    let port = link.local_addr().expect("bound").port();
+    let peer = Peer::spawn(
+        &python,
+        &[
+            "--connect",
+            &format!("udpout:127.0.0.1:{port}"),
+            "--autopilot",
+            "px4",
+            "--start-mode",
+            "POSCTL",
+            "--duration",
+            "2.5",
+            "--schedule",
+            "1.5:mode=OFFBOARD",
+        ],
+    );
+    let mut config = StreamerConfig::default();
+    config.supervisor.px4_offboard_keepalive = false;
+    let flight = Flight::start_with(link, Ne::new(AREA_M / 2.0, AREA_M / 2.0), &config);
+    let (lines, events, _) = flight.fly_until_done(peer, 2.5);
+    let refused: Vec<&Value> = of(&lines, "mode_refused").collect();
+    assert_eq!(refused.len(), 1, "{lines:?}");
+    assert_eq!(
+        (refused[0]["mode"].as_str(), refused[0]["mode_now"].as_str()),
+        (Some("OFFBOARD"), Some("POSCTL"))
+    );
+    assert_eq!(of(&lines, "mode").count(), 0);
+    assert_eq!(of(&lines, "setpoint").count(), 0, "nothing is sent outside OFFBOARD without the keepalive");
+    assert!(!events.iter().any(|e| matches!(e.kind, EventKind::CommandingStarted { .. })), "{events:?}");
 }
 
 /// Every transport, both ways round: the vehicle found, its position read, our heartbeat and our

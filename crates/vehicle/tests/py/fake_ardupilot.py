@@ -9,8 +9,13 @@ trouble given on the command line. Everything it receives, and every scheduled e
 one JSON object per line with its time on this process's monotonic clock (seconds since start), so
 that a test can measure rates and latencies on one clock.
 
+As PX4 does, the PX4 fake refuses a switch into OFFBOARD (the pilot's, scheduled, or by command)
+unless a setpoint arrived within the last 0.5 s; it may start in OFFBOARD (--start-mode), as if
+handed over before the test began.
+
 Schedule: comma-separated T:ACTION items, T in seconds since start:
-  T:mode=NAME      switch mode (GUIDED LOITER RTL LAND STABILIZE; PX4: OFFBOARD POSCTL AUTO.LOITER ...)
+  T:mode=NAME      the pilot switches mode (GUIDED LOITER RTL LAND STABILIZE; PX4: OFFBOARD POSCTL
+                   AUTO.LOITER ...); a refused switch is logged as mode_refused
   T:cut=S          send nothing for S seconds (all telemetry and heartbeats)
   T:garbage        random bytes, some of them MAVLink start markers
   T:truncated      the first half of a GLOBAL_POSITION_INT frame
@@ -99,6 +104,8 @@ class Vehicle:
         self.vel = (0.0, 0.0)
         self.yaw_rate = 0.0
         self.last_setpoint = -1e9
+        # Any setpoint for us, in any mode: what PX4 checks before it enters OFFBOARD.
+        self.last_offboard_signal = -1e9
         self.armed = True
         self.set_mode(args.start_mode or ("OFFBOARD" if px4 else "GUIDED"))
 
@@ -110,11 +117,18 @@ class Vehicle:
             self.custom_mode = ARDUCOPTER[name]
         self.mode = name
 
+    def offboard_refused(self, name):
+        """PX4 enters OFFBOARD only while setpoints arrive (the last within 0.5 s)."""
+        return self.px4 and name == "OFFBOARD" and now() - self.last_offboard_signal > 0.5
+
     def set_custom_mode(self, params):
+        """True if switched, False for an unknown mode, None when PX4 refuses OFFBOARD."""
         if self.px4:
             main, sub = int(params[1]), int(params[2])
             for name, (m, s) in PX4.items():
                 if (m, s) == (main, sub) or (m == main and main != 4):
+                    if self.offboard_refused(name):
+                        return None
                     self.set_mode(name)
                     return True
             return False
@@ -215,6 +229,8 @@ def main():
             log("setpoint", src_system=src[0], src_component=src[1], target_system=m.target_system,
                 target_component=m.target_component, frame=m.coordinate_frame, type_mask=m.type_mask,
                 vx=m.vx, vy=m.vy, vz=m.vz, yaw_rate=m.yaw_rate, stx=stx, mode=v.mode)
+            if m.target_system == args.sysid:
+                v.last_offboard_signal = now()
             if m.target_system == args.sysid and v.commanded():
                 v.vel = (m.vx, m.vy)
                 v.yaw_rate = m.yaw_rate
@@ -230,10 +246,14 @@ def main():
                     streaming = True
                     ack(m.command, mavlink.MAV_RESULT_ACCEPTED)
             elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
-                if v.set_custom_mode(params):
+                switched = v.set_custom_mode(params)
+                if switched:
                     ack(m.command, mavlink.MAV_RESULT_ACCEPTED)
                     send(heartbeat(conn.mav, v))
                     log("mode", mode=v.mode, custom_mode=v.custom_mode, by="command")
+                elif switched is None:
+                    ack(m.command, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+                    log("mode_refused", mode="OFFBOARD", by="command")
                 else:
                     ack(m.command, mavlink.MAV_RESULT_DENIED)
             elif m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -269,7 +289,9 @@ def main():
         t = now()
         while schedule and schedule[0][0] <= t:
             _, name, arg = schedule.pop(0)
-            if name == "mode":
+            if name == "mode" and v.offboard_refused(arg):
+                log("mode_refused", mode=arg, by="schedule", mode_now=v.mode)
+            elif name == "mode":
                 v.set_mode(arg)
                 send(heartbeat(conn.mav, v))
                 next_hb = now() + 1.0
