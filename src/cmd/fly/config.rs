@@ -194,11 +194,12 @@ impl FlyConfig {
     }
 
     pub fn validate(&self) -> anyhow::Result<()> {
-        if self.mavlink.is_none() {
+        let Some(address) = &self.mavlink else {
             bail!(
                 "--mavlink: expected the autopilot's address, e.g. udpin:0.0.0.0:14550 or serial:/dev/ttyACM0:921600"
             );
-        }
+        };
+        foxhunt_vehicle::LinkAddress::parse(address)?;
         if !(self.fence_margin_m.is_finite() && self.fence_margin_m >= 0.0) {
             bail!("--fence-margin-m: expected a distance >= 0 m, got {}", self.fence_margin_m);
         }

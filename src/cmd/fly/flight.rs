@@ -12,7 +12,9 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use foxhunt_core::antenna::AntennaModel;
-use foxhunt_core::{Belief, Command, Geofence, Grid, Hunt, HuntConfig, Ne, Pose, UpdateError, Verdict};
+use foxhunt_core::{
+    Belief, Command, Geofence, Grid, Hunt, HuntConfig, Ne, Observation, Pose, UpdateError, Verdict,
+};
 use foxhunt_dsp::{BandSpec, PairConfig};
 use foxhunt_sdr::sim::{Emission, GainPattern, Scenario};
 use foxhunt_sdr::{
@@ -244,7 +246,7 @@ impl Flight {
             };
             streamer.update(radio, plan);
             ticks.push(Tick { pose, diff_db: record.diff_db.filter(|_| obs.is_some()) });
-            print_tick(out, time_s, &pose, &record, hunt.belief())?;
+            print_tick(out, time_s, &pose, &record, obs.as_ref(), hunt.belief())?;
             print_events(&link, out)?;
             if let Some(refused) = &step.refused {
                 writeln!(out, "        observation refused: {refused}")?;
@@ -413,15 +415,18 @@ fn print_tick(
     time_s: f64,
     pose: &Pose,
     r: &RadioRecord,
+    obs: Option<&Observation>,
     belief: &Belief,
 ) -> anyhow::Result<()> {
     let strengths = match (r.front_db, r.rear_db) {
         (Some(f), Some(b)) => format!("{f:.1}/{b:.1}"),
         _ => "-".into(),
     };
-    let shown = match (&r.reason, r.diff_db) {
-        (None, Some(d)) => format!("d={d:+.1} dB"),
-        (Some(reason), _) => format!("none: {reason}"),
+    let shown = match (obs, &r.reason) {
+        (Some(Observation::Soft { diff_db }), _) => format!("d={diff_db:+.1} dB"),
+        (Some(Observation::Fov { front_louder }), _) => format!("z={}", u8::from(*front_louder)),
+        (Some(Observation::Bearing { bearing_deg }), _) => format!("{bearing_deg:.0}°"),
+        (None, Some(reason)) => format!("none: {reason}"),
         (None, None) => "-".into(),
     };
     let best = belief.grid().centre(belief.argmax());
