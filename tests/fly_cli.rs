@@ -118,7 +118,7 @@ fn fly(mavlink: &str, extra: &[&str], dir: &Path) -> Output {
     let tx = tx_lat_lon();
     foxhunt()
         .args(["fly", "--mavlink", mavlink, "--radio", &format!("sim:tx={tx}")])
-        .args(["--on-done", "exit", "--max-time-s", "120", "--journal"])
+        .args(["--on-done", "exit", "--journal"])
         .arg(dir)
         .args(extra)
         .output()
@@ -153,7 +153,7 @@ fn hunt_against_pymavlink(mavlink: u8) {
     let Some(python) = python() else { return };
     let (mut peer, port) = fake_ardupilot(&python, mavlink, "6:mode=LOITER,9:mode=GUIDED,13:cut=3");
     let dir = tempfile::tempdir().unwrap();
-    let out = fly(&format!("udpout:127.0.0.1:{port}"), &[], dir.path());
+    let out = fly(&format!("udpout:127.0.0.1:{port}"), &["--max-time-s", "120"], dir.path());
     let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
     assert!(out.status.success(), "exit {:?}\n{stdout}\n{stderr}", out.status.code());
     assert!(stdout.contains(&format!("MAVLink {mavlink}")), "{stdout}");
@@ -226,7 +226,7 @@ fn hunt_against_the_built_in_sim_vehicle_in_wind() {
     let line = copter.wait_for("connect with", Duration::from_secs(20));
     let address = line.split("connect with ").nth(1).and_then(|s| s.split(';').next()).expect("an address");
     let dir = tempfile::tempdir().unwrap();
-    let out = fly(address, &[], dir.path());
+    let out = fly(address, &["--max-time-s", "120"], dir.path());
     let stdout = text(&out.stdout);
     assert!(out.status.success(), "{stdout}\n{}", text(&out.stderr));
     let (details, error_m) = estimate_error_m(dir.path());
@@ -306,4 +306,60 @@ fn bad_settings_are_clear_errors() {
     let stderr = text(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains(&address), "{stderr}");
+}
+
+#[test]
+fn max_time_ends_an_unfinished_hunt_with_exit_code_2() {
+    let Some(python) = python() else { return };
+    let (_peer, port) = fake_ardupilot(&python, 2, "");
+    let dir = tempfile::tempdir().unwrap();
+    let out = fly(&format!("udpout:127.0.0.1:{port}"), &["--max-time-s", "4"], dir.path());
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(2), "{stdout}\n{}", text(&out.stderr));
+    assert!(stdout.contains("not localized within") && stdout.contains("not a claim"), "{stdout}");
+    let (details, _) = estimate_error_m(dir.path());
+    assert_eq!((details["verdict"].as_str(), details["located"].as_bool()), (Some("capped"), Some(false)));
+}
+
+#[test]
+fn sigterm_mid_hunt_sends_zero_velocity_then_lets_go() {
+    let Some(python) = python() else { return };
+    let (mut peer, port) = fake_ardupilot(&python, 2, "");
+    let dir = tempfile::tempdir().unwrap();
+    let tx = tx_lat_lon();
+    let mut command = foxhunt();
+    command
+        .args(["fly", "--mavlink", &format!("udpout:127.0.0.1:{port}"), "--radio", &format!("sim:tx={tx}")])
+        .arg("--journal")
+        .arg(dir.path());
+    let mut flying = Peer::spawn(command);
+    // A few decisions in: it is moving.
+    flying.wait_for("foxhunt is commanding", Duration::from_secs(20));
+    flying.wait_for(" d=", Duration::from_secs(20));
+    flying.wait_for(" d=", Duration::from_secs(20));
+    let pid = flying.child.id().to_string();
+    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    let status = flying.child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{:?}", flying.drain());
+    assert!(flying.drain().iter().any(|l| l.contains("interrupted")));
+    // What the aircraft saw: moving setpoints, then only zero velocity (the 1 s shutdown hold), then
+    // nothing: the process is gone. Read the fake's log until the hold has arrived.
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let (speeds, zeros) = loop {
+        let lines: Vec<Value> = peer.drain().iter().filter_map(|l| serde_json::from_str(l).ok()).collect();
+        let speeds: Vec<f64> = lines
+            .iter()
+            .filter(|v| v["ev"] == "setpoint")
+            .map(|s| s["vx"].as_f64().unwrap().hypot(s["vy"].as_f64().unwrap()))
+            .collect();
+        let last_moving = speeds.iter().rposition(|&v| v > 0.0).expect("it was moving");
+        let zeros = speeds.len() - last_moving - 1;
+        if zeros >= 5 || Instant::now() > deadline {
+            break (speeds, zeros);
+        }
+        if let Ok(line) = peer.lines.recv_timeout(Duration::from_millis(200)) {
+            peer.seen.push(line);
+        }
+    };
+    assert!((5..=15).contains(&zeros), "{zeros} zero-velocity setpoints after the last move ({speeds:?})");
 }
