@@ -227,6 +227,37 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_example_file_lists_every_fly_field() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/foxhunt.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let doc: toml::Table = toml::from_str(&text).unwrap();
+        let fly: FlyConfig = doc["fly"].clone().try_into().unwrap();
+        assert_eq!(fly, FlyConfig::default(), "the listed values are the defaults");
+        // Every field appears, set or commented out (those without a default).
+        let section = &text[text.find("[fly]").unwrap()..];
+        let all = FlyConfig {
+            mavlink: Some(String::new()),
+            target_system: Some(1),
+            front: Some(String::new()),
+            rear: Some(String::new()),
+            freq_mhz: Some(1.0),
+            band_khz: Some(1.0),
+            radio: Some(String::new()),
+            centre: Some(String::new()),
+            takeoff_m: Some(1.0),
+            journal: Some(PathBuf::new()),
+            ..FlyConfig::default()
+        };
+        for key in toml::Table::try_from(&all).unwrap().keys() {
+            let listed = section.lines().any(|l| {
+                let l = l.trim_start_matches(['#', ' ']);
+                l.starts_with(&format!("{key} ")) || l.starts_with(&format!("{key}="))
+            });
+            assert!(listed, "examples/foxhunt.toml [fly] does not list {key}");
+        }
+    }
+
+    #[test]
     fn virtual_transmitter_strings() {
         let v = VirtualTx::parse("sim:tx=37.4280,-122.1690&snr_db=25&pulse_ms=20").unwrap();
         assert_eq!(v.tx, LatLon { lat_deg: 37.428, lon_deg: -122.169 });
