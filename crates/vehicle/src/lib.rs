@@ -78,6 +78,6 @@ pub use link::{
 };
 pub use mode::{Autopilot, FlightMode};
 pub use pose_history::{FixRejected, PoseError, PoseHistory, PoseHistoryConfig};
-pub use streamer::{Poses, Streamer, StreamerConfig};
+pub use streamer::{Poses, SentSetpoint, Streamer, StreamerConfig};
 pub use supervisor::{HoldReason, Output, Plan, RadioState, Silence, Supervisor, SupervisorConfig};
 pub mod copter;

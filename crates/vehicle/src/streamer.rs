@@ -9,12 +9,12 @@
 //! says, through the fence guard.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use foxhunt_core::{ConfigError, Geofence, Pose};
+use foxhunt_core::{Action, ConfigError, Geofence, Ne, Pose};
 use serde::{Deserialize, Serialize};
 
 use crate::event::{Event, EventKind};
@@ -22,7 +22,7 @@ use crate::fence_guard::{FenceConfig, FenceGuard};
 use crate::geodesy::LocalFrame;
 use crate::link::{Inner, Link, Telemetry};
 use crate::pose_history::{FixRejected, PoseError, PoseHistory, PoseHistoryConfig};
-use crate::supervisor::{Plan, RadioState, Supervisor, SupervisorConfig};
+use crate::supervisor::{Output, Plan, RadioState, Supervisor, SupervisorConfig};
 
 /// A GLOBAL_POSITION_INT heading stands in for ATTITUDE's yaw only when no ATTITUDE came this long.
 const ATTITUDE_STALE_S: f64 = 1.0;
@@ -55,11 +55,25 @@ struct Core {
     last_attitude_s: Option<f64>,
 }
 
+/// One setpoint as it went out, with the fix the fence judged it against: what the journal needs to
+/// show, afterwards, that every command obeyed the fence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SentSetpoint {
+    /// When it was sent, on the link's clock.
+    pub time_s: f64,
+    pub action: Action,
+    /// PX4's zero-velocity keepalive outside OFFBOARD, not a command.
+    pub keepalive: bool,
+    /// The latest accepted fix when it was decided: its arrival time and the local position it gave.
+    pub fix: Option<(f64, Ne)>,
+}
+
 struct Shared {
     core: Mutex<Core>,
     link: Arc<Inner>,
     stop: AtomicBool,
     sent: AtomicU64,
+    watchers: Mutex<Vec<Sender<SentSetpoint>>>,
 }
 
 /// The streamer's pose history, readable from any thread (`Streamer::poses`).
@@ -107,6 +121,7 @@ impl Streamer {
             link: link.inner(),
             stop: AtomicBool::new(false),
             sent: AtomicU64::new(0),
+            watchers: Mutex::new(Vec::new()),
         });
         let telemetry = shared.link.subscribe();
         // What the link already knows counts from the start: without it, commanding would wait
@@ -163,6 +178,14 @@ impl Streamer {
         self.shared.sent.load(Ordering::Relaxed)
     }
 
+    /// Every setpoint sent from now on, with the fix it was fenced against. The channel closes when
+    /// the streamer stops.
+    pub fn subscribe_sent(&self) -> Receiver<SentSetpoint> {
+        let (tx, rx) = mpsc::channel();
+        self.shared.watchers.lock().unwrap_or_else(|poisoned| poisoned.into_inner()).push(tx);
+        rx
+    }
+
     /// Ctrl-C / SIGTERM or the end: zero velocity for `shutdown_hold_s` (if foxhunt has the
     /// aircraft at all), then silence. Blocks until done.
     pub fn shutdown(mut self) {
@@ -191,6 +214,12 @@ impl Shared {
     }
 
     fn run(&self, telemetry: Receiver<Telemetry>, period: Duration) {
+        self.stream(telemetry, period);
+        // Watchers see their channel close.
+        self.watchers.lock().unwrap_or_else(|poisoned| poisoned.into_inner()).clear();
+    }
+
+    fn stream(&self, telemetry: Receiver<Telemetry>, period: Duration) {
         let mut next_tick = Instant::now();
         let mut send_failed = false;
         while !self.stop.load(Ordering::SeqCst) {
@@ -205,6 +234,7 @@ impl Shared {
                 let mut core = self.lock();
                 let (output, events) = core.supervisor.output(time_s);
                 let finished = core.supervisor.is_finished(time_s);
+                let fix = core.supervisor.last_fix();
                 drop(core);
                 self.link.emit(events);
                 if let Some(action) = output.setpoint() {
@@ -212,6 +242,8 @@ impl Shared {
                         Ok(()) => {
                             self.sent.fetch_add(1, Ordering::Relaxed);
                             send_failed = false;
+                            let keepalive = output == Output::Keepalive;
+                            self.tell(SentSetpoint { time_s, action, keepalive, fix });
                         }
                         Err(e) if !send_failed => {
                             tracing::warn!("{e}");
@@ -234,6 +266,11 @@ impl Shared {
                 Err(RecvTimeoutError::Disconnected) => return,
             }
         }
+    }
+
+    fn tell(&self, sent: SentSetpoint) {
+        let mut watchers = self.watchers.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        watchers.retain(|w| w.send(sent).is_ok());
     }
 
     fn feed(&self, telemetry: Telemetry) {

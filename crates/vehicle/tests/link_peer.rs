@@ -531,32 +531,46 @@ fn transports_udpout_tcpin_tcp() {
     if python().is_none() {
         return;
     }
-    // We speak first here, so this is also `ProtocolVersion::Auto` from the very first frame: all
-    // MAVLink 2 against a MAVLink 2 vehicle.
-    let lines = transport("udpout:127.0.0.1", |_| "udpin:127.0.0.1:0".into(), LinkOptions::default(), 2);
-    let sent = ours(&lines);
-    assert_eq!(sent[0]["ev"], "heartbeat", "the first frame the vehicle heard from us");
-    assert!(sent.iter().all(|m| m["stx"].as_u64() == Some(STX_V2)), "not all MAVLink 2: {sent:?}");
-    assert_eq!(of(&lines, "bad_data").count(), 0);
-    transport("tcpin:127.0.0.1:0", |port| format!("tcp:127.0.0.1:{port}"), LinkOptions::default(), 2);
-    transport("tcp:127.0.0.1", |_| "tcpin:127.0.0.1:0".into(), LinkOptions::default(), 1);
+    // Three independent sessions on their own sockets, at once.
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            // We speak first here, so this is also `ProtocolVersion::Auto` from the very first
+            // frame: all MAVLink 2 against a MAVLink 2 vehicle.
+            let lines =
+                transport("udpout:127.0.0.1", |_| "udpin:127.0.0.1:0".into(), LinkOptions::default(), 2);
+            let sent = ours(&lines);
+            assert_eq!(sent[0]["ev"], "heartbeat", "the first frame the vehicle heard from us");
+            assert!(sent.iter().all(|m| m["stx"].as_u64() == Some(STX_V2)), "not all MAVLink 2: {sent:?}");
+            assert_eq!(of(&lines, "bad_data").count(), 0);
+        });
+        scope.spawn(|| {
+            transport("tcpin:127.0.0.1:0", |port| format!("tcp:127.0.0.1:{port}"), LinkOptions::default(), 2)
+        });
+        scope.spawn(|| transport("tcp:127.0.0.1", |_| "tcpin:127.0.0.1:0".into(), LinkOptions::default(), 1));
+    });
 }
 
-/// A forced version is used from the first frame, whatever the vehicle speaks (MAVLink 2 readers
-/// take MAVLink 1 too).
+/// A forced version is used from the first frame, whatever the vehicle speaks (pymavlink reads both
+/// versions whichever it speaks).
 #[test]
 fn a_forced_version_is_kept() {
     if python().is_none() {
         return;
     }
-    let v1 = LinkOptions { version: ProtocolVersion::V1, ..LinkOptions::default() };
-    let lines = transport("udpin:127.0.0.1:0", |port| format!("udpout:127.0.0.1:{port}"), v1, 2);
-    let ours = || of(&lines, "heartbeat").filter(|h| h["src_component"] == 191).chain(of(&lines, "setpoint"));
-    assert!(ours().all(|m| m["stx"].as_u64() == Some(STX_V1)));
-    let v2 = LinkOptions { version: ProtocolVersion::V2, ..LinkOptions::default() };
-    let lines = transport("udpin:127.0.0.1:0", |port| format!("udpout:127.0.0.1:{port}"), v2, 2);
-    let ours = || of(&lines, "heartbeat").filter(|h| h["src_component"] == 191).chain(of(&lines, "setpoint"));
-    assert!(ours().all(|m| m["stx"].as_u64() == Some(STX_V2)));
+    let forced = |version: ProtocolVersion, vehicle: u8, stx: u64| {
+        let options = LinkOptions { version, ..LinkOptions::default() };
+        let lines =
+            transport("udpin:127.0.0.1:0", |port| format!("udpout:127.0.0.1:{port}"), options, vehicle);
+        let sent = ours(&lines);
+        assert!(
+            sent.len() >= 5 && sent.iter().all(|m| m["stx"].as_u64() == Some(stx)),
+            "{version:?}: {sent:?}"
+        );
+    };
+    std::thread::scope(|scope| {
+        scope.spawn(|| forced(ProtocolVersion::V1, 2, STX_V1));
+        scope.spawn(|| forced(ProtocolVersion::V2, 1, STX_V2));
+    });
 }
 
 /// Our frames, as the peer logged them: heartbeats and setpoints.
