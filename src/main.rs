@@ -37,7 +37,8 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                // `fly` and `demo` print the flight's events themselves.
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,foxhunt::event=off")),
         )
         .with_writer(std::io::stderr)
         .init();

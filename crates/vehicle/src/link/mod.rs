@@ -735,7 +735,8 @@ fn version_number(version: MavlinkVersion) -> u8 {
     }
 }
 
-/// Failsafes and rejections are warnings; the rest is the flight's ordinary story.
+/// Failsafes and rejections are warnings; the rest is the flight's ordinary story. Logged under the
+/// target `foxhunt::event`, which a program that prints the events itself (the CLI) can silence.
 fn log(event: &Event) {
     match event.kind {
         EventKind::ForeignSystemRejected { .. }
@@ -746,8 +747,8 @@ fn log(event: &Event) {
         | EventKind::GpsJumpRejected { .. }
         | EventKind::Holding { .. }
         | EventKind::OutsideFence { .. }
-        | EventKind::Shutdown => tracing::warn!("{event}"),
-        _ => tracing::info!("{event}"),
+        | EventKind::Shutdown => tracing::warn!(target: "foxhunt::event", "{event}"),
+        _ => tracing::info!(target: "foxhunt::event", "{event}"),
     }
 }
 
