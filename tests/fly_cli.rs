@@ -4,7 +4,7 @@
 //! merged configuration; and bad settings.
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::sync::mpsc::{self, Receiver};
 use std::time::{Duration, Instant};
@@ -12,6 +12,11 @@ use std::time::{Duration, Instant};
 use foxhunt_core::Ne;
 use foxhunt_vehicle::{LatLon, LocalFrame};
 use serde_json::Value;
+
+#[path = "../crates/vehicle/tests/support/mod.rs"]
+mod support;
+
+use support::python;
 
 const HOME: LatLon = LatLon { lat_deg: 37.4275, lon_deg: -122.1697 };
 /// The virtual transmitter, metres north and east of where the hunt starts (the area's centre).
@@ -23,27 +28,6 @@ fn foxhunt() -> Command {
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
-}
-
-/// The interpreter with pymavlink: $FOXHUNT_PYTHON (scripts/test.sh sets it), else the workspace's
-/// `.venv`. Missing: a failure under CI=true, a note and a skip otherwise.
-fn python() -> Option<PathBuf> {
-    let candidate = std::env::var_os("FOXHUNT_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"));
-    let works = Command::new(&candidate)
-        .args(["-c", "import pymavlink"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if works {
-        return Some(candidate);
-    }
-    let note = format!("pymavlink not available at {} (scripts/test.sh creates .venv)", candidate.display());
-    assert!(std::env::var("CI").as_deref() != Ok("true"), "{note}");
-    eprintln!("skipping: {note}");
-    None
 }
 
 /// A child process whose stdout lines arrive on a channel; killed when dropped.

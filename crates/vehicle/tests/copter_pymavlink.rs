@@ -2,7 +2,7 @@
 //! simulated copter over UDP, in MAVLink 2 and in MAVLink 1: heartbeat, LOITER by SET_MODE, GUIDED
 //! by COMMAND_LONG, velocity setpoints, LOITER again. The script is tests/py/copter_client.py.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use foxhunt_core::Ne;
@@ -11,22 +11,9 @@ use foxhunt_vehicle::mode::arducopter;
 use foxhunt_vehicle::{LatLon, LocalFrame};
 use serde_json::Value;
 
-/// $FOXHUNT_PYTHON, else the workspace's .venv, if it has pymavlink. Missing under CI=true fails the
-/// test; elsewhere it is skipped with a note.
-fn python() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let python =
-        std::env::var_os("FOXHUNT_PYTHON").map(PathBuf::from).unwrap_or(root.join(".venv/bin/python"));
-    let ok =
-        Command::new(&python).args(["-c", "import pymavlink"]).output().is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(python);
-    }
-    let note = format!("pymavlink not found at {} (scripts/test.sh installs it)", python.display());
-    assert!(std::env::var("CI").as_deref() != Ok("true"), "{note}");
-    eprintln!("skipping: {note}");
-    None
-}
+mod support;
+
+use support::python;
 
 fn home() -> LatLon {
     LatLon::new("home", 37.4275, -122.1697).unwrap()

@@ -20,31 +20,12 @@ use foxhunt_vehicle::{
 };
 use serde_json::Value;
 
+mod support;
+
+use support::python;
+
 const STX_V1: u64 = 0xfe;
 const STX_V2: u64 = 0xfd;
-
-/// The interpreter with pymavlink: $FOXHUNT_PYTHON (scripts/test.sh sets it), else the workspace's
-/// `.venv`. Missing: a failure under CI=true, a note and a skip otherwise.
-fn python() -> Option<PathBuf> {
-    let workspace = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let candidate = std::env::var_os("FOXHUNT_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| workspace.join(".venv/bin/python"));
-    let works = Command::new(&candidate)
-        .args(["-c", "import pymavlink"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if works {
-        return Some(candidate);
-    }
-    let note =
-        format!("pymavlink not available at {} (run scripts/test.sh to create .venv)", candidate.display());
-    assert!(std::env::var("CI").as_deref() != Ok("true"), "{note}");
-    eprintln!("skipping: {note}");
-    None
-}
 
 /// The fake autopilot, its JSON lines arriving on a channel.
 struct Peer {
