@@ -50,6 +50,8 @@ pub enum End {
     Verdict(Verdict),
     /// Ctrl-C or SIGTERM.
     Interrupted,
+    /// A radio channel failed or ended (a dongle unplugged, a peer gone): nothing more can be heard.
+    RadioFailed,
 }
 
 /// Where the hunt thinks the transmitter is, in both frames.
@@ -163,13 +165,16 @@ impl Flight {
 
         let clock = link.clock();
         let window_s = self.hunt.dt_s();
+        // The sample clock starts with the radio: a window at sample time t was heard at t0 + t (a
+        // dongle's clock runs with the wall clock; a virtual radio is paced to it).
+        let t0 = clock.now_s();
         let model = self.hunt.antenna_model();
         let (front, rear, band) = match fly.radio_spec()? {
             RadioSpec::Dongles { front, rear } => {
                 crate::cmd::radio::open_pair(&front, &rear, fly.freq_mhz, fly.tune_offset_khz, fly.band_khz)?
             }
             RadioSpec::Virtual(tx) => {
-                let (f, r) = virtual_radio(&tx, &frame, &model, streamer.poses(), clock.now_s())?;
+                let (f, r) = virtual_radio(&tx, &frame, &model, streamer.poses(), t0)?;
                 writeln!(
                     out,
                     "virtual transmitter at {} ({:.0} m N, {:.0} m E)",
@@ -187,8 +192,6 @@ impl Flight {
         };
         let mut observer =
             Observer::new(observer_config, front.sample_rate_hz()).context("radio settings")?;
-        // The sample clock starts with the capture: a window at sample time t was heard at t0 + t.
-        let t0 = clock.now_s();
         let capture = DualCapture::start(front, rear, CaptureConfig { window_s, ..CaptureConfig::default() })
             .context("starting the radio")?;
 
@@ -210,13 +213,10 @@ impl Flight {
                     (RadioRecord::none(t_s, NoObservation::Stalled { channel, silent_s }), true)
                 }
                 CaptureEvent::Ended { channel, error, .. } => {
-                    streamer.update(RadioState::Stalled, Plan::Hold(HoldReason::Capped));
-                    print_events(&link, out)?;
-                    streamer.shutdown();
-                    match error {
-                        Some(e) => return Err(e).with_context(|| format!("{channel} radio channel")),
-                        None => bail!("the {channel} radio source ended"),
-                    }
+                    let why = error.map_or_else(|| "the source ended".to_string(), |e| format!("{e:#}"));
+                    writeln!(out, "the {channel} radio channel failed: {why}")?;
+                    end = End::RadioFailed;
+                    break;
                 }
             };
             let mid_s = t0 + record.t_s + 0.5 * window_s;
@@ -293,7 +293,10 @@ fn finish(
     let timeout = Duration::from_secs(5);
     match (end, on_done) {
         (End::Interrupted, _) => writeln!(out, "interrupted: zero velocity, then foxhunt lets go")?,
-        (_, OnDone::Hold) => {
+        // Without a radio there is nothing to act on: hover until the pilot takes the aircraft back,
+        // whatever `--on-done` said for a finished hunt (unless the run was to exit anyway).
+        (End::RadioFailed, OnDone::Exit) => writeln!(out, "zero velocity, then foxhunt lets go")?,
+        (End::RadioFailed, _) | (_, OnDone::Hold) => {
             writeln!(out, "holding position until the pilot changes mode or Ctrl-C")?;
             while !stop.load(Ordering::SeqCst) {
                 let Some(event) = link.next_event(Duration::from_millis(200)) else { continue };

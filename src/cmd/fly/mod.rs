@@ -21,6 +21,7 @@ use crate::cmd::settings::{self, HuntFlags, SettingsFile};
 /// Exit codes besides 0 (located) and 1 (an error).
 pub const EXIT_CAPPED: u8 = 2;
 pub const EXIT_OUTSIDE: u8 = 3;
+pub const EXIT_RADIO_FAILED: u8 = 4;
 pub const EXIT_INTERRUPTED: u8 = 130;
 
 #[derive(Debug, clap::Args)]
@@ -165,12 +166,14 @@ pub fn stop_on_signal() -> anyhow::Result<Arc<AtomicBool>> {
     Ok(stop)
 }
 
-/// The exit code of a flight's end: 0 located, 2 capped, 3 outside (not found), 130 interrupted.
+/// The exit code of a flight's end: 0 located, 2 capped, 3 outside (not found), 4 the radio failed,
+/// 130 interrupted.
 pub fn exit_code(end: End) -> ExitCode {
     match end {
         End::Verdict(Verdict::Located) => ExitCode::SUCCESS,
         End::Verdict(Verdict::Capped) => ExitCode::from(EXIT_CAPPED),
         End::Verdict(Verdict::Outside) => ExitCode::from(EXIT_OUTSIDE),
+        End::RadioFailed => ExitCode::from(EXIT_RADIO_FAILED),
         End::Interrupted => ExitCode::from(EXIT_INTERRUPTED),
     }
 }

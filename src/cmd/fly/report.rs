@@ -22,6 +22,7 @@ fn verdict_name(end: End) -> &'static str {
     match end {
         End::Verdict(v) => v.name(),
         End::Interrupted => "interrupted",
+        End::RadioFailed => "radio-failed",
     }
 }
 
@@ -93,6 +94,10 @@ pub fn summary(outcome: &Outcome) -> String {
         ),
         End::Interrupted => format!(
             "interrupted after {t:.0} s; most probable cell {} (max-norm {:.2})",
+            e.lat_lon, e.max_norm
+        ),
+        End::RadioFailed => format!(
+            "stopped after {t:.0} s: the radio failed; most probable cell {} (max-norm {:.2}, not a claim)",
             e.lat_lon, e.max_norm
         ),
     }
