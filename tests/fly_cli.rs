@@ -347,3 +347,37 @@ fn sigterm_mid_hunt_sends_zero_velocity_then_lets_go() {
     };
     assert!((5..=15).contains(&zeros), "{zeros} zero-velocity setpoints after the last move ({speeds:?})");
 }
+
+#[test]
+fn a_radio_that_ends_stops_the_hunt_with_its_estimate_written() {
+    let Some(python) = python() else { return };
+    let (_peer, port) = fake_ardupilot(&python, 2, "");
+    let dir = tempfile::tempdir().unwrap();
+    // Two recordings of 2.5 s of receiver noise and no transmitter (cu8, one LSB of dither), paced
+    // like dongles: then they end.
+    let rate_hz = 48_000;
+    let mut state = 1u32;
+    let silence: Vec<u8> = (0..2 * rate_hz * 5 / 2)
+        .map(|_| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            127 + (state >> 31) as u8
+        })
+        .collect();
+    let (front, rear) = (dir.path().join("front.cu8"), dir.path().join("rear.cu8"));
+    std::fs::write(&front, &silence).unwrap();
+    std::fs::write(&rear, &silence).unwrap();
+    let source = |p: &Path| format!("file:{}?rate_hz={rate_hz}&realtime=1", p.display());
+    let out = foxhunt()
+        .args(["fly", "--mavlink", &format!("udpout:127.0.0.1:{port}")])
+        .args(["--front", &source(&front), "--rear", &source(&rear), "--on-done", "exit", "--journal"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(4), "{stdout}\n{}", text(&out.stderr));
+    assert!(stdout.contains("radio channel failed") && stdout.contains("not a claim"), "{stdout}");
+    // Noise is never an observation.
+    assert!(stdout.contains("below SNR margin") && !stdout.contains(" d="), "{stdout}");
+    let (details, _) = estimate_error_m(dir.path());
+    assert_eq!(details["verdict"], "radio-failed");
+}

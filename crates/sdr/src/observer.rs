@@ -42,6 +42,12 @@ impl Default for ObserverConfig {
     }
 }
 
+/// A noise floor below this holds no receiver noise at all. The least noise an 8-bit dongle can show,
+/// one LSB of dither, reads −73 dB per bin of the default 1024-point spectrum (measured with
+/// `foxhunt observe` on such a recording), and 8 more bits lower it by 48 dB; only digital zeros or a
+/// constant (whose window sidelobes then make a "peak" 100 dB above nothing) go below −150 dB.
+pub const MIN_NOISE_FLOOR_DB: f32 = -150.0;
+
 /// Why a window gave no observation. The filter must never be fed noise, so these are explicit.
 #[derive(Debug, Clone, PartialEq)]
 pub enum NoObservation {
@@ -51,6 +57,9 @@ pub enum NoObservation {
     Stalled { channel: Channel, silent_s: f64 },
     /// A channel failed or ended.
     ChannelFailed { channel: Channel, message: String },
+    /// A channel's spectrum has no noise in it (or is not a number): zeros, a constant, or samples out
+    /// of range. No receiver is that quiet, so its "peak" would be a numerical artefact.
+    NoNoise { channel: Channel, floor_db: f32 },
 }
 
 impl std::fmt::Display for NoObservation {
@@ -63,6 +72,10 @@ impl std::fmt::Display for NoObservation {
                 write!(f, "{channel} channel stalled: no samples for {silent_s:.1} s")
             }
             Self::ChannelFailed { channel, message } => write!(f, "{channel} channel failed: {message}"),
+            Self::NoNoise { channel, floor_db } => write!(
+                f,
+                "{channel} channel has no noise floor ({floor_db:.0} dB): zeros, a constant or bad samples, not a receiver"
+            ),
         }
     }
 }
@@ -161,7 +174,13 @@ impl Observer {
         let rear_db = strength.rear.peak_db;
         let diff_db = f64::from(front_db) - f64::from(rear_db) - self.config.channel_offset_db;
         let snr_db = strength.front.snr_db.max(strength.rear.snr_db);
-        let (z, reason) = if snr_db < self.config.snr_margin_db {
+        let dead = [(Channel::Front, &strength.front), (Channel::Rear, &strength.rear)]
+            .into_iter()
+            .find(|(_, s)| !(s.floor_db >= MIN_NOISE_FLOOR_DB && s.peak_db.is_finite()));
+        // Written so that a NaN anywhere gives no observation.
+        let (z, reason) = if let Some((channel, s)) = dead {
+            (None, Some(NoObservation::NoNoise { channel, floor_db: s.floor_db }))
+        } else if !(snr_db >= self.config.snr_margin_db && diff_db.is_finite()) {
             (None, Some(NoObservation::BelowSnrMargin { snr_db, margin_db: self.config.snr_margin_db }))
         } else {
             (Some(diff_db > 0.0), None)
@@ -207,6 +226,19 @@ mod tests {
             z: Some(diff_db > 0.0),
             reason: None,
             strength: None,
+        }
+    }
+
+    #[test]
+    fn silence_and_constants_are_not_observations() {
+        let mut observer = Observer::new(ObserverConfig::default(), 240e3).unwrap();
+        let n = 24_000;
+        for value in [Complex32::new(0.0, 0.0), Complex32::new(0.0039, 0.0039)] {
+            let flat = vec![value; n];
+            let r = observer.observe(0.0, &flat, &flat).unwrap();
+            assert_eq!(r.z, None, "{r:?}");
+            assert!(matches!(r.reason, Some(NoObservation::NoNoise { .. })), "{r:?}");
+            assert!(r.to_observation(&sensors()[2]).is_none());
         }
     }
 
