@@ -80,11 +80,17 @@ impl Drop for Peer {
 }
 
 fn fake_ardupilot(python: &Path, mavlink: u8, schedule: &str) -> (Peer, u16) {
+    fake_autopilot(python, &["--mavlink", &mavlink.to_string(), "--schedule", schedule])
+}
+
+/// The pymavlink autopilot (`fake_ardupilot.py`) at HOME, with `args`; and the port it listens on.
+fn fake_autopilot(python: &Path, args: &[&str]) -> (Peer, u16) {
     let mut command = Command::new(python);
     command
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/vehicle/tests/py/fake_ardupilot.py"))
-        .args(["--connect", "udpin:127.0.0.1:0", "--mavlink", &mavlink.to_string(), "--duration", "150"])
-        .args(["--home", &format!("{},{}", HOME.lat_deg, HOME.lon_deg), "--schedule", schedule]);
+        .args(["--connect", "udpin:127.0.0.1:0", "--duration", "150"])
+        .args(["--home", &format!("{},{}", HOME.lat_deg, HOME.lon_deg)])
+        .args(args);
     let mut peer = Peer::spawn(command);
     let ready: Value =
         serde_json::from_str(&peer.wait_for("\"ready\"", Duration::from_secs(20))).expect("JSON");
@@ -193,6 +199,27 @@ fn hunt_against_pymavlink_ardupilot_mavlink2() {
 #[test]
 fn hunt_against_pymavlink_ardupilot_mavlink1() {
     hunt_against_pymavlink(1);
+}
+
+#[test]
+fn hunt_against_pymavlink_px4_in_offboard() {
+    let Some(python) = python() else { return };
+    // The pilot hands over (POSCTL → OFFBOARD) after 3 s: PX4 accepts only while setpoints stream.
+    let (_peer, port) = fake_autopilot(
+        &python,
+        &["--autopilot", "px4", "--start-mode", "POSCTL", "--schedule", "3:mode=OFFBOARD"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = fly(&format!("udpout:127.0.0.1:{port}"), &["--max-time-s", "120"], dir.path());
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", text(&out.stderr));
+    assert!(
+        stdout.contains("vehicle: Px4") && stdout.contains("OFFBOARD: foxhunt is commanding"),
+        "{stdout}"
+    );
+    let (details, error_m) = estimate_error_m(dir.path());
+    assert_eq!(details["verdict"], "located");
+    assert!(error_m < 10.0, "estimate {error_m:.1} m from the transmitter\n{stdout}");
 }
 
 #[test]
