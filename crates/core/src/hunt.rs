@@ -196,17 +196,11 @@ impl Hunt {
                 self.belief.mass()[r * coarse_east + c]
             })
             .collect();
-        let offsets: Vec<(f64, f64)> = match &self.fine {
-            Some(f) => f.hypotheses.iter().map(|h| h.offset_db).zip(f.weights()).collect(),
-            None => vec![(0.0, 1.0)],
-        };
         let belief = Belief::from_weights(fine_grid, weights)
             .map_err(|_| ConfigError::new("subcells", "a prior with mass in some cell", n))?;
         self.likelihood = vec![0.0; belief.grid().len()];
-        let hypotheses = offsets
-            .into_iter()
-            .map(|(offset_db, w)| OffsetHypothesis { offset_db, belief: belief.clone(), log_weight: w.ln() })
-            .collect();
+        // One hypothesis, a known offset; `with_offset_prior` (called next) may replace it by several.
+        let hypotheses = vec![OffsetHypothesis { offset_db: 0.0, belief, log_weight: 0.0 }];
         self.fine = Some(FineBelief { n, hypotheses });
         Ok(self)
     }
