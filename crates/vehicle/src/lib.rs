@@ -62,7 +62,6 @@
 pub mod clock;
 pub mod event;
 pub mod fence_guard;
-pub mod geodesy;
 pub mod link;
 pub mod mode;
 pub mod pose_history;
@@ -72,7 +71,8 @@ pub mod supervisor;
 pub use clock::Clock;
 pub use event::{Event, EventKind};
 pub use fence_guard::{FenceConfig, FenceGuard};
-pub use geodesy::{GeodesyError, LatLon, LocalFrame};
+/// Geodesy lives in core (the journal and dashboard use it too); re-exported where the link needs it.
+pub use foxhunt_core::geodesy::{self, GeodesyError, LatLon, LocalFrame};
 pub use link::{
     Link, LinkAddress, LinkError, LinkOptions, PositionFix, ProtocolVersion, Snapshot, Telemetry, VehicleInfo,
 };

@@ -18,7 +18,8 @@ pub use fov::{ConeRegion, FovSensor};
 pub use pattern::{CalibratedFov, Pattern, SoftSensor};
 
 /// One observation as the filter receives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Observation {
     /// Field-of-view bit: the front antenna was louder.
     Fov { front_louder: bool },

@@ -4,8 +4,10 @@
 //! `centre` to the local point `centre_ne` (the hunt's grid has its origin at the area's south-west
 //! corner, so `centre_ne` is half the area on each axis). Altitude is ignored: the hunt is planar, and
 //! over a few hundred metres the ellipsoid's curvature below the tangent plane is a few millimetres.
+//! It lives in core (pure arithmetic, no I/O) because the vehicle link, the journal's exports and the
+//! dashboard all convert between the two frames.
 
-use foxhunt_core::Ne;
+use crate::geometry::Ne;
 use map_3d::Ellipsoid;
 use serde::{Deserialize, Serialize};
 

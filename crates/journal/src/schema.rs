@@ -1,0 +1,257 @@
+//! The journal's records: one JSON object per line, a header first, then ticks, events and belief
+//! snapshots in time order, and an end record. Documented, with a sample, in `docs/journal.md`.
+//!
+//! Every number is written as serde_json writes an `f64` (the shortest text that reads back to the
+//! same bits), so a replay from the journal feeds the hunt exactly what it saw.
+
+use foxhunt_core::antenna::AntennaModel;
+use foxhunt_core::{Belief, Command, Grid, HuntConfig, Ne, Observation, Pose, Verdict};
+use serde::{Deserialize, Serialize};
+
+/// The schema this build writes. A reader takes any minor version of its major and refuses a newer
+/// major (whose records it may misread).
+pub const SCHEMA: Schema = Schema { major: 1, minor: 0 };
+
+/// `major.minor`, written as the string "1.0".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct Schema {
+    pub major: u32,
+    pub minor: u32,
+}
+
+impl From<Schema> for String {
+    fn from(s: Schema) -> String {
+        format!("{}.{}", s.major, s.minor)
+    }
+}
+
+impl TryFrom<String> for Schema {
+    type Error = String;
+    fn try_from(text: String) -> Result<Self, String> {
+        let bad = || format!("schema {text:?}: expected MAJOR.MINOR, e.g. \"1.0\"");
+        let (major, minor) = text.split_once('.').ok_or_else(bad)?;
+        Ok(Schema { major: major.parse().map_err(|_| bad())?, minor: minor.parse().map_err(|_| bad())? })
+    }
+}
+
+impl std::fmt::Display for Schema {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}.{}", self.major, self.minor)
+    }
+}
+
+/// What wrote the journal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Source {
+    /// A real aircraft (`foxhunt fly`), dongles or a virtual transmitter.
+    Fly,
+    /// `foxhunt demo`: the simulated copter and a virtual transmitter.
+    Demo,
+    /// `foxhunt sim trace`: the Monte Carlo model, no radio and no vehicle.
+    Sim,
+}
+
+/// Where the local frame sits on the Earth: `lat_deg, lon_deg` is the local point `centre_ne` (the
+/// search area's centre).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Origin {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub centre_ne: Ne,
+}
+
+/// What is known of the world in a simulated hunt (never in a real flight): where the transmitter
+/// was, and how the world differed from the model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Truth {
+    pub tx_ne: Ne,
+    /// The world's mistake rate, if not the model's (the FOV cone model).
+    pub mistake_rate: Option<f64>,
+    /// The world's noise σ of the dB difference, if not the model's.
+    pub soft_sd_db: Option<f64>,
+}
+
+/// The first record: everything needed to replay and to interpret the rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Header {
+    pub schema: Schema,
+    pub source: Source,
+    /// `CARGO_PKG_VERSION` of the writer.
+    pub foxhunt_version: String,
+    /// The writer's git commit, when it was built from a checkout.
+    pub git_commit: Option<String>,
+    /// UTC, RFC 3339.
+    pub created_utc: String,
+    /// The full configuration the hunt was built from (`Hunt::new`).
+    pub hunt: HuntConfig,
+    /// The antenna model in force (the configured one, or the shipped default), resolved.
+    pub antenna_model: AntennaModel,
+    /// Seed of the hunt's random stream (the random planner's).
+    pub seed: u64,
+    /// The geodetic origin (none for a Monte Carlo run).
+    pub origin: Option<Origin>,
+    /// Simulated runs only.
+    pub truth: Option<Truth>,
+    /// Where the observations came from, as given (`sim:tx=…`, `rtlsdr:…`, …).
+    pub radio: Option<String>,
+    /// Ticks between belief snapshots.
+    pub snapshot_every: u32,
+}
+
+/// One measurement window's radio record, as measured (before any conversion).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Radio {
+    pub front_db: Option<f32>,
+    pub rear_db: Option<f32>,
+    /// front − rear − channel offset, dB.
+    pub diff_db: Option<f64>,
+    pub snr_db: Option<f32>,
+    /// Frames that held a pulse (pulse-gated windows), if gated.
+    pub pulse_frames: Option<u32>,
+    /// Why the window gave no observation.
+    pub reason: Option<String>,
+}
+
+/// What the belief looked like after a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeliefStats {
+    pub max_norm: f64,
+    pub entropy_nats: f64,
+    /// Centre of the most probable cell.
+    pub estimate: Ne,
+    pub region95_area_m2: f64,
+    /// Radius about the estimate holding 95% of the belief, m.
+    pub radius95_m: f64,
+}
+
+impl BeliefStats {
+    pub fn of(belief: &Belief) -> Self {
+        let s = belief.summary();
+        Self {
+            max_norm: s.max_norm,
+            entropy_nats: s.entropy_nats,
+            estimate: s.max_cell_centre,
+            region95_area_m2: s.region95_area_m2,
+            radius95_m: belief.radius_containing_m(s.max_cell_centre, 0.95),
+        }
+    }
+}
+
+/// One call of `Hunt::step`: what went in and what came out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tick {
+    /// Its number, from 0.
+    pub tick: u64,
+    /// The hunt time given to `step`, s.
+    pub t_s: f64,
+    /// The pose given to `step` (at the radio window's mid-time).
+    pub pose: Pose,
+    pub lat_deg: Option<f64>,
+    pub lon_deg: Option<f64>,
+    pub radio: Option<Radio>,
+    /// The observation given to `step` (`None`: no usable one this tick).
+    pub observation: Option<Observation>,
+    /// Why `step` refused it, if it did.
+    pub refused: Option<String>,
+    pub verdict: Option<Verdict>,
+    pub command: Command,
+    pub belief: BeliefStats,
+    /// The autopilot's mode when the tick was taken.
+    pub mode: Option<String>,
+}
+
+/// Something that happened: a failsafe, a mode change, a fence correction, the verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Event {
+    pub t_s: f64,
+    /// snake_case, e.g. `pilot_took_over`, `telemetry_lost`, `verdict`.
+    pub kind: String,
+    /// The sentence that was printed.
+    pub text: String,
+    /// The event's own fields.
+    pub details: serde_json::Value,
+}
+
+/// The belief after tick `tick`, compactly: the cells holding more than `SNAPSHOT_MIN_MASS`, masses
+/// as f32 (a picture and an analysis need no more; a replay re-runs the filter instead).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Snapshot {
+    pub tick: u64,
+    pub t_s: f64,
+    pub grid: Grid,
+    /// (cell index, mass).
+    pub cells: Vec<(u32, f32)>,
+}
+
+/// Cells below this mass are left out of a snapshot.
+pub const SNAPSHOT_MIN_MASS: f64 = 1e-6;
+
+impl Snapshot {
+    pub fn of(tick: u64, t_s: f64, belief: &Belief) -> Self {
+        let cells = belief
+            .mass()
+            .iter()
+            .enumerate()
+            .filter(|&(_, &m)| m > SNAPSHOT_MIN_MASS)
+            .map(|(i, &m)| (i as u32, m as f32))
+            .collect();
+        Self { tick, t_s, grid: belief.grid().clone(), cells }
+    }
+
+    /// The masses per cell (zero where left out).
+    pub fn masses(&self) -> Vec<f64> {
+        let mut m = vec![0.0; self.grid.len()];
+        for &(i, v) in &self.cells {
+            if let Some(cell) = m.get_mut(i as usize) {
+                *cell = f64::from(v);
+            }
+        }
+        m
+    }
+}
+
+/// How the hunt ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct End {
+    pub t_s: f64,
+    /// `located`, `outside`, `capped`, `interrupted` or `radio-failed`.
+    pub end: String,
+    pub belief: BeliefStats,
+    pub lat_deg: Option<f64>,
+    pub lon_deg: Option<f64>,
+}
+
+/// One line of the journal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "record", rename_all = "snake_case")]
+pub enum Record {
+    Header(Box<Header>),
+    Tick(Box<Tick>),
+    Event(Event),
+    Snapshot(Snapshot),
+    End(End),
+}
+
+impl Record {
+    /// The record's time, s (the header's is 0).
+    pub fn t_s(&self) -> f64 {
+        match self {
+            Record::Header(_) => 0.0,
+            Record::Tick(t) => t.t_s,
+            Record::Event(e) => e.t_s,
+            Record::Snapshot(s) => s.t_s,
+            Record::End(e) => e.t_s,
+        }
+    }
+}
