@@ -7,33 +7,25 @@
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context, bail};
-use foxhunt_core::antenna::AntennaModel;
 use foxhunt_core::{
     Belief, Command, Geofence, Grid, Hunt, HuntConfig, Ne, Observation, Pose, UpdateError, Verdict,
 };
 use foxhunt_dsp::{BandSpec, PairConfig};
-use foxhunt_sdr::sim::{Emission, GainPattern, Scenario};
 use foxhunt_sdr::{
-    CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, Paced,
-    RadioRecord,
+    CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
 use foxhunt_vehicle::{
-    EventKind, FenceConfig, HoldReason, LatLon, Link, LinkOptions, LocalFrame, Plan, Poses, RadioState,
-    Streamer, StreamerConfig, SupervisorConfig,
+    EventKind, FenceConfig, HoldReason, LatLon, Link, LinkOptions, LocalFrame, Plan, RadioState, Streamer,
+    StreamerConfig, SupervisorConfig,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::config::{FlyConfig, OnDone, RadioSpec, VirtualTx};
+use super::config::{FlyConfig, OnDone, RadioSpec};
 
-/// The virtual radio's sample rate: enough for a carrier and a 20 ms pulse, light on the CPU.
-const VIRTUAL_RATE_HZ: f64 = 240e3;
-/// The virtual transmitter's frequency (a UV-5R in the 70 cm band, as in the paper).
-const VIRTUAL_TX_HZ: f64 = 432.7e6;
 /// After `--on-done exit`, zero velocity is streamed this long before foxhunt lets go.
 const EXIT_HOLD_S: f64 = 2.0;
 
@@ -174,7 +166,7 @@ impl Flight {
                 crate::cmd::radio::open_pair(&front, &rear, fly.freq_mhz, fly.tune_offset_khz, fly.band_khz)?
             }
             RadioSpec::Virtual(tx) => {
-                let (f, r) = virtual_radio(&tx, &frame, &model, streamer.poses(), t0)?;
+                let (f, r) = super::virtual_radio::open(&tx, &frame, &model, streamer.poses(), t0)?;
                 writeln!(
                     out,
                     "virtual transmitter at {} ({:.0} m N, {:.0} m E)",
@@ -348,48 +340,6 @@ fn take_off(link: &Link, height_m: f64, wait: Duration, out: &mut impl Write) ->
         }
         let _ = link.next_event(Duration::from_millis(200));
     }
-}
-
-/// The two synthetic channels of a virtual transmitter: antennas whose front-minus-rear difference is
-/// the antenna model's m(b), a rear dongle carrying the model's channel offset (which the observer
-/// removes), each sample block computed from the aircraft's telemetry pose at that instant, released
-/// in real time.
-fn virtual_radio(
-    tx: &VirtualTx,
-    frame: &LocalFrame,
-    model: &AntennaModel,
-    poses: Poses,
-    t0_s: f64,
-) -> anyhow::Result<(Box<dyn IqSource>, Box<dyn IqSource>)> {
-    let half = |sign: f64| {
-        GainPattern::from_points((0..360).map(|b| (b as f64, sign * 0.5 * model.mean_db(b as f64))).collect())
-    };
-    let emission = match tx.pulse_ms {
-        Some(ms) => Emission::Pulsed { pulse_s: ms / 1e3, period_s: tx.period_s, phase_s: 0.25 },
-        None => Emission::Continuous,
-    };
-    let scenario = Arc::new(Scenario {
-        tx_pos: frame.to_ne(tx.tx),
-        tx_freq_hz: VIRTUAL_TX_HZ,
-        snr_db: tx.snr_db,
-        emission,
-        front_pattern: half(1.0)?,
-        rear_pattern: half(-1.0)?,
-        dc_spike_db: 10.0,
-        seed: tx.seed,
-    });
-    // Between fixes the pose is interpolated; while telemetry is stale the last one stands.
-    let last = Mutex::new(Pose::default());
-    let pose_at = move |t_s: f64| -> Pose {
-        let mut last = last.lock().unwrap_or_else(|e| e.into_inner());
-        if let Ok(p) = poses.pose_at(t0_s + t_s) {
-            *last = p;
-        }
-        *last
-    };
-    let (front, rear) =
-        scenario.pair(Arc::new(pose_at), VIRTUAL_RATE_HZ, VIRTUAL_TX_HZ + 50e3, -model.offset_db);
-    Ok((Box::new(Paced::new(front)), Box::new(Paced::new(rear))))
 }
 
 fn run_dir(fly: &FlyConfig) -> anyhow::Result<PathBuf> {

@@ -5,6 +5,7 @@
 pub mod config;
 pub mod flight;
 pub mod report;
+pub mod virtual_radio;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
