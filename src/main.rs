@@ -23,6 +23,8 @@ enum Command {
     /// The hunt on a real autopilot over MAVLink (ArduPilot GUIDED / PX4 OFFBOARD), with two dongles or
     /// a virtual transmitter. Exit code 0 located, 2 not localized in time, 3 not found (outside).
     Fly(Box<cmd::fly::FlyArgs>),
+    /// Re-run a recorded hunt from its journal: exactly as it was, or under other settings.
+    Replay(Box<cmd::replay::ReplayArgs>),
     /// A simulated ArduCopter speaking MAVLink (GUIDED velocity setpoints, modes, wind, GPS noise), for
     /// flying with no hardware; MAVProxy, QGroundControl and pymavlink connect to it.
     #[command(name = "sim-vehicle")]
@@ -57,6 +59,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Sim(args) => done(cmd::sim::run(*args)),
         Command::Demo(args) => cmd::demo::run(*args),
         Command::Fly(args) => cmd::fly::run(*args),
+        Command::Replay(args) => cmd::replay::run(*args),
         Command::SimVehicle(args) => done(cmd::sim_vehicle::run(args)),
         Command::Radio(command) => done(cmd::radio::run(command)),
         Command::Antenna(command) => done(cmd::antenna::run(command)),

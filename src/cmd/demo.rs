@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use foxhunt_core::{Belief, Grid, Ne, Preset};
+use foxhunt_journal::{JOURNAL_FILE, Source};
 use foxhunt_sim::SimConfig;
 use foxhunt_sim::runner::{TrialStreams, draw_target};
 use foxhunt_vehicle::copter::{Endpoint, GpsNoise, SimVehicle, SimVehicleConfig, Wind};
@@ -107,21 +108,23 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         target.east_m,
         args.seed
     );
-    let run_dir = args
-        .out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .map_or_else(|| PathBuf::from("."), PathBuf::from);
+    let run_dir = run_dir_of(&args.out);
     let fly = FlyConfig {
         mavlink: Some(copter.peer_address()),
         radio: Some(format!("sim:tx={}&seed={}", frame.to_lat_lon(target), args.seed)),
         on_done: OnDone::Exit,
-        journal: Some(run_dir),
+        journal: Some(run_dir.clone()),
         wait_s: 10.0,
         seed: args.seed,
         ..FlyConfig::default()
     };
-    let flight = Flight::new(hunt, fly)?;
+    let mut flight = Flight::new(hunt, fly)?;
+    flight.source = Source::Demo;
+    // Each demo replaces the last demo's journal in its folder (a flight's is never overwritten).
+    let old_journal = run_dir.join(JOURNAL_FILE);
+    if old_journal.exists() {
+        std::fs::remove_file(&old_journal).with_context(|| format!("removing {}", old_journal.display()))?;
+    }
     let stop = stop_on_signal()?;
     let stdout = std::io::stdout();
     let outcome = flight.run(&stop, &mut stdout.lock())?;
@@ -132,6 +135,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("writing {}", args.out.display()))?;
     println!("wrote {} and {}", args.out.display(), outcome.run_dir.join("estimate.geojson").display());
     Ok(exit_code(outcome.end))
+}
+
+/// The demo's run folder: the picture's.
+fn run_dir_of(picture: &std::path::Path) -> PathBuf {
+    picture.parent().filter(|d| !d.as_os_str().is_empty()).map_or_else(|| PathBuf::from("."), PathBuf::from)
 }
 
 /// The final belief as a heat map, the flight path with the observations on it, truth and estimate.

@@ -5,6 +5,7 @@ pub mod antenna;
 pub mod demo;
 pub mod fly;
 pub mod radio;
+pub mod replay;
 pub mod settings;
 pub mod sim;
 pub mod sim_vehicle;

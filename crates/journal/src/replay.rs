@@ -3,12 +3,12 @@
 //! exactly; with another configuration it says what that hunt would have concluded on the same
 //! flight (the poses stay as flown: a different plan cannot be re-flown).
 
-use foxhunt_core::{Command, ConfigError, Hunt, HuntConfig, Verdict};
+use foxhunt_core::{Command, ConfigError, Hunt, HuntConfig, Observation, Verdict};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::reader::Journal;
-use crate::schema::BeliefStats;
+use crate::schema::{BeliefStats, Tick};
 
 /// One replayed step.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,12 +35,21 @@ impl Replay {
 }
 
 /// Replays `journal` under `config` (its own `header.hunt` to reproduce it), with the recorded seed.
+/// Under the recorded sensor each tick's recorded observation goes in; under another, the one that
+/// sensor takes from the recorded front-minus-rear difference (`SensorModel::observation_from_difference`):
+/// the bit from a soft flight, say.
 pub fn replay(journal: &Journal, config: &HuntConfig) -> Result<Replay, ConfigError> {
     let mut hunt = Hunt::new(config)?;
+    let same_sensor = config.sensor == journal.header.hunt.sensor;
     let mut rng = ChaCha8Rng::seed_from_u64(journal.header.seed);
     let mut ticks = Vec::new();
     for t in journal.ticks() {
-        let step = hunt.step(t.t_s, &t.pose, t.observation.as_ref(), &mut rng);
+        let observation = if same_sensor {
+            t.observation
+        } else {
+            difference(t).and_then(|d| hunt.sensor().observation_from_difference(d))
+        };
+        let step = hunt.step(t.t_s, &t.pose, observation.as_ref(), &mut rng);
         ticks.push(ReplayedTick {
             tick: t.tick,
             t_s: t.t_s,
@@ -53,6 +62,16 @@ pub fn replay(journal: &Journal, config: &HuntConfig) -> Result<Replay, ConfigEr
         }
     }
     Ok(Replay { ticks, hunt })
+}
+
+/// The tick's usable front-minus-rear difference: the radio's when it gave an observation, or a soft
+/// observation's own (a simulated journal has no radio).
+fn difference(t: &Tick) -> Option<f64> {
+    match (&t.radio, &t.observation) {
+        (Some(r), _) if r.reason.is_none() => r.diff_db,
+        (None, Some(Observation::Soft { diff_db })) => Some(*diff_db),
+        _ => None,
+    }
 }
 
 /// The first tick where a replay differs from the journal, described; `None` if every recorded tick

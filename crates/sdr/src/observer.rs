@@ -122,15 +122,7 @@ impl RadioRecord {
         if self.reason.is_some() {
             return None;
         }
-        match sensor {
-            SensorModel::Fov(_) | SensorModel::FovCalibrated(_) => {
-                self.z.map(|front_louder| Observation::Fov { front_louder })
-            }
-            SensorModel::Soft(_) => {
-                self.diff_db.filter(|d| d.is_finite()).map(|diff_db| Observation::Soft { diff_db })
-            }
-            SensorModel::Bearing(_) => None,
-        }
+        sensor.observation_from_difference(self.diff_db?)
     }
 }
 

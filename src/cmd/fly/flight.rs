@@ -10,10 +10,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, bail};
+use foxhunt_core::antenna::AntennaModel;
 use foxhunt_core::{
     Belief, Command, Geofence, Grid, Hunt, HuntConfig, Ne, Observation, Pose, UpdateError, Verdict,
 };
 use foxhunt_dsp::{BandSpec, PairConfig};
+use foxhunt_journal::{BeliefStats, Header, JournalWriter, Origin, Source, Truth};
 use foxhunt_sdr::{
     CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
@@ -25,6 +27,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{FlyConfig, OnDone, RadioSpec};
+use super::log::{FlightLog, SNAPSHOT_EVERY};
 
 /// After `--on-done exit`, zero velocity is streamed this long before foxhunt lets go.
 const EXIT_HOLD_S: f64 = 2.0;
@@ -34,6 +37,8 @@ const EXIT_HOLD_S: f64 = 2.0;
 pub struct Flight {
     pub hunt: HuntConfig,
     pub fly: FlyConfig,
+    /// What the journal says wrote it: `fly`, or the demo's simulated stack.
+    pub source: Source,
 }
 
 /// How a flight ended.
@@ -96,7 +101,7 @@ impl Flight {
         hunt.geofence_margin_m =
             Some(hunt.geofence_margin_m.map_or(planner_margin_m, |m| m.min(planner_margin_m)));
         hunt.validate()?;
-        Ok(Self { hunt, fly })
+        Ok(Self { hunt, fly, source: Source::Fly })
     }
 
     /// Flies the hunt to its verdict (or until `stop`), then does what `on_done` says. Prints as it
@@ -186,9 +191,13 @@ impl Flight {
             Observer::new(observer_config, front.sample_rate_hz()).context("radio settings")?;
         let capture = DualCapture::start(front, rear, CaptureConfig { window_s, ..CaptureConfig::default() })
             .context("starting the radio")?;
+        let header = self.header(&frame, &model)?;
+        let journal = JournalWriter::create(&run_dir, &header)?;
+        writeln!(out, "journal {}", journal.path().display())?;
+        let mut log = FlightLog::new(out, journal, frame, t0);
 
         writeln!(
-            out,
+            log.out,
             "{:>7} {:>15} {:>5} {:>13} {:>16} {:>8} {:>8}",
             "t s", "UAV N,E m", "hdg", "front/rear dB", "observation", "max-norm", "r95 m"
         )?;
@@ -206,7 +215,8 @@ impl Flight {
                 }
                 CaptureEvent::Ended { channel, error, .. } => {
                     let why = error.map_or_else(|| "the source ended".to_string(), |e| format!("{e:#}"));
-                    writeln!(out, "the {channel} radio channel failed: {why}")?;
+                    let t_s = clock.now_s() - t0;
+                    log.event(t_s, "radio_failed", format!("the {channel} radio channel failed: {why}"))?;
                     end = End::RadioFailed;
                     break;
                 }
@@ -216,8 +226,12 @@ impl Flight {
             // Without a pose the observation cannot be placed; the supervisor is already silent
             // (telemetry lost), so there is nothing to decide either.
             let Ok(pose) = streamer.poses().pose_at(mid_s) else {
-                writeln!(out, "{time_s:>7.1} no pose for this window (telemetry): skipped")?;
-                print_events(&link, out)?;
+                log.event(
+                    time_s,
+                    "no_pose",
+                    format!("{time_s:>7.1} no pose for this window (telemetry): skipped"),
+                )?;
+                log.vehicle_events(link.drain_events())?;
                 continue;
             };
             let obs = record.to_observation(hunt.sensor());
@@ -238,10 +252,30 @@ impl Flight {
             };
             streamer.update(radio, plan);
             ticks.push(Tick { pose, diff_db: record.diff_db.filter(|_| obs.is_some()) });
-            print_tick(out, time_s, &pose, &record, obs.as_ref(), hunt.belief())?;
-            print_events(&link, out)?;
+            print_tick(log.out, time_s, &pose, &record, obs.as_ref(), hunt.belief())?;
+            let mode = link.snapshot().heartbeat.map(|h| h.mode.name());
+            let journalled = foxhunt_journal::Tick {
+                tick: 0,
+                t_s: time_s,
+                pose,
+                lat_deg: None,
+                lon_deg: None,
+                radio: None,
+                observation: obs,
+                refused: step.refused.as_ref().map(|e| e.to_string()),
+                verdict: step.verdict,
+                command: step.command,
+                belief: BeliefStats::of(hunt.belief()),
+                mode,
+            };
+            let n = log.tick(journalled, &record, hunt.belief())?;
+            log.vehicle_events(link.drain_events())?;
             if let Some(refused) = &step.refused {
-                writeln!(out, "        observation refused: {refused}")?;
+                log.event(
+                    time_s,
+                    "observation_refused",
+                    format!("        tick {n}: observation refused: {refused}"),
+                )?;
             }
             if let Some(v) = step.verdict {
                 end = End::Verdict(v);
@@ -257,11 +291,61 @@ impl Flight {
             radius95_m: belief.radius_containing_m(best, 0.95),
             max_norm: belief.max_norm(),
         };
+        log.end(time_s, end.name(), &belief)?;
         let outcome =
             Outcome { end, time_s, belief, area: hunt.area().clone(), frame, estimate, ticks, run_dir };
         super::report::write_geojson(&outcome, &self.hunt)?;
-        finish(&link, streamer, fly.on_done, end, stop, out)?;
+        finish(&link, streamer, fly.on_done, end, stop, &mut log)?;
         Ok(outcome)
+    }
+}
+
+impl End {
+    /// As the journal's end record and estimate.geojson spell it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            End::Verdict(v) => v.name(),
+            End::Interrupted => "interrupted",
+            End::RadioFailed => "radio-failed",
+        }
+    }
+}
+
+impl Flight {
+    /// The journal's header: everything a replay and an analysis need.
+    fn header(&self, frame: &LocalFrame, model: &AntennaModel) -> anyhow::Result<Header> {
+        let truth = match self.fly.radio_spec()? {
+            RadioSpec::Virtual(tx) => {
+                Some(Truth { tx_ne: frame.to_ne(tx.tx), mistake_rate: None, soft_sd_db: None })
+            }
+            RadioSpec::Dongles { .. } => None,
+        };
+        let radio = match (&self.fly.radio, &self.fly.front, &self.fly.rear) {
+            (Some(r), _, _) => Some(r.clone()),
+            (None, Some(f), Some(r)) => Some(format!("front {f}, rear {r}")),
+            _ => None,
+        };
+        let centre = frame.centre();
+        Ok(Header {
+            schema: foxhunt_journal::SCHEMA,
+            source: self.source,
+            foxhunt_version: env!("CARGO_PKG_VERSION").into(),
+            git_commit: option_env!("FOXHUNT_GIT_COMMIT").map(str::to_string),
+            created_utc: time::OffsetDateTime::now_utc()
+                .format(&time::format_description::well_known::Rfc3339)
+                .context("formatting the time")?,
+            hunt: self.hunt.clone(),
+            antenna_model: model.clone(),
+            seed: self.fly.seed,
+            origin: Some(Origin {
+                lat_deg: centre.lat_deg,
+                lon_deg: centre.lon_deg,
+                centre_ne: frame.to_ne(centre),
+            }),
+            truth,
+            radio,
+            snapshot_every: SNAPSHOT_EVERY,
+        })
     }
 }
 
@@ -274,26 +358,27 @@ fn hold_reason(v: Verdict) -> HoldReason {
 }
 
 /// What `--on-done` says, then silence.
-fn finish(
+fn finish<W: Write>(
     link: &Link,
     streamer: Streamer,
     on_done: OnDone,
     end: End,
     stop: &AtomicBool,
-    out: &mut impl Write,
+    log: &mut FlightLog<'_, W>,
 ) -> anyhow::Result<()> {
     let timeout = Duration::from_secs(5);
     match (end, on_done) {
-        (End::Interrupted, _) => writeln!(out, "interrupted: zero velocity, then foxhunt lets go")?,
+        (End::Interrupted, _) => writeln!(log.out, "interrupted: zero velocity, then foxhunt lets go")?,
         // Without a radio there is nothing to act on: hover until the pilot takes the aircraft back,
         // whatever `--on-done` said for a finished hunt (unless the run was to exit anyway).
-        (End::RadioFailed, OnDone::Exit) => writeln!(out, "zero velocity, then foxhunt lets go")?,
+        (End::RadioFailed, OnDone::Exit) => writeln!(log.out, "zero velocity, then foxhunt lets go")?,
         (End::RadioFailed, _) | (_, OnDone::Hold) => {
-            writeln!(out, "holding position until the pilot changes mode or Ctrl-C")?;
+            writeln!(log.out, "holding position until the pilot changes mode or Ctrl-C")?;
             while !stop.load(Ordering::SeqCst) {
                 let Some(event) = link.next_event(Duration::from_millis(200)) else { continue };
-                writeln!(out, "{event}")?;
-                if matches!(event.kind, EventKind::PilotTookOver { .. }) {
+                let took_over = matches!(event.kind, EventKind::PilotTookOver { .. });
+                log.vehicle_events(vec![event])?;
+                if took_over {
                     break;
                 }
             }
@@ -303,21 +388,21 @@ fn finish(
             while link.clock().now_s() < until {
                 // The streamer sends zero velocity meanwhile; the events say if the pilot took over.
                 if let Some(event) = link.next_event(Duration::from_millis(100)) {
-                    writeln!(out, "{event}")?;
+                    log.vehicle_events(vec![event])?;
                 }
             }
         }
         (_, OnDone::Rtl) => {
             link.return_to_launch(timeout).context("--on-done rtl")?;
-            writeln!(out, "return to launch requested and accepted")?;
+            writeln!(log.out, "return to launch requested and accepted")?;
         }
         (_, OnDone::Land) => {
             link.land(timeout).context("--on-done land")?;
-            writeln!(out, "landing requested and accepted")?;
+            writeln!(log.out, "landing requested and accepted")?;
         }
     }
     streamer.shutdown();
-    print_events(link, out)
+    log.vehicle_events(link.drain_events())
 }
 
 /// `--takeoff-m`: explicitly asked for, so foxhunt sets the commanding mode, arms and climbs.
@@ -354,13 +439,6 @@ fn run_dir(fly: &FlyConfig) -> anyhow::Result<PathBuf> {
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating the run folder {}", dir.display()))?;
     Ok(dir)
-}
-
-fn print_events(link: &Link, out: &mut impl Write) -> anyhow::Result<()> {
-    for event in link.drain_events() {
-        writeln!(out, "{event}")?;
-    }
-    Ok(())
 }
 
 fn print_tick(

@@ -4,6 +4,7 @@
 
 pub mod config;
 pub mod flight;
+pub mod log;
 pub mod report;
 pub mod virtual_radio;
 

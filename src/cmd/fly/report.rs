@@ -18,14 +18,6 @@ fn position(outcome: &Outcome, p: Ne) -> Value {
     json!([ll.lon_deg, ll.lat_deg])
 }
 
-fn verdict_name(end: End) -> &'static str {
-    match end {
-        End::Verdict(v) => v.name(),
-        End::Interrupted => "interrupted",
-        End::RadioFailed => "radio-failed",
-    }
-}
-
 /// Writes `estimate.geojson` into the run folder: the estimate (a claim only when located), the
 /// circle about it holding 95% of the belief, and the search area.
 pub fn write_geojson(outcome: &Outcome, hunt: &HuntConfig) -> anyhow::Result<()> {
@@ -42,7 +34,7 @@ pub fn write_geojson(outcome: &Outcome, hunt: &HuntConfig) -> anyhow::Result<()>
     let corners = [lo, Ne::new(lo.north_m, hi.east_m), hi, Ne::new(hi.north_m, lo.east_m), lo];
     let area: Vec<Value> = corners.iter().map(|&p| position(outcome, p)).collect();
     let properties = json!({
-        "verdict": verdict_name(outcome.end),
+        "verdict": outcome.end.name(),
         "located": located,
         "lat_deg": e.lat_lon.lat_deg,
         "lon_deg": e.lat_lon.lon_deg,

@@ -62,6 +62,23 @@ impl SensorModel {
         }
     }
 
+    /// What this sensor observes in a front-minus-rear difference (dB, channel offset removed): the
+    /// bit d > 0 for the FOV sensors, d itself for the soft sensor; `None` for a bearing sensor, which
+    /// two antennas cannot feed. The one conversion from the radio to the filter (the radio's
+    /// records, and replays under another sensor, both go through it).
+    pub fn observation_from_difference(&self, diff_db: f64) -> Option<Observation> {
+        if !diff_db.is_finite() {
+            return None;
+        }
+        match self {
+            SensorModel::Fov(_) | SensorModel::FovCalibrated(_) => {
+                Some(Observation::Fov { front_louder: diff_db > 0.0 })
+            }
+            SensorModel::Soft(_) => Some(Observation::Soft { diff_db }),
+            SensorModel::Bearing(_) => None,
+        }
+    }
+
     /// Whether the observation depends on the heading (antenna pattern) or only on the position.
     pub fn heading_matters(&self) -> bool {
         match self {

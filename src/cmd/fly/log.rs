@@ -1,0 +1,86 @@
+//! A flight's story, told twice: printed for the operator and written to the journal
+//! (`foxhunt_journal`), record by record as it happens, so a crash loses at most the record being
+//! written.
+
+use std::io::Write;
+
+use foxhunt_core::{Belief, LocalFrame};
+use foxhunt_journal::{BeliefStats, Event, JournalWriter, Radio, Record, Snapshot, Tick};
+use foxhunt_sdr::RadioRecord;
+
+/// Belief snapshots are journalled every this many ticks (and at the end).
+pub const SNAPSHOT_EVERY: u32 = 5;
+
+pub struct FlightLog<'a, W: Write> {
+    pub out: &'a mut W,
+    journal: JournalWriter,
+    frame: LocalFrame,
+    /// Link-clock time of the hunt's t = 0: events are stamped on the link's clock.
+    t0_s: f64,
+    ticks: u64,
+}
+
+impl<'a, W: Write> FlightLog<'a, W> {
+    pub fn new(out: &'a mut W, journal: JournalWriter, frame: LocalFrame, t0_s: f64) -> Self {
+        Self { out, journal, frame, t0_s, ticks: 0 }
+    }
+
+    /// The vehicle's events: printed, and journalled with their own fields.
+    pub fn vehicle_events(&mut self, events: Vec<foxhunt_vehicle::Event>) -> anyhow::Result<()> {
+        for event in events {
+            writeln!(self.out, "{event}")?;
+            let details = serde_json::to_value(&event)?;
+            let kind = details.get("event").and_then(|k| k.as_str()).unwrap_or("event").to_string();
+            let t_s = (event.time_s - self.t0_s).max(0.0);
+            self.journal.write(Record::Event(Event { t_s, kind, text: event.to_string(), details }))?;
+        }
+        Ok(())
+    }
+
+    /// One of the loop's own events (a skipped window, a refused observation, the radio failing).
+    pub fn event(&mut self, t_s: f64, kind: &str, text: String) -> anyhow::Result<()> {
+        writeln!(self.out, "{text}")?;
+        let record = Event { t_s, kind: kind.into(), text, details: serde_json::Value::Null };
+        self.journal.write(Record::Event(record))?;
+        Ok(())
+    }
+
+    /// Journals one step; returns its number. A belief snapshot follows every `SNAPSHOT_EVERY`.
+    pub fn tick(&mut self, mut tick: Tick, radio: &RadioRecord, belief: &Belief) -> anyhow::Result<u64> {
+        let n = self.ticks;
+        let ll = self.frame.to_lat_lon(tick.pose.pos);
+        tick.tick = n;
+        (tick.lat_deg, tick.lon_deg) = (Some(ll.lat_deg), Some(ll.lon_deg));
+        tick.radio = Some(Radio {
+            front_db: radio.front_db,
+            rear_db: radio.rear_db,
+            diff_db: radio.diff_db,
+            snr_db: radio.snr_db,
+            pulse_frames: radio.strength.as_ref().and_then(|s| s.pulse_frames).map(|f| f as u32),
+            reason: radio.reason.as_ref().map(|r| r.to_string()),
+        });
+        let t_s = tick.t_s;
+        self.journal.write(Record::Tick(Box::new(tick)))?;
+        self.ticks += 1;
+        if self.ticks.is_multiple_of(u64::from(SNAPSHOT_EVERY)) {
+            self.journal.write(Record::Snapshot(Snapshot::of(n, t_s, belief)))?;
+        }
+        Ok(n)
+    }
+
+    /// The end: the final snapshot and the end record.
+    pub fn end(&mut self, t_s: f64, end: &str, belief: &Belief) -> anyhow::Result<()> {
+        let stats = BeliefStats::of(belief);
+        let ll = self.frame.to_lat_lon(stats.estimate);
+        let last = self.ticks.saturating_sub(1);
+        self.journal.write(Record::Snapshot(Snapshot::of(last, t_s, belief)))?;
+        self.journal.write(Record::End(foxhunt_journal::End {
+            t_s,
+            end: end.into(),
+            belief: stats,
+            lat_deg: Some(ll.lat_deg),
+            lon_deg: Some(ll.lon_deg),
+        }))?;
+        Ok(())
+    }
+}
