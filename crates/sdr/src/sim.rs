@@ -5,6 +5,10 @@
 //! power schedule (continuous, pulsed, bursty), thermal noise, the RTL-SDR DC spike and the dongle's gain
 //! offset. Two sources built from the same [`Scenario`] (two addresses with the same options, or
 //! [`Scenario::pair`]) see the same transmitter schedule and independent noise, like two dongles.
+//!
+//! A [`World`] makes the front-minus-rear difference depart from the patterns in a known way, drawn
+//! once per measurement window and shared by both channels, so that an analysis of the hunt's
+//! observations (`foxhunt analyze`) can be checked against it.
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -15,6 +19,8 @@ use num_complex::{Complex32, Complex64};
 use rand::{Rng, SeedableRng, rngs::SmallRng};
 use rand_distr::StandardNormal;
 
+use foxhunt_core::sensor::ConeRegion;
+use foxhunt_core::sensor::fov::ConeEdges;
 use foxhunt_core::{Ne, Pose};
 
 use crate::address::{Address, freq_mhz_to_hz, rate_hz};
@@ -228,6 +234,63 @@ impl Scenario {
     }
 }
 
+/// How the world departs from the antenna patterns, drawn afresh for every measurement window. Both
+/// channels of a [`Scenario`] draw the same values for a window (from the scenario's seed and the
+/// window's number), as one propagation path seen through two antennas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum World {
+    /// The patterns as they are: the difference follows them, plus thermal noise.
+    Patterns,
+    /// The paper's cone model. With the transmitter's relative bearing in the front or rear cone of
+    /// width `cone_width_deg`, the louder antenna is the wrong one with probability `mistake_rate`;
+    /// between the cones it is either one with probability 0.5. The difference keeps the patterns'
+    /// magnitude, at least [`CONE_CLEAR_DB`] so that thermal noise cannot flip it, and takes its sign
+    /// from that draw.
+    Cones { cone_width_deg: f64, mistake_rate: f64 },
+    /// The antenna model's world with fading: a Gaussian of sd `sd_db` added to the front-minus-rear
+    /// difference, half to each channel with opposite signs.
+    Fading { sd_db: f64 },
+}
+
+/// The least front-minus-rear difference of the cone world, dB: the patterns' difference passes
+/// through 0 near the cone edges, where a little thermal noise would decide the bit instead of the
+/// world's draw.
+pub const CONE_CLEAR_DB: f64 = 3.0;
+
+impl World {
+    fn validate(&self) -> Result<(), SdrError> {
+        match *self {
+            World::Patterns => Ok(()),
+            World::Cones { cone_width_deg, mistake_rate } => {
+                if !(cone_width_deg > 0.0 && cone_width_deg <= 180.0) {
+                    return Err(SdrError::out_of_range("cone_width_deg", "(0, 180] degrees", cone_width_deg));
+                }
+                if !(0.0..=1.0).contains(&mistake_rate) {
+                    return Err(SdrError::out_of_range(
+                        "mistake_rate",
+                        "a probability in [0, 1]",
+                        mistake_rate,
+                    ));
+                }
+                Ok(())
+            }
+            World::Fading { sd_db } if sd_db.is_finite() && sd_db >= 0.0 => Ok(()),
+            World::Fading { sd_db } => Err(SdrError::out_of_range("sd_db", "a deviation >= 0 dB", sd_db)),
+        }
+    }
+}
+
+/// One window's draws: two uniforms in [0, 1) (the cone world's mistake and its coin between the
+/// cones) and a standard normal (the fading), all from `seed` and the window's number alone.
+fn window_draws(seed: u64, window: u64) -> (f64, f64, f64) {
+    let base = splitmix64(seed ^ splitmix64(window ^ 0x5eed_0f3a));
+    let unit = |salt: u64| (splitmix64(base ^ salt) >> 11) as f64 / (1u64 << 53) as f64;
+    let (mistake, coin) = (unit(1), unit(2));
+    // Box–Muller; 1 − u lies in (0, 1], so the logarithm is finite.
+    let normal = (-2.0 * (1.0 - unit(3)).ln()).sqrt() * (2.0 * PI * unit(4)).cos();
+    (mistake, coin, normal)
+}
+
 fn splitmix64(mut x: u64) -> u64 {
     x = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
     x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -251,6 +314,9 @@ pub struct SimSource {
     carrier: Complex64,
     /// End of the stream, if finite.
     total_samples: Option<u64>,
+    world: World,
+    /// The measurement window the world is drawn per, s (with a world other than the patterns).
+    window_s: f64,
 }
 
 impl SimSource {
@@ -278,7 +344,27 @@ impl SimSource {
             samples_done: 0,
             carrier: Complex64::new(1.0, 0.0),
             total_samples: None,
+            world: World::Patterns,
+            window_s: 1.0,
         }
+    }
+
+    /// Departs from the patterns as `world` says, drawn once per window of `window_s` counted from
+    /// the stream's first sample (where the dual capture cuts its windows). Give both channels the
+    /// same world and window.
+    pub fn with_world(mut self, world: World, window_s: f64) -> Result<Self, SdrError> {
+        world.validate()?;
+        if !(window_s.is_finite() && window_s > 0.0) {
+            return Err(SdrError::out_of_range("window_s", "a positive duration", window_s));
+        }
+        self.world = world;
+        self.window_s = window_s;
+        Ok(self)
+    }
+
+    /// Samples per world window (at least one).
+    fn window_len(&self) -> u64 {
+        ((self.window_s * self.sample_rate_hz).round() as u64).max(1)
     }
 
     /// Ends the stream after `duration_s`.
@@ -382,16 +468,47 @@ impl SimSource {
         Ok(source)
     }
 
-    /// Carrier amplitude (before the dongle gain) for the block starting at `t_s`.
-    fn carrier_amplitude(&self, t_s: f64) -> f64 {
+    /// This channel's antenna gain towards the transmitter seen from `pose`, in the world's window
+    /// number `window`, dB.
+    fn gain_db(&self, pose: &Pose, window: u64) -> f64 {
+        let tx = self.scenario.tx_pos;
+        let b = pose.relative_bearing_deg(tx);
+        let sign = match self.channel {
+            Channel::Front => 1.0,
+            Channel::Rear => -1.0,
+        };
+        match self.world {
+            World::Patterns => self.scenario.pattern(self.channel).gain_db(b),
+            World::Cones { cone_width_deg, mistake_rate } => {
+                let (front, rear) =
+                    (self.scenario.front_pattern.gain_db(b), self.scenario.rear_pattern.gain_db(b));
+                let (mistake, coin, _) = window_draws(self.scenario.seed, window);
+                let front_louder = match ConeEdges::new(pose, cone_width_deg).region(tx) {
+                    ConeRegion::Front => mistake >= mistake_rate,
+                    ConeRegion::Rear => mistake < mistake_rate,
+                    ConeRegion::Between => coin < 0.5,
+                };
+                let magnitude = (front - rear).abs().max(CONE_CLEAR_DB);
+                let diff = if front_louder { magnitude } else { -magnitude };
+                0.5 * (front + rear) + sign * 0.5 * diff
+            }
+            World::Fading { sd_db } => {
+                let (_, _, normal) = window_draws(self.scenario.seed, window);
+                self.scenario.pattern(self.channel).gain_db(b) + sign * 0.5 * sd_db * normal
+            }
+        }
+    }
+
+    /// Carrier amplitude (before the dongle gain) for the block starting at `t_s`, in world window
+    /// `window`.
+    fn carrier_amplitude(&self, t_s: f64, window: u64) -> f64 {
         let factor = self.scenario.emission_factor(t_s);
         if factor == 0.0 {
             return 0.0;
         }
         let pose = self.pose.pose_at(t_s);
         let distance_m = pose.pos.distance_m(self.scenario.tx_pos).max(1.0);
-        let gain_db =
-            self.scenario.pattern(self.channel).gain_db(pose.relative_bearing_deg(self.scenario.tx_pos));
+        let gain_db = self.gain_db(&pose, window);
         let path_db = -20.0 * (distance_m / REFERENCE_DISTANCE_M).log10();
         let noise_in_ref = NOISE_POWER * SNR_REFERENCE_BW_HZ / self.sample_rate_hz;
         let power = noise_in_ref * 10f64.powf((self.scenario.snr_db + gain_db + path_db) / 10.0) * factor;
@@ -414,9 +531,20 @@ impl IqSource for SimSource {
         let noise_in_ref = NOISE_POWER * SNR_REFERENCE_BW_HZ / self.sample_rate_hz;
         let dc =
             Complex32::new((noise_in_ref * 10f64.powf(self.scenario.dc_spike_db / 10.0)).sqrt() as f32, 0.0);
-        for block in buf[..n].chunks_mut(BLOCK) {
+        let window_len = self.window_len();
+        let mut done = 0;
+        while done < n {
+            // A world's block never straddles two windows: each window gets exactly its own draw.
+            let len = match self.world {
+                World::Patterns => BLOCK,
+                _ => BLOCK.min((window_len - self.samples_done % window_len) as usize),
+            }
+            .min(n - done);
+            let block = &mut buf[done..done + len];
+            done += len;
             let t_s = self.samples_done as f64 / self.sample_rate_hz;
-            let amplitude = if visible { self.carrier_amplitude(t_s) } else { 0.0 };
+            let window = self.samples_done / window_len;
+            let amplitude = if visible { self.carrier_amplitude(t_s, window) } else { 0.0 };
             for sample in block.iter_mut() {
                 let noise = Complex32::new(
                     self.rng.sample::<f32, _>(StandardNormal),
@@ -527,6 +655,128 @@ mod tests {
         // 20 dB - 1.76 dB (Hann ENBW) - scalloping (-250 kHz is bin -106.67, 1/3 bin off: about 0.6 dB).
         assert!((snr_db - 17.6).abs() < 0.7, "snr {snr_db}");
         assert!((foxhunt_dsp::bin_offset_hz(peak.bin, 1024, 2.4e6) + 250e3).abs() < 2400.0);
+    }
+
+    /// `windows` windows of `window_s` from a pair in `world`, each observed; with the pose at each
+    /// window's start and end.
+    fn observe_world(
+        world: World,
+        pose: Arc<dyn PoseSource>,
+        tx_pos: Ne,
+        window_s: f64,
+        windows: usize,
+    ) -> Vec<(crate::RadioRecord, Pose, Pose)> {
+        const RATE: f64 = 240e3;
+        let scenario = Arc::new(Scenario {
+            tx_pos,
+            tx_freq_hz: 432.7e6,
+            snr_db: 50.0,
+            emission: Emission::Continuous,
+            front_pattern: GainPattern::cardioid(0.0),
+            rear_pattern: GainPattern::cardioid(180.0),
+            dc_spike_db: 10.0,
+            seed: 11,
+        });
+        let (front, rear) = scenario.pair(pose.clone(), RATE, 432.7e6 + 50e3, 0.0);
+        let (mut front, mut rear) =
+            (front.with_world(world, window_s).unwrap(), rear.with_world(world, window_s).unwrap());
+        let welch = foxhunt_dsp::WelchConfig { fft_size: 128, ..foxhunt_dsp::WelchConfig::default() };
+        let config = crate::ObserverConfig {
+            pair: foxhunt_dsp::PairConfig { welch, ..foxhunt_dsp::PairConfig::default() },
+            ..crate::ObserverConfig::default()
+        };
+        let mut observer = crate::Observer::new(config, RATE).unwrap();
+        // An odd read size, so reads straddle the windows as a capture's do.
+        let n = (window_s * RATE).round() as usize;
+        let mut f = vec![Complex32::default(); n];
+        let mut r = vec![Complex32::default(); n];
+        (0..windows)
+            .map(|k| {
+                for (source, buf) in [(&mut front, &mut f), (&mut rear, &mut r)] {
+                    let mut filled = 0;
+                    while filled < n {
+                        let end = (filled + 7_777).min(n);
+                        filled += source.read(&mut buf[filled..end], Duration::from_secs(1)).unwrap();
+                    }
+                }
+                let t0 = k as f64 * window_s;
+                let record = observer.observe(t0, &f, &r).unwrap();
+                (record, pose.pose_at(t0), pose.pose_at(t0 + window_s))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_cone_world_sets_every_windows_bit_by_its_draw() {
+        let (alpha, mu) = (120.0, 0.3);
+        let world = World::Cones { cone_width_deg: alpha, mistake_rate: mu };
+        // Turning at 36 deg/s, 0.1 s windows: every relative bearing, each window nearly still.
+        let turning = Turning { pose: Pose::new(Ne::new(0.0, 0.0), 0.0), rate_deg_s: 36.0 };
+        let tx = Ne::new(80.0, 30.0);
+        let (mut checked, mut wrong, mut in_cones, mut between_front, mut between) = (0, 0, 0, 0, 0);
+        for (k, (record, start, end)) in
+            observe_world(world, Arc::new(turning), tx, 0.1, 300).into_iter().enumerate()
+        {
+            let region = ConeEdges::new(&start, alpha).region(tx);
+            if region != ConeEdges::new(&end, alpha).region(tx) {
+                continue; // crosses a cone edge within the window
+            }
+            let (mistake, coin, _) = window_draws(11, k as u64);
+            let expected = match region {
+                ConeRegion::Front => mistake >= mu,
+                ConeRegion::Rear => mistake < mu,
+                ConeRegion::Between => coin < 0.5,
+            };
+            assert_eq!(record.z, Some(expected), "window {k}, {region:?}, {record:?}");
+            checked += 1;
+            match region {
+                ConeRegion::Between => {
+                    between += 1;
+                    between_front += u32::from(expected);
+                }
+                _ => {
+                    in_cones += 1;
+                    wrong += u32::from(mistake < mu);
+                }
+            }
+            // The difference is never closer to 0 than the clear margin (less a little noise).
+            assert!(record.diff_db.unwrap().abs() > CONE_CLEAR_DB - 0.5, "{record:?}");
+        }
+        assert!(checked > 280, "{checked}");
+        // The draws themselves are the world's rates (binomial sd about 0.04 here).
+        let rate = wrong as f64 / in_cones as f64;
+        assert!(in_cones > 150 && (rate - mu).abs() < 0.12, "{wrong}/{in_cones}");
+        let half = between_front as f64 / between as f64;
+        assert!(between > 60 && (half - 0.5).abs() < 0.2, "{between_front}/{between}");
+    }
+
+    #[test]
+    fn the_fading_world_adds_its_draw_to_every_windows_difference() {
+        let sd = 5.0;
+        let still: Arc<dyn PoseSource> = Arc::new(|_t: f64| Pose::default());
+        let tx = Ne::unit(30.0) * 100.0;
+        let pattern_db =
+            GainPattern::cardioid(0.0).gain_db(30.0) - GainPattern::cardioid(180.0).gain_db(30.0);
+        let records = observe_world(World::Fading { sd_db: sd }, still, tx, 0.1, 100);
+        let mut sum_sq = 0.0;
+        for (k, (record, _, _)) in records.iter().enumerate() {
+            let (_, _, normal) = window_draws(11, k as u64);
+            let fading = record.diff_db.unwrap() - pattern_db;
+            assert!((fading - sd * normal).abs() < 0.15, "window {k}: {fading} dB, drawn {}", sd * normal);
+            sum_sq += fading * fading;
+        }
+        let measured_sd = (sum_sq / records.len() as f64).sqrt();
+        assert!((measured_sd - sd).abs() < 1.0, "{measured_sd}");
+    }
+
+    #[test]
+    fn worlds_are_validated() {
+        let source = || SimSource::open_address(Address::parse("sim:front").unwrap()).unwrap();
+        assert!(source().with_world(World::Fading { sd_db: -1.0 }, 1.0).is_err());
+        assert!(source().with_world(World::Fading { sd_db: 1.0 }, 0.0).is_err());
+        assert!(source().with_world(World::Cones { cone_width_deg: 0.0, mistake_rate: 0.1 }, 1.0).is_err());
+        assert!(source().with_world(World::Cones { cone_width_deg: 120.0, mistake_rate: 1.5 }, 1.0).is_err());
+        assert!(source().with_world(World::Cones { cone_width_deg: 120.0, mistake_rate: 0.1 }, 1.0).is_ok());
     }
 
     #[test]
