@@ -15,3 +15,4 @@ pub use schema::{
     BeliefStats, End, Event, Header, Origin, Radio, Record, SCHEMA, Schema, Snapshot, Source, Tick, Truth,
 };
 pub use writer::{JOURNAL_FILE, JournalWriter, WriteError};
+pub mod export;
