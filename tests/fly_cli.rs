@@ -152,6 +152,14 @@ fn hunt_against_pymavlink(mavlink: u8) {
     let (details, error_m) = estimate_error_m(dir.path());
     assert_eq!(details["verdict"], "located", "{stdout}");
     assert!(error_m < 10.0, "estimate {error_m:.1} m from the transmitter\n{stdout}");
+    // The journal has the story: every tick, the takeover and the telemetry loss, and the end.
+    let journal = foxhunt_journal::Journal::read(dir.path()).expect("the flight's journal");
+    let kinds: Vec<&str> = journal.events().map(|e| e.kind.as_str()).collect();
+    for kind in ["pilot_took_over", "resumed_commanding", "telemetry_lost", "holding"] {
+        assert!(kinds.contains(&kind), "no {kind} event in {kinds:?}");
+    }
+    assert_eq!(journal.end().map(|e| e.end.as_str()), Some("located"));
+    assert!(journal.ticks().count() > 10 && journal.ticks().all(|t| t.lat_deg.is_some()));
 
     let lines: Vec<Value> = peer.drain().iter().filter_map(|l| serde_json::from_str(l).ok()).collect();
     let of = |ev: &'static str| lines.iter().filter(move |v| v["ev"] == ev);
