@@ -49,6 +49,28 @@ pub struct DemoArgs {
     /// Where to write the trajectory picture; estimate.geojson goes beside it.
     #[arg(long, default_value = "out/demo.png")]
     out: PathBuf,
+    /// World: the paper's cone model with this true mistake rate (with the transmitter in a cone of
+    /// the hunt's width, the louder antenna is the wrong one this often; between them, half the time),
+    /// as `sim`'s flag. The journal records it.
+    #[arg(long, conflicts_with = "true_soft_sd_db")]
+    true_mistake_rate: Option<f64>,
+    /// World: the antenna model with Gaussian fading of the front-minus-rear difference of this sd, dB,
+    /// as `sim`'s flag. The journal records it.
+    #[arg(long)]
+    true_soft_sd_db: Option<f64>,
+}
+
+/// The virtual transmitter's address: at `tx`, seeded, in the world the flags ask for, drawn per the
+/// hunt's measurement window.
+fn radio_address(args: &DemoArgs, tx: LatLon, cone_width_deg: f64, window_s: f64) -> String {
+    let mut address = format!("sim:tx={tx}&seed={}", args.seed);
+    if let Some(mu) = args.true_mistake_rate {
+        address.push_str(&format!("&mistake_rate={mu}&cone_width_deg={cone_width_deg}&window_s={window_s}"));
+    }
+    if let Some(sd) = args.true_soft_sd_db {
+        address.push_str(&format!("&sd_db={sd}&window_s={window_s}"));
+    }
+    address
 }
 
 pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
@@ -111,7 +133,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let run_dir = run_dir_of(&args.out);
     let fly = FlyConfig {
         mavlink: Some(copter.peer_address()),
-        radio: Some(format!("sim:tx={}&seed={}", frame.to_lat_lon(target), args.seed)),
+        radio: Some(radio_address(&args, frame.to_lat_lon(target), hunt.cone_width_deg, hunt.dt_s())),
         on_done: OnDone::Exit,
         journal: Some(run_dir.clone()),
         wait_s: 10.0,

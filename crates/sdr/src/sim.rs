@@ -258,7 +258,8 @@ pub enum World {
 pub const CONE_CLEAR_DB: f64 = 3.0;
 
 impl World {
-    fn validate(&self) -> Result<(), SdrError> {
+    /// Checks the world's parameters (a probability, a cone width, a deviation).
+    pub fn validate(&self) -> Result<(), SdrError> {
         match *self {
             World::Patterns => Ok(()),
             World::Cones { cone_width_deg, mistake_rate } => {

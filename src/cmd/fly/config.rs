@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::bail;
+use foxhunt_sdr::sim::World;
 use foxhunt_vehicle::{LatLon, ProtocolVersion};
 use serde::{Deserialize, Serialize};
 
@@ -139,16 +140,27 @@ pub struct VirtualTx {
     pub pulse_ms: Option<f64>,
     pub period_s: f64,
     pub seed: u64,
+    /// How the world departs from the antenna model (`mistake_rate=`, `sd_db=`): a known world, so
+    /// that `foxhunt analyze` can be checked against it.
+    pub world: World,
+    /// The measurement window the world is drawn per: the hunt's period, s (`window_s=`) [1].
+    pub window_s: f64,
 }
+
+/// The options of a `sim:` radio string, for its error messages.
+const VIRTUAL_OPTIONS: &str =
+    "tx, snr_db, pulse_ms, period_s, seed, mistake_rate, cone_width_deg, sd_db, window_s";
 
 impl VirtualTx {
     pub fn parse(text: &str) -> anyhow::Result<Self> {
         let Some(options) = text.strip_prefix("sim:") else {
             bail!(
-                "--radio {text:?}: expected sim:tx=LAT,LON[&snr_db=..][&pulse_ms=..&period_s=..][&seed=..]"
+                "--radio {text:?}: expected sim:tx=LAT,LON[&snr_db=..][&pulse_ms=..&period_s=..][&seed=..]\
+                 [&mistake_rate=..[&cone_width_deg=..] | &sd_db=..][&window_s=..]"
             );
         };
         let (mut tx, mut snr_db, mut pulse_ms, mut period_s, mut seed) = (None, 30.0, None, 1.0, 1);
+        let (mut mistake_rate, mut cone_width_deg, mut sd_db, mut window_s) = (None, None, None, 1.0);
         for item in options.split('&').filter(|s| !s.is_empty()) {
             let (key, value) = item
                 .split_once('=')
@@ -166,9 +178,11 @@ impl VirtualTx {
                 "pulse_ms" => pulse_ms = Some(number()?).filter(|&ms| ms > 0.0),
                 "period_s" => period_s = number()?,
                 "seed" => seed = number()? as u64,
-                other => {
-                    bail!("--radio: unknown option {other:?} (expected tx, snr_db, pulse_ms, period_s, seed)")
-                }
+                "mistake_rate" => mistake_rate = Some(number()?),
+                "cone_width_deg" => cone_width_deg = Some(number()?),
+                "sd_db" => sd_db = Some(number()?),
+                "window_s" => window_s = number()?,
+                other => bail!("--radio: unknown option {other:?} (expected {VIRTUAL_OPTIONS})"),
             }
         }
         let tx = tx.ok_or_else(|| anyhow::anyhow!("--radio {text:?}: tx=LAT,LON is required"))?;
@@ -176,7 +190,38 @@ impl VirtualTx {
         if period_s <= 0.0 || pulse_ms.is_some_and(|ms| ms / 1e3 >= period_s) {
             bail!("--radio: expected 0 < pulse_ms / 1000 < period_s, got {pulse_ms:?} ms every {period_s} s");
         }
-        Ok(Self { tx, snr_db, pulse_ms, period_s, seed })
+        let world = match (mistake_rate, sd_db) {
+            (None, None) if cone_width_deg.is_none() => World::Patterns,
+            (Some(mistake_rate), None) => {
+                World::Cones { cone_width_deg: cone_width_deg.unwrap_or(120.0), mistake_rate }
+            }
+            (None, Some(sd_db)) if cone_width_deg.is_none() => World::Fading { sd_db },
+            (Some(_), Some(_)) => {
+                bail!("--radio: mistake_rate (the cone world) and sd_db (fading) exclude each other")
+            }
+            _ => bail!("--radio: cone_width_deg is the cone world's, and needs mistake_rate"),
+        };
+        world.validate().map_err(|e| anyhow::anyhow!("--radio: {e}"))?;
+        if window_s <= 0.0 {
+            bail!("--radio window_s: expected a window > 0 s, got {window_s}");
+        }
+        Ok(Self { tx, snr_db, pulse_ms, period_s, seed, world, window_s })
+    }
+
+    /// The world's mistake rate, in the cone world (for the journal's truth).
+    pub fn mistake_rate(&self) -> Option<f64> {
+        match self.world {
+            World::Cones { mistake_rate, .. } => Some(mistake_rate),
+            World::Patterns | World::Fading { .. } => None,
+        }
+    }
+
+    /// The world's σ of the difference, with fading (for the journal's truth).
+    pub fn soft_sd_db(&self) -> Option<f64> {
+        match self.world {
+            World::Fading { sd_db } => Some(sd_db),
+            World::Patterns | World::Cones { .. } => None,
+        }
     }
 }
 
@@ -270,9 +315,34 @@ mod tests {
             "sim:tx=1,2&snr_db=x",
             "sim:tx=1,2&pulse_ms=2000",
             "rtlsdr:tx=1,2",
+            "sim:tx=1,2&mistake_rate=1.5",
+            "sim:tx=1,2&mistake_rate=0.1&sd_db=3",
+            "sim:tx=1,2&cone_width_deg=100",
+            "sim:tx=1,2&mistake_rate=0.1&cone_width_deg=0",
+            "sim:tx=1,2&sd_db=-1",
+            "sim:tx=1,2&sd_db=2&window_s=0",
         ] {
             assert!(VirtualTx::parse(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn virtual_transmitter_worlds() {
+        let v = VirtualTx::parse("sim:tx=1,2").unwrap();
+        assert_eq!(
+            (v.world, v.window_s, v.mistake_rate(), v.soft_sd_db()),
+            (World::Patterns, 1.0, None, None)
+        );
+        let v = VirtualTx::parse("sim:tx=1,2&mistake_rate=0.073&window_s=0.5").unwrap();
+        assert_eq!(v.world, World::Cones { cone_width_deg: 120.0, mistake_rate: 0.073 });
+        assert_eq!((v.window_s, v.mistake_rate(), v.soft_sd_db()), (0.5, Some(0.073), None));
+        let v = VirtualTx::parse("sim:tx=1,2&mistake_rate=0.2&cone_width_deg=90").unwrap();
+        assert_eq!(v.world, World::Cones { cone_width_deg: 90.0, mistake_rate: 0.2 });
+        let v = VirtualTx::parse("sim:tx=1,2&sd_db=5").unwrap();
+        assert_eq!(
+            (v.world, v.mistake_rate(), v.soft_sd_db()),
+            (World::Fading { sd_db: 5.0 }, None, Some(5.0))
+        );
     }
 
     #[test]

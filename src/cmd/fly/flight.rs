@@ -315,9 +315,11 @@ impl Flight {
     /// The journal's header: everything a replay and an analysis need.
     fn header(&self, frame: &LocalFrame, model: &AntennaModel) -> anyhow::Result<Header> {
         let truth = match self.fly.radio_spec()? {
-            RadioSpec::Virtual(tx) => {
-                Some(Truth { tx_ne: frame.to_ne(tx.tx), mistake_rate: None, soft_sd_db: None })
-            }
+            RadioSpec::Virtual(tx) => Some(Truth {
+                tx_ne: frame.to_ne(tx.tx),
+                mistake_rate: tx.mistake_rate(),
+                soft_sd_db: tx.soft_sd_db(),
+            }),
             RadioSpec::Dongles { .. } => None,
         };
         let radio = match (&self.fly.radio, &self.fly.front, &self.fly.rear) {

@@ -1,6 +1,8 @@
 //! The virtual transmitter of `--radio sim:tx=LAT,LON`: two synthetic channels whose antennas follow
 //! the antenna model, fed the aircraft's telemetry pose, released in real time. It stands in for the
-//! dongles in the demo and in rehearsals with a real aircraft.
+//! dongles in the demo and in rehearsals with a real aircraft. Its world may depart from the model in
+//! a known way (`mistake_rate=`: the paper's cone world; `sd_db=`: fading of the difference), drawn
+//! per measurement window, so that `foxhunt analyze` can be checked on its journals.
 
 use std::sync::{Arc, Mutex};
 
@@ -56,5 +58,8 @@ pub fn open(
     };
     let (front, rear) =
         scenario.pair(Arc::new(pose_at), VIRTUAL_RATE_HZ, VIRTUAL_TX_HZ + 50e3, -model.offset_db);
+    // Both channels draw the same world per window (the capture's windows, from the first sample).
+    let front = front.with_world(tx.world, tx.window_s)?;
+    let rear = rear.with_world(tx.world, tx.window_s)?;
     Ok((Box::new(Paced::new(front)), Box::new(Paced::new(rear))))
 }
