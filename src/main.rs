@@ -25,6 +25,8 @@ enum Command {
     Fly(Box<cmd::fly::FlyArgs>),
     /// Re-run a recorded hunt from its journal: exactly as it was, or under other settings.
     Replay(Box<cmd::replay::ReplayArgs>),
+    /// A journal as MCAP (Foxglove), CSV, GeoJSON or KML (Google Earth).
+    Export(Box<cmd::export::ExportArgs>),
     /// A simulated ArduCopter speaking MAVLink (GUIDED velocity setpoints, modes, wind, GPS noise), for
     /// flying with no hardware; MAVProxy, QGroundControl and pymavlink connect to it.
     #[command(name = "sim-vehicle")]
@@ -60,6 +62,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Demo(args) => cmd::demo::run(*args),
         Command::Fly(args) => cmd::fly::run(*args),
         Command::Replay(args) => cmd::replay::run(*args),
+        Command::Export(args) => done(cmd::export::run(*args)),
         Command::SimVehicle(args) => done(cmd::sim_vehicle::run(args)),
         Command::Radio(command) => done(cmd::radio::run(command)),
         Command::Antenna(command) => done(cmd::antenna::run(command)),

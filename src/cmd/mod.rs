@@ -3,6 +3,7 @@
 
 pub mod antenna;
 pub mod demo;
+pub mod export;
 pub mod fly;
 pub mod radio;
 pub mod replay;

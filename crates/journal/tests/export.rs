@@ -238,7 +238,7 @@ fn mcap_reads_back_in_foxgloves_reader_with_a_message_per_record() {
     // The events, as the Log panel shows them, and the header as metadata.
     let log = &topics["/events"]["first"];
     assert_eq!(log["name"], "mode_change");
-    assert!(log["message"].as_str().unwrap().starts_with(AWKWARD), "{log}");
+    assert_eq!(log["message"], AWKWARD);
     let header: Value =
         serde_json::from_str(read["metadata"]["foxhunt"]["header"].as_str().unwrap()).unwrap();
     assert_eq!(header["seed"], 7);

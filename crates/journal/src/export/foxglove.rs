@@ -336,12 +336,11 @@ fn grid_message(s: &Snapshot, ns: u64) -> Value {
 }
 
 fn log_message(e: &Event, ns: u64) -> Value {
-    let no_details = e.details.is_null() || e.details.as_object().is_some_and(|o| o.is_empty());
-    let message = if no_details { e.text.clone() } else { format!("{} {}", e.text, e.details) };
+    // The sentence that was printed; its fields stay in the journal (a Log panel shows one line).
     json!({
         "timestamp": timestamp(ns),
         "level": 2,
-        "message": message,
+        "message": e.text,
         "name": e.kind,
         "file": "",
         "line": 0,

@@ -44,23 +44,25 @@ impl std::fmt::Display for Format {
     }
 }
 
+/// Why an export failed. Each message names what failed; the cause is its `source()` (printed after
+/// it by `{:#}` in the CLI), not repeated in the message.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
     #[error(
         "{format}: the journal has no geodetic origin (a simulated Monte Carlo run is not placed on the Earth): export it as CSV or MCAP instead"
     )]
     NoOrigin { format: Format },
-    #[error("the journal's origin: {0}")]
+    #[error("the journal's origin")]
     BadOrigin(#[from] GeodesyError),
     #[error("{}: is the journal being exported: choose another output path", path.display())]
     OverwritesJournal { path: PathBuf },
-    #[error("cannot write {}: {source}", path.display())]
+    #[error("cannot write {}", path.display())]
     Output { path: PathBuf, source: std::io::Error },
-    #[error("MCAP: {0}")]
+    #[error("writing MCAP")]
     Mcap(#[from] mcap::McapError),
-    #[error("CSV: {0}")]
+    #[error("writing CSV")]
     Csv(#[from] csv::Error),
-    #[error("{format}: {source}")]
+    #[error("writing {format}")]
     Encode { format: Format, source: std::io::Error },
 }
 
