@@ -21,6 +21,8 @@ const ORIGIN: Origin =
     Origin { lat_deg: 37.4275, lon_deg: -122.1697, centre_ne: Ne { north_m: 100.0, east_m: 100.0 } };
 /// Text that XML must escape, in a header field and an event.
 const AWKWARD: &str = "pilot <took> over & \"landed\"";
+/// An autopilot's status text, NUL-padded and with a bell: characters no XML can hold.
+const UNXMLABLE: &str = "battery\u{7} low\u{0}\u{0}";
 const CREATED_UTC: &str = "2026-12-16T10:00:00Z";
 /// `CREATED_UTC` in Unix nanoseconds.
 const CREATED_NS: u64 = 1_797_415_200_000_000_000;
@@ -105,6 +107,10 @@ fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
         }
     }
     let details = serde_json::json!({});
+    let text = UNXMLABLE.to_string();
+    writer
+        .write(Record::Event(Event { t_s, kind: "status_text".into(), text, details: details.clone() }))
+        .unwrap();
     writer
         .write(Record::Event(Event { t_s, kind: "capped".into(), text: "time's up".into(), details }))
         .unwrap();
@@ -167,7 +173,7 @@ fn mcap_reads_back_in_foxgloves_reader_with_a_message_per_record() {
     let ticks = journal.ticks().count() as u64;
     let snapshots = journal.snapshots().count() as u64;
     let events = journal.events().count() as u64;
-    assert_eq!((snapshots, events), (3, 2), "the journal written here");
+    assert_eq!((snapshots, events), (3, 3), "the journal written here");
     let expected = [
         (foxglove::Topic::Pose, ticks),
         (foxglove::Topic::Fix, ticks),
@@ -265,6 +271,8 @@ fn kml_is_kml_2_2_with_the_track_and_escapes_every_text() {
     let event = placemark(&kml, "mode_change");
     assert_eq!(event["description"], AWKWARD);
     assert_eq!(event["geometry"], "Point");
+    // Characters XML cannot hold are replaced, not written (expat would refuse the file).
+    assert_eq!(placemark(&kml, "status_text")["description"], "battery\u{fffd} low\u{fffd}\u{fffd}");
     let track = placemark(&kml, "track");
     assert_eq!(track["geometry"], "LineString");
     let tuples = track["tuples"][0].as_array().unwrap();
@@ -295,7 +303,7 @@ fn geojson_has_the_track_estimate_region_and_area_in_lon_lat_order() {
     assert_eq!(doc["type"], "FeatureCollection");
     let features = doc["features"].as_array().unwrap();
     let kinds: Vec<&str> = features.iter().map(|f| f["properties"]["kind"].as_str().unwrap()).collect();
-    assert_eq!(kinds, ["estimate", "credible95", "area", "track", "event", "event"]);
+    assert_eq!(kinds, ["estimate", "credible95", "area", "track", "event", "event", "event"]);
     let geometry = |kind: &str| &features[kinds.iter().position(|&k| k == kind).unwrap()]["geometry"];
     for f in features {
         assert_eq!(f["type"], "Feature");
@@ -390,4 +398,48 @@ fn an_unreadable_creation_time_starts_mcap_times_from_zero() {
     assert_eq!(foxglove::time_base_ns(&journal), Some(CREATED_NS));
     journal.header.created_utc = "yesterday".into();
     assert_eq!(foxglove::time_base_ns(&journal), None);
+}
+
+/// XML 1.0's `Char` production: what a document may hold at all, escaped or not.
+fn xml_char(c: char) -> bool {
+    matches!(c as u32, 0x9 | 0xA | 0xD | 0x20..=0xD7FF | 0xE000..=0xFFFD | 0x10000..=0x10FFFF)
+}
+
+/// The text of each `<description>`, unescaped by hand (the five predefined entities, which is all
+/// the writer may use).
+fn descriptions(kml: &str) -> Vec<String> {
+    kml.split("<description>")
+        .skip(1)
+        .map(|rest| {
+            let raw = &rest[..rest.find("</description>").unwrap()];
+            raw.replace("&lt;", "<")
+                .replace("&gt;", ">")
+                .replace("&quot;", "\"")
+                .replace("&apos;", "'")
+                .replace("&amp;", "&")
+        })
+        .collect()
+}
+
+proptest::proptest! {
+    /// Whatever an event says, the KML holds only characters XML allows, and says it back.
+    #[test]
+    fn any_event_text_gives_valid_kml_that_says_it(kind in ".{0,20}", text in proptest::prelude::any::<String>()) {
+        let frame = LocalFrame::new(LatLon::new("t", ORIGIN.lat_deg, ORIGIN.lon_deg).unwrap(), ORIGIN.centre_ne);
+        let map = export::HuntMap {
+            name: kind.clone(),
+            description: String::new(),
+            frame,
+            area: (Ne::default(), Ne::new(200.0, 200.0)),
+            sensor: "soft".into(),
+            track_ne: vec![Ne::default(), Ne::new(10.0, 10.0)],
+            estimate: None,
+            events: vec![export::MapEvent { ne: Ne::new(5.0, 5.0), t_s: 1.0, kind, text: text.clone() }],
+        };
+        let kml = String::from_utf8(export::kml::render(&map).unwrap()).unwrap();
+        proptest::prop_assert!(kml.chars().all(xml_char), "{kml:?}");
+        let said = descriptions(&kml);
+        let expected: String = text.chars().map(|c| if xml_char(c) { c } else { '\u{fffd}' }).collect();
+        proptest::prop_assert!(text.is_empty() || said.contains(&expected), "{said:?} vs {expected:?}");
+    }
 }

@@ -1,6 +1,7 @@
 //! KML 2.2 of a hunt's map, for Google Earth: the track, the estimate, its 95% circle, the search
 //! area and the events. Written with quick-xml, which escapes every text and attribute, so a name or
-//! an event's text holding `<`, `&` or `>` stays valid XML.
+//! an event's text holding `<`, `&` or `>` stays valid XML; characters XML cannot hold at all are
+//! replaced (`xml_chars`).
 
 use std::io;
 
@@ -88,8 +89,19 @@ fn placemarks(w: &mut Xml, map: &HuntMap) -> io::Result<()> {
 }
 
 fn text(w: &mut Xml, tag: &str, content: &str) -> io::Result<()> {
-    w.create_element(tag).write_text_content(BytesText::new(content))?;
+    w.create_element(tag).write_text_content(BytesText::new(&xml_chars(content)))?;
     Ok(())
+}
+
+/// `text` with every character XML 1.0 cannot hold, escaped or not (control characters other than
+/// tab and newlines, U+FFFE, U+FFFF), replaced by U+FFFD: an autopilot's status text padded with NULs
+/// must not make the file unreadable.
+pub fn xml_chars(text: &str) -> std::borrow::Cow<'_, str> {
+    let allowed = |c: char| matches!(c, '\t' | '\n' | '\r' | '\u{20}'..='\u{fffd}' | '\u{10000}'..);
+    if text.chars().all(allowed) {
+        return text.into();
+    }
+    text.chars().map(|c| if allowed(c) { c } else { char::REPLACEMENT_CHARACTER }).collect::<String>().into()
 }
 
 /// `lon,lat,alt` tuples, KML's order; eight decimals are about a millimetre.
