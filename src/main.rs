@@ -25,6 +25,9 @@ enum Command {
     Fly(Box<cmd::fly::FlyArgs>),
     /// Re-run a recorded hunt from its journal: exactly as it was, or under other settings.
     Replay(Box<cmd::replay::ReplayArgs>),
+    /// The paper's flight-test validation of journals: the cone model's mistake rate, the antenna
+    /// model's σ, per journal and pooled.
+    Analyze(Box<cmd::analyze::AnalyzeArgs>),
     /// A journal as MCAP (Foxglove), CSV, GeoJSON or KML (Google Earth).
     Export(Box<cmd::export::ExportArgs>),
     /// A simulated ArduCopter speaking MAVLink (GUIDED velocity setpoints, modes, wind, GPS noise), for
@@ -62,6 +65,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Demo(args) => cmd::demo::run(*args),
         Command::Fly(args) => cmd::fly::run(*args),
         Command::Replay(args) => cmd::replay::run(*args),
+        Command::Analyze(args) => done(cmd::analyze::run(*args)),
         Command::Export(args) => done(cmd::export::run(*args)),
         Command::SimVehicle(args) => done(cmd::sim_vehicle::run(args)),
         Command::Radio(command) => done(cmd::radio::run(command)),

@@ -1,6 +1,7 @@
 //! One module per group of subcommands; each turns its clap arguments into a validated config and
 //! calls into the crates.
 
+pub mod analyze;
 pub mod antenna;
 pub mod demo;
 pub mod export;

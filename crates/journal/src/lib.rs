@@ -15,4 +15,5 @@ pub use schema::{
     BeliefStats, End, Event, Header, Origin, Radio, Record, SCHEMA, Schema, Snapshot, Source, Tick, Truth,
 };
 pub use writer::{JOURNAL_FILE, JournalWriter, WriteError};
+pub mod analyze;
 pub mod export;

@@ -11,7 +11,7 @@
 //! The loop is `Hunt::step`, the same as the demo's, flight's and replay's; this adapter only draws
 //! the observations from the simulated world, moves a kinematic vehicle and counts time.
 
-use foxhunt_core::{Belief, Command, Ne, Observation, Pose, Verdict};
+use foxhunt_core::{Belief, Command, Ne, Observation, Pose, Step, Verdict};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -86,14 +86,29 @@ pub fn draw_target(scenario: &Scenario, rng: &mut impl Rng) -> Ne {
     }
 }
 
-/// Receives each observation, the pose it was taken at and the belief after it (for traces, the demo
-/// and live views).
+/// Sees every step of a hunt: the observation, the pose it was taken at, what the step decided and
+/// the belief after it (for traces, journals and live views). It only looks: the hunt is the same
+/// with or without one.
 pub trait Observer {
-    fn on_observation(&mut self, time_s: f64, pose: &Pose, obs: &Observation, belief: &Belief);
+    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, belief: &Belief);
 }
 
 impl Observer for () {
-    fn on_observation(&mut self, _: f64, _: &Pose, _: &Observation, _: &Belief) {}
+    fn on_step(&mut self, _: f64, _: &Pose, _: &Observation, _: &Step, _: &Belief) {}
+}
+
+impl<O: Observer> Observer for &mut O {
+    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, belief: &Belief) {
+        (**self).on_step(time_s, pose, obs, step, belief);
+    }
+}
+
+/// Two observers, each told of every step in turn.
+impl<A: Observer, B: Observer> Observer for (A, B) {
+    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, belief: &Belief) {
+        self.0.on_step(time_s, pose, obs, step, belief);
+        self.1.on_step(time_s, pose, obs, step, belief);
+    }
 }
 
 fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observations: u32) -> TrialOutcome {
@@ -135,7 +150,7 @@ pub fn run_trial(
         // A refused update (a contradiction under a zero mistake rate) leaves the belief as it was;
         // the observation still cost its time.
         let step = hunt.step(time_s, &pose, Some(&obs), &mut streams.policy);
-        observer.on_observation(time_s, &pose, &obs, hunt.belief());
+        observer.on_step(time_s, &pose, &obs, &step, hunt.belief());
         if let Some(v) = step.verdict {
             let end_s = if v == Verdict::Capped { cfg.max_time_s } else { time_s };
             return outcome(hunt.belief(), target, end_s, v, observations);

@@ -1,8 +1,8 @@
 //! The paper's studies: the comparison table, the two sweeps and the single-run trace.
 
-use foxhunt_core::{Belief, Observation, Planner, Pose, SensorKind};
+use foxhunt_core::{Belief, ConfigError, Ne, Observation, Planner, Pose, SensorKind, Step};
 
-use crate::config::SimConfig;
+use crate::config::{Scenario, SimConfig};
 use crate::paper;
 use crate::runner::{Observer, TrialStreams, draw_target, run_trial};
 use crate::study::{Case, Study};
@@ -67,16 +67,41 @@ struct Recorder<'a> {
 }
 
 impl Observer for Recorder<'_> {
-    fn on_observation(&mut self, time_s: f64, _pose: &Pose, _obs: &Observation, belief: &Belief) {
+    fn on_step(&mut self, time_s: f64, _pose: &Pose, _obs: &Observation, _step: &Step, belief: &Belief) {
         self.points.push(TracePoint { modality: self.modality.into(), time_s, max_norm: belief.max_norm() });
     }
 }
 
+/// The trace's modalities, in order, with their names.
+pub const TRACE_MODALITIES: [(SensorKind, &str); 3] =
+    [(SensorKind::Ib, "IB"), (SensorKind::Fov, "FOV"), (SensorKind::Rfb, "RFB")];
+
+/// One hunt of a trace, as its observer's maker is told before the first step.
+pub struct TraceRun<'a> {
+    /// "IB", "FOV" or "RFB".
+    pub modality: &'a str,
+    /// The hunt's scenario (its `HuntConfig` and the world).
+    pub scenario: &'a Scenario,
+    /// The transmitter.
+    pub target: Ne,
+}
+
 /// One hunt of IB, FOV and RFB (greedy) on trial 0's target of `seed`: max-norm against time, starting
 /// from the uniform prior at t = 0 (the paper's snapshot figure).
-pub fn trace(base: &SimConfig, seed: u64) -> Result<Vec<TracePoint>, foxhunt_core::ConfigError> {
+pub fn trace(base: &SimConfig, seed: u64) -> Result<Vec<TracePoint>, ConfigError> {
+    trace_observed(base, seed, |_| Ok::<_, ConfigError>(())).map(|(points, _)| points)
+}
+
+/// `trace`, each hunt also seen step by step by an observer made for it (a journal, say); returns the
+/// points and the observers, in the order of `TRACE_MODALITIES`. The hunts are those of `trace`.
+pub fn trace_observed<O: Observer, E: From<ConfigError>>(
+    base: &SimConfig,
+    seed: u64,
+    mut observer_for: impl FnMut(&TraceRun<'_>) -> Result<O, E>,
+) -> Result<(Vec<TracePoint>, Vec<O>), E> {
     let mut points = Vec::new();
-    for (sensor, name) in [(SensorKind::Ib, "IB"), (SensorKind::Fov, "FOV"), (SensorKind::Rfb, "RFB")] {
+    let mut observers = Vec::new();
+    for (sensor, name) in TRACE_MODALITIES {
         let mut config = base.clone();
         config.hunt.sensor = sensor;
         config.hunt.planner = Planner::Greedy;
@@ -88,8 +113,10 @@ pub fn trace(base: &SimConfig, seed: u64) -> Result<Vec<TracePoint>, foxhunt_cor
             time_s: 0.0,
             max_norm: scenario.hunt.belief().max_norm(),
         });
-        let mut rec = Recorder { modality: name, points: &mut points };
-        run_trial(&scenario, target, &mut streams, &mut rec);
+        let mut observer = observer_for(&TraceRun { modality: name, scenario: &scenario, target })?;
+        let rec = Recorder { modality: name, points: &mut points };
+        run_trial(&scenario, target, &mut streams, &mut (rec, &mut observer));
+        observers.push(observer);
     }
-    Ok(points)
+    Ok((points, observers))
 }

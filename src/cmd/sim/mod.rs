@@ -1,6 +1,7 @@
 //! `foxhunt sim ...`: the paper's simulation study (table, sweeps, trace) and shard merging.
 
 mod plot;
+mod trace_journal;
 
 use std::path::{Path, PathBuf};
 
@@ -12,6 +13,7 @@ use foxhunt_sim::{Shard, SimConfig, Study, StudyResult};
 
 use crate::cmd::settings::HuntFlags;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use trace_journal::TraceJournal;
 
 #[derive(Debug, Args)]
 pub struct SimArgs {
@@ -58,6 +60,10 @@ enum SimCommand {
         /// Directory for trace.csv and trace.png.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// Also write each hunt as a journal, DIR/ib, DIR/fov and DIR/rfb, with the true transmitter
+        /// and world in its header (for `foxhunt analyze` and `replay`).
+        #[arg(long, value_name = "DIR")]
+        journal: Option<PathBuf>,
         #[command(flatten)]
         model: ModelArgs,
     },
@@ -227,9 +233,19 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             let study = Study { kind: "compare".into(), seed: run.seed, trials: run.trials, cases };
             execute(&study, &run, "compare")
         }
-        SimCommand::Trace { seed, out, model } => {
+        SimCommand::Trace { seed, out, journal, model } => {
             let config = model.single(Preset::Paper)?;
-            let points = studies::trace(&config, seed)?;
+            let points = match &journal {
+                None => studies::trace(&config, seed)?,
+                Some(dir) => {
+                    let (points, journals) =
+                        studies::trace_observed(&config, seed, |run| TraceJournal::create(dir, run, seed))?;
+                    for j in journals {
+                        eprintln!("wrote {}", j.finish()?.display());
+                    }
+                    points
+                }
+            };
             write_trace(&points, &out)
         }
         SimCommand::Merge { inputs, format, out } => {
