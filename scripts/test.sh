@@ -30,9 +30,12 @@ fi
 # --- Python peers, in a project-local venv: pymavlink plays an ArduCopter / PX4 in the MAVLink tests.
 # Pinned so a new pymavlink release cannot change what the tests talk to.
 venv=.venv
-if ! "$venv/bin/python" -c "import pymavlink" >/dev/null 2>&1; then
-  python3 -m venv "$venv"
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+# Install when the requirements changed since the last install (a stamp in the venv), so an existing
+# checkout picks up a newly added peer too.
+if ! cmp -s scripts/requirements-test.txt "$venv/requirements-installed.txt"; then
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r scripts/requirements-test.txt
+  cp scripts/requirements-test.txt "$venv/requirements-installed.txt"
 fi
 # The tests find their Python here; under CI=true a test whose peer is missing fails instead of skipping.
 export FOXHUNT_PYTHON="$PWD/$venv/bin/python"

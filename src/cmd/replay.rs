@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use foxhunt_core::{HuntConfig, LatLon, LocalFrame, Ne};
+use foxhunt_core::{HuntConfig, LatLon, Ne};
 use foxhunt_journal::{Journal, first_difference, replay};
 use plotters::prelude::*;
 
@@ -49,10 +49,8 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let config = args.hunt.apply(config)?;
     let replayed = replay(&journal, &config)?;
     let ticks = journal.ticks().count();
-    let frame = journal
-        .header
-        .origin
-        .map(|o| LocalFrame::new(LatLon { lat_deg: o.lat_deg, lon_deg: o.lon_deg }, o.centre_ne));
+    // The origin, range-checked as the exports check it.
+    let frame = foxhunt_journal::export::frame(&journal)?;
     let place = |p: Ne| match &frame {
         Some(f) => format!("{} ({:.1} m N, {:.1} m E)", f.to_lat_lon(p), p.north_m, p.east_m),
         None => format!("{:.1} m N, {:.1} m E", p.north_m, p.east_m),

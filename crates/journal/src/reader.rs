@@ -10,7 +10,8 @@ use crate::writer::JOURNAL_FILE;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
-    #[error("{}: {source}", path.display())]
+    // The I/O error is the `source`, not repeated in the message: `{:#}` prints the chain.
+    #[error("{}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{}: empty: not a foxhunt journal", path.display())]
     Empty { path: PathBuf },

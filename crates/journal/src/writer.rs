@@ -13,7 +13,8 @@ pub const JOURNAL_FILE: &str = "journal.jsonl";
 
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
-    #[error("{}: {source}", path.display())]
+    // The I/O error is the `source`, not repeated in the message: `{:#}` prints the chain.
+    #[error("{}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{}: cannot encode a {what} record: {source}", path.display())]
     Encode { path: PathBuf, what: &'static str, source: serde_json::Error },

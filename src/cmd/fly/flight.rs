@@ -15,7 +15,7 @@ use foxhunt_core::{
     Belief, Command, Geofence, Grid, Hunt, HuntConfig, Ne, Observation, Pose, UpdateError, Verdict,
 };
 use foxhunt_dsp::{BandSpec, PairConfig};
-use foxhunt_journal::{BeliefStats, Header, JournalWriter, Origin, Source, Truth};
+use foxhunt_journal::{BeliefStats, Header, Journal, JournalWriter, Origin, Source, Truth, export};
 use foxhunt_sdr::{
     CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
@@ -76,7 +76,6 @@ pub struct Outcome {
     pub time_s: f64,
     pub belief: Belief,
     pub area: Grid,
-    pub frame: LocalFrame,
     pub estimate: Estimate,
     pub ticks: Vec<Tick>,
     pub run_dir: PathBuf,
@@ -292,9 +291,11 @@ impl Flight {
             max_norm: belief.max_norm(),
         };
         log.end(time_s, end.name(), &belief)?;
-        let outcome =
-            Outcome { end, time_s, belief, area: hunt.area().clone(), frame, estimate, ticks, run_dir };
-        super::report::write_geojson(&outcome, &self.hunt)?;
+        let outcome = Outcome { end, time_s, belief, area: hunt.area().clone(), estimate, ticks, run_dir };
+        // The map comes from the journal itself, as `foxhunt export --geojson` would write it.
+        let journal = Journal::read(&outcome.run_dir)?;
+        let map = outcome.run_dir.join("estimate.geojson");
+        export::export(&journal, &[(export::Format::GeoJson, map.as_path())])?;
         finish(&link, streamer, fly.on_done, end, stop, &mut log)?;
         Ok(outcome)
     }
