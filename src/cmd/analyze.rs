@@ -259,7 +259,7 @@ fn plot(path: &Path, journals: &[Journal], analyses: &[Analysis], pooled: &Summa
         .map_err(err)?;
     chart.draw_series(LineSeries::new([(-180.0, 0.0), (180.0, 0.0)], BLACK)).map_err(err)?;
     if let Some(s) = sigma {
-        let style = BLACK.mix(0.5).stroke_width(1);
+        let style = RGBColor(255, 127, 14).stroke_width(2);
         chart
             .draw_series(LineSeries::new([(-180.0, s), (180.0, s)], style))
             .map_err(err)?
