@@ -76,7 +76,9 @@ pub struct FlyConfig {
     pub snr_margin_db: f32,
     /// A virtual transmitter instead of the dongles, for rehearsal with a real aircraft:
     /// `sim:tx=LAT,LON[&snr_db=30][&pulse_ms=20&period_s=1][&seed=N]` (synthetic antennas following the
-    /// antenna model, fed the aircraft's telemetry pose).
+    /// antenna model, fed the aircraft's telemetry pose); a known world for checking `analyze`:
+    /// `&mistake_rate=M[&cone_width_deg=120]` (the cone model) or `&sd_db=S` (fading), drawn per
+    /// `&window_s=1`.
     pub radio: Option<String>,
     /// Centre of the search area [where the aircraft is when the hunt starts].
     pub centre: Option<String>,

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use foxhunt_core::{Belief, Observation, Pose, Step};
+use foxhunt_core::{Belief, Observation, Pose, SensorKind, Step};
 use foxhunt_journal::{
     BeliefStats, End, Header, JOURNAL_FILE, JournalWriter, Record, SCHEMA, Snapshot, Source, Tick, Truth,
     WriteError,
@@ -35,6 +35,9 @@ impl TraceJournal {
             std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
         }
         let world = &run.scenario.config.truth;
+        // Only what drew this hunt's observations: the cone model's rate for the FOV bit, the
+        // difference's σ when the bit comes from the antenna model; bearings use neither.
+        let fov = hunt.sensor == SensorKind::Fov;
         let header = Header {
             schema: SCHEMA,
             source: Source::Sim,
@@ -49,8 +52,8 @@ impl TraceJournal {
             origin: None,
             truth: Some(Truth {
                 tx_ne: run.target,
-                mistake_rate: world.mistake_rate,
-                soft_sd_db: world.soft_sd_db,
+                mistake_rate: world.mistake_rate.filter(|_| fov && !world.antenna_world),
+                soft_sd_db: world.soft_sd_db.filter(|_| fov && world.antenna_world),
             }),
             radio: None,
             snapshot_every: SNAPSHOT_EVERY,
