@@ -263,3 +263,64 @@ fn a_journal_with_no_front_rear_observation_is_an_error() {
     let journal = write(empty.path(), &header(truth(), None), vec![], None);
     assert!(matches!(analyze::analyze(&journal, TX), Err(AnalyzeError::NoUsableTicks { ticks: 0, .. })));
 }
+
+mod properties {
+    use super::*;
+    use foxhunt_journal::analyze::{Proportion, Residuals};
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn a_wilson_interval_is_a_probability_range_about_the_rate(n in 1u64..1_000_000, k_frac in 0.0f64..=1.0) {
+            let k = (k_frac * n as f64) as u64;
+            let p = Proportion::new(k, n);
+            let [lo, hi] = p.ci95.unwrap();
+            let rate = p.rate.unwrap();
+            prop_assert!((0.0..=1.0).contains(&lo) && (0.0..=1.0).contains(&hi));
+            prop_assert!(lo <= rate + 1e-12 && rate <= hi + 1e-12, "{k}/{n}: {lo} {rate} {hi}");
+        }
+
+        #[test]
+        fn residual_statistics_stay_in_range(values in proptest::collection::vec(-100.0f64..100.0, 1..60), gap in 0usize..60) {
+            // Consecutive ticks, but for one gap.
+            let run: Vec<(u64, f64)> =
+                values.iter().enumerate().map(|(i, &v)| (i as u64 + u64::from(i >= gap), v)).collect();
+            let r = Residuals::of(&[run]).unwrap();
+            let (lo, hi) = values.iter().fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+            prop_assert_eq!(r.n, values.len());
+            prop_assert!(r.mean_db >= lo - 1e-9 && r.mean_db <= hi + 1e-9);
+            prop_assert!(r.sd_db.is_none_or(|sd| sd >= 0.0));
+            prop_assert!(r.lag1_autocorrelation.is_none_or(|c| c.abs() <= 1.0 + 1e-9), "{:?}", r);
+        }
+
+        #[test]
+        fn any_ticks_are_analysed_without_a_panic(
+            ticks in proptest::collection::vec(
+                (-1e4f64..1e4, -1e4f64..1e4, -720.0f64..720.0, 0u8..4, -60.0f64..60.0), 0..40),
+        ) {
+            let records = ticks
+                .iter()
+                .enumerate()
+                .map(|(k, &(n, e, h, kind, d))| {
+                    let observation = match kind {
+                        0 => None,
+                        1 => Some(Observation::Fov { front_louder: d > 0.0 }),
+                        2 => Some(Observation::Soft { diff_db: d }),
+                        _ => Some(Observation::Bearing { bearing_deg: d }),
+                    };
+                    Record::Tick(Box::new(tick(k as u64, Pose::new(Ne::new(n, e), h), observation, Some(d))))
+                })
+                .collect();
+            let journal =
+                Journal { path: "prop.jsonl".into(), header: header(truth(), None), records, warnings: vec![] };
+            match analyze::analyze(&journal, TX) {
+                Ok(a) => {
+                    let s = &a.summary;
+                    prop_assert_eq!(s.cone_wrong.n + s.between_front.n, s.observations as u64);
+                    prop_assert!(s.observations > 0);
+                }
+                Err(e) => prop_assert!(matches!(e, AnalyzeError::NoUsableTicks { .. }), "{e}"),
+            }
+        }
+    }
+}
