@@ -60,15 +60,15 @@ pub struct DemoArgs {
     true_soft_sd_db: Option<f64>,
 }
 
-/// The virtual transmitter's address: at `tx`, seeded, in the world the flags ask for, drawn per the
-/// hunt's measurement window.
-fn radio_address(args: &DemoArgs, tx: LatLon, cone_width_deg: f64, window_s: f64) -> String {
+/// The virtual transmitter's address: at `tx`, seeded, in the world the flags ask for (the cone
+/// world with the model's cone width).
+fn radio_address(args: &DemoArgs, tx: LatLon, cone_width_deg: f64) -> String {
     let mut address = format!("sim:tx={tx}&seed={}", args.seed);
     if let Some(mu) = args.true_mistake_rate {
-        address.push_str(&format!("&mistake_rate={mu}&cone_width_deg={cone_width_deg}&window_s={window_s}"));
+        address.push_str(&format!("&mistake_rate={mu}&cone_width_deg={cone_width_deg}"));
     }
     if let Some(sd) = args.true_soft_sd_db {
-        address.push_str(&format!("&sd_db={sd}&window_s={window_s}"));
+        address.push_str(&format!("&sd_db={sd}"));
     }
     address
 }
@@ -133,7 +133,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let run_dir = run_dir_of(&args.out);
     let fly = FlyConfig {
         mavlink: Some(copter.peer_address()),
-        radio: Some(radio_address(&args, frame.to_lat_lon(target), hunt.cone_width_deg, hunt.dt_s())),
+        radio: Some(radio_address(&args, frame.to_lat_lon(target), hunt.cone_width_deg)),
         on_done: OnDone::Exit,
         journal: Some(run_dir.clone()),
         wait_s: 10.0,

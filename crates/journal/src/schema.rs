@@ -193,6 +193,9 @@ pub struct Snapshot {
     pub cells: Vec<(u32, f32)>,
 }
 
+/// Ticks between belief snapshots unless a writer is told otherwise.
+pub const DEFAULT_SNAPSHOT_EVERY: u32 = 5;
+
 /// Cells below this mass are left out of a snapshot.
 pub const SNAPSHOT_MIN_MASS: f64 = 1e-6;
 

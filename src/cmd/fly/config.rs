@@ -78,7 +78,7 @@ pub struct FlyConfig {
     /// `sim:tx=LAT,LON[&snr_db=30][&pulse_ms=20&period_s=1][&seed=N]` (synthetic antennas following the
     /// antenna model, fed the aircraft's telemetry pose); a known world for checking `analyze`:
     /// `&mistake_rate=M[&cone_width_deg=120]` (the cone model) or `&sd_db=S` (fading), drawn per
-    /// `&window_s=1`.
+    /// measurement window (the hunt's period).
     pub radio: Option<String>,
     /// Centre of the search area [where the aircraft is when the hunt starts].
     pub centre: Option<String>,
@@ -95,6 +95,8 @@ pub struct FlyConfig {
     pub journal: Option<PathBuf>,
     /// Seed of the planner's random stream (the random planner only) [0].
     pub seed: u64,
+    /// The journal keeps a belief snapshot every this many ticks (and at the end) [5].
+    pub snapshot_every: u32,
 }
 
 impl Default for FlyConfig {
@@ -119,6 +121,7 @@ impl Default for FlyConfig {
             takeoff_m: None,
             journal: None,
             seed: 0,
+            snapshot_every: foxhunt_journal::DEFAULT_SNAPSHOT_EVERY,
         }
     }
 }
@@ -145,24 +148,21 @@ pub struct VirtualTx {
     /// How the world departs from the antenna model (`mistake_rate=`, `sd_db=`): a known world, so
     /// that `foxhunt analyze` can be checked against it.
     pub world: World,
-    /// The measurement window the world is drawn per: the hunt's period, s (`window_s=`) [1].
-    pub window_s: f64,
 }
 
 /// The options of a `sim:` radio string, for its error messages.
-const VIRTUAL_OPTIONS: &str =
-    "tx, snr_db, pulse_ms, period_s, seed, mistake_rate, cone_width_deg, sd_db, window_s";
+const VIRTUAL_OPTIONS: &str = "tx, snr_db, pulse_ms, period_s, seed, mistake_rate, cone_width_deg, sd_db";
 
 impl VirtualTx {
     pub fn parse(text: &str) -> anyhow::Result<Self> {
         let Some(options) = text.strip_prefix("sim:") else {
             bail!(
                 "--radio {text:?}: expected sim:tx=LAT,LON[&snr_db=..][&pulse_ms=..&period_s=..][&seed=..]\
-                 [&mistake_rate=..[&cone_width_deg=..] | &sd_db=..][&window_s=..]"
+                 [&mistake_rate=..[&cone_width_deg=..] | &sd_db=..]"
             );
         };
         let (mut tx, mut snr_db, mut pulse_ms, mut period_s, mut seed) = (None, 30.0, None, 1.0, 1);
-        let (mut mistake_rate, mut cone_width_deg, mut sd_db, mut window_s) = (None, None, None, 1.0);
+        let (mut mistake_rate, mut cone_width_deg, mut sd_db) = (None, None, None);
         for item in options.split('&').filter(|s| !s.is_empty()) {
             let (key, value) = item
                 .split_once('=')
@@ -183,7 +183,6 @@ impl VirtualTx {
                 "mistake_rate" => mistake_rate = Some(number()?),
                 "cone_width_deg" => cone_width_deg = Some(number()?),
                 "sd_db" => sd_db = Some(number()?),
-                "window_s" => window_s = number()?,
                 other => bail!("--radio: unknown option {other:?} (expected {VIRTUAL_OPTIONS})"),
             }
         }
@@ -204,10 +203,7 @@ impl VirtualTx {
             _ => bail!("--radio: cone_width_deg is the cone world's, and needs mistake_rate"),
         };
         world.validate().map_err(|e| anyhow::anyhow!("--radio: {e}"))?;
-        if window_s <= 0.0 {
-            bail!("--radio window_s: expected a window > 0 s, got {window_s}");
-        }
-        Ok(Self { tx, snr_db, pulse_ms, period_s, seed, world, window_s })
+        Ok(Self { tx, snr_db, pulse_ms, period_s, seed, world })
     }
 
     /// The world's mistake rate, in the cone world (for the journal's truth).
@@ -260,6 +256,9 @@ impl FlyConfig {
             && !(h.is_finite() && h > 0.0 && h <= 120.0)
         {
             bail!("--takeoff-m: expected a height in (0, 120] m, got {h}");
+        }
+        if self.snapshot_every == 0 {
+            bail!("--snapshot-every: expected at least 1 tick");
         }
         if let Some(centre) = &self.centre {
             LatLon::parse("--centre", centre)?;
@@ -322,7 +321,7 @@ mod tests {
             "sim:tx=1,2&cone_width_deg=100",
             "sim:tx=1,2&mistake_rate=0.1&cone_width_deg=0",
             "sim:tx=1,2&sd_db=-1",
-            "sim:tx=1,2&sd_db=2&window_s=0",
+            "sim:tx=1,2&sd_db=2&window_s=1",
         ] {
             assert!(VirtualTx::parse(bad).is_err(), "{bad}");
         }
@@ -331,13 +330,10 @@ mod tests {
     #[test]
     fn virtual_transmitter_worlds() {
         let v = VirtualTx::parse("sim:tx=1,2").unwrap();
-        assert_eq!(
-            (v.world, v.window_s, v.mistake_rate(), v.soft_sd_db()),
-            (World::Patterns, 1.0, None, None)
-        );
-        let v = VirtualTx::parse("sim:tx=1,2&mistake_rate=0.073&window_s=0.5").unwrap();
+        assert_eq!((v.world, v.mistake_rate(), v.soft_sd_db()), (World::Patterns, None, None));
+        let v = VirtualTx::parse("sim:tx=1,2&mistake_rate=0.073").unwrap();
         assert_eq!(v.world, World::Cones { cone_width_deg: 120.0, mistake_rate: 0.073 });
-        assert_eq!((v.window_s, v.mistake_rate(), v.soft_sd_db()), (0.5, Some(0.073), None));
+        assert_eq!((v.mistake_rate(), v.soft_sd_db()), (Some(0.073), None));
         let v = VirtualTx::parse("sim:tx=1,2&mistake_rate=0.2&cone_width_deg=90").unwrap();
         assert_eq!(v.world, World::Cones { cone_width_deg: 90.0, mistake_rate: 0.2 });
         let v = VirtualTx::parse("sim:tx=1,2&sd_db=5").unwrap();

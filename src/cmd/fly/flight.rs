@@ -27,7 +27,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{FlyConfig, OnDone, RadioSpec};
-use super::log::{FlightLog, SNAPSHOT_EVERY};
+use super::log::FlightLog;
 
 /// After `--on-done exit`, zero velocity is streamed this long before foxhunt lets go.
 const EXIT_HOLD_S: f64 = 2.0;
@@ -170,7 +170,7 @@ impl Flight {
                 crate::cmd::radio::open_pair(&front, &rear, fly.freq_mhz, fly.tune_offset_khz, fly.band_khz)?
             }
             RadioSpec::Virtual(tx) => {
-                let (f, r) = super::virtual_radio::open(&tx, &frame, &model, streamer.poses(), t0)?;
+                let (f, r) = super::virtual_radio::open(&tx, &frame, &model, streamer.poses(), t0, window_s)?;
                 writeln!(
                     out,
                     "virtual transmitter at {} ({:.0} m N, {:.0} m E)",
@@ -193,7 +193,7 @@ impl Flight {
         let header = self.header(&frame, &model)?;
         let journal = JournalWriter::create(&run_dir, &header)?;
         writeln!(out, "journal {}", journal.path().display())?;
-        let mut log = FlightLog::new(out, journal, frame, t0);
+        let mut log = FlightLog::new(out, journal, frame, t0, fly.snapshot_every);
 
         writeln!(
             log.out,
@@ -347,7 +347,7 @@ impl Flight {
             }),
             truth,
             radio,
-            snapshot_every: SNAPSHOT_EVERY,
+            snapshot_every: self.fly.snapshot_every,
         })
     }
 }

@@ -8,9 +8,6 @@ use foxhunt_core::{Belief, LocalFrame};
 use foxhunt_journal::{BeliefStats, Event, JournalWriter, Radio, Record, Snapshot, Tick};
 use foxhunt_sdr::RadioRecord;
 
-/// Belief snapshots are journalled every this many ticks (and at the end).
-pub const SNAPSHOT_EVERY: u32 = 5;
-
 pub struct FlightLog<'a, W: Write> {
     pub out: &'a mut W,
     journal: JournalWriter,
@@ -18,11 +15,19 @@ pub struct FlightLog<'a, W: Write> {
     /// Link-clock time of the hunt's t = 0: events are stamped on the link's clock.
     t0_s: f64,
     ticks: u64,
+    /// A belief snapshot every this many ticks (and at the end).
+    snapshot_every: u32,
 }
 
 impl<'a, W: Write> FlightLog<'a, W> {
-    pub fn new(out: &'a mut W, journal: JournalWriter, frame: LocalFrame, t0_s: f64) -> Self {
-        Self { out, journal, frame, t0_s, ticks: 0 }
+    pub fn new(
+        out: &'a mut W,
+        journal: JournalWriter,
+        frame: LocalFrame,
+        t0_s: f64,
+        snapshot_every: u32,
+    ) -> Self {
+        Self { out, journal, frame, t0_s, ticks: 0, snapshot_every: snapshot_every.max(1) }
     }
 
     /// The vehicle's events: printed, and journalled with their own fields.
@@ -45,7 +50,7 @@ impl<'a, W: Write> FlightLog<'a, W> {
         Ok(())
     }
 
-    /// Journals one step; returns its number. A belief snapshot follows every `SNAPSHOT_EVERY`.
+    /// Journals one step; returns its number. A belief snapshot follows every `snapshot_every`.
     pub fn tick(&mut self, mut tick: Tick, radio: &RadioRecord, belief: &Belief) -> anyhow::Result<u64> {
         let n = self.ticks;
         let ll = self.frame.to_lat_lon(tick.pose.pos);
@@ -62,7 +67,7 @@ impl<'a, W: Write> FlightLog<'a, W> {
         let t_s = tick.t_s;
         self.journal.write(Record::Tick(Box::new(tick)))?;
         self.ticks += 1;
-        if self.ticks.is_multiple_of(u64::from(SNAPSHOT_EVERY)) {
+        if self.ticks.is_multiple_of(u64::from(self.snapshot_every)) {
             self.journal.write(Record::Snapshot(Snapshot::of(n, t_s, belief)))?;
         }
         Ok(n)

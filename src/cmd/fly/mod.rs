@@ -102,6 +102,9 @@ pub struct FlyFlags {
     /// Seed of the random planner's stream [0].
     #[arg(long)]
     seed: Option<u64>,
+    /// Keep a belief snapshot in the journal every this many ticks [5].
+    #[arg(long)]
+    snapshot_every: Option<u32>,
 }
 
 impl FlyArgs {
@@ -147,7 +150,7 @@ impl FlyArgs {
         some!(a => mavlink, front, rear, freq_mhz, radio);
         some!(f => target_system, band_khz, centre, takeoff_m, journal);
         value!(f => mavlink_version, system_id, wait_s, tune_offset_khz, snr_margin_db, fence_margin_m);
-        value!(f => on_done, resume_on_guided, seed);
+        value!(f => on_done, resume_on_guided, seed, snapshot_every);
     }
 }
 

@@ -29,6 +29,7 @@ pub fn open(
     model: &AntennaModel,
     poses: Poses,
     t0_s: f64,
+    window_s: f64,
 ) -> anyhow::Result<(Box<dyn IqSource>, Box<dyn IqSource>)> {
     let half = |sign: f64| {
         GainPattern::from_points((0..360).map(|b| (b as f64, sign * 0.5 * model.mean_db(b as f64))).collect())
@@ -59,7 +60,7 @@ pub fn open(
     let (front, rear) =
         scenario.pair(Arc::new(pose_at), VIRTUAL_RATE_HZ, VIRTUAL_TX_HZ + 50e3, -model.offset_db);
     // Both channels draw the same world per window (the capture's windows, from the first sample).
-    let front = front.with_world(tx.world, tx.window_s)?;
-    let rear = rear.with_world(tx.world, tx.window_s)?;
+    let front = front.with_world(tx.world, window_s)?;
+    let rear = rear.with_world(tx.world, window_s)?;
     Ok((Box::new(Paced::new(front)), Box::new(Paced::new(rear))))
 }

@@ -14,8 +14,6 @@ use foxhunt_journal::{
 use foxhunt_sim::runner::Observer;
 use foxhunt_sim::studies::TraceRun;
 
-use crate::cmd::fly::log::SNAPSHOT_EVERY;
-
 /// A journal written step by step. The runner's observer cannot fail, so the first write error is
 /// kept and reported by `finish`.
 pub struct TraceJournal {
@@ -56,7 +54,7 @@ impl TraceJournal {
                 soft_sd_db: world.soft_sd_db.filter(|_| fov && world.antenna_world),
             }),
             radio: None,
-            snapshot_every: SNAPSHOT_EVERY,
+            snapshot_every: foxhunt_journal::DEFAULT_SNAPSHOT_EVERY,
         };
         let writer = JournalWriter::create(&folder, &header)?;
         Ok(Self { writer, ticks: 0, error: None })
@@ -87,7 +85,7 @@ impl TraceJournal {
         })))?;
         self.ticks += 1;
         let end = step.verdict;
-        if self.ticks.is_multiple_of(u64::from(SNAPSHOT_EVERY)) || end.is_some() {
+        if self.ticks.is_multiple_of(u64::from(foxhunt_journal::DEFAULT_SNAPSHOT_EVERY)) || end.is_some() {
             self.writer.write(Record::Snapshot(Snapshot::of(tick, time_s, belief)))?;
         }
         if let Some(verdict) = end {
