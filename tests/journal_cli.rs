@@ -63,6 +63,24 @@ fn replay_reproduces_the_demo_exactly_seed_4() {
 }
 
 #[test]
+fn demo_journal_goes_where_asked_and_is_never_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let runs = dir.path().join("runs/one");
+    std::fs::create_dir_all(&runs).unwrap();
+    std::fs::write(runs.join("journal.jsonl"), "precious\n").unwrap();
+    let out = foxhunt()
+        .args(["demo", "--journal"])
+        .arg(&runs)
+        .arg("--out")
+        .arg(dir.path().join("demo.png"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("journal.jsonl"), "{}", text(&out.stderr));
+    assert_eq!(std::fs::read_to_string(runs.join("journal.jsonl")).unwrap(), "precious\n");
+}
+
+#[test]
 fn a_hand_cut_journal_and_another_sensor_replay_too() {
     let dir = tempfile::tempdir().unwrap();
     demo(2, dir.path(), &[]);

@@ -46,9 +46,14 @@ pub struct DemoArgs {
     /// GPS error of the simulated copter's reported position, m (sd).
     #[arg(long, default_value_t = 0.0)]
     gps_sd_m: f64,
-    /// Where to write the trajectory picture; estimate.geojson goes beside it.
+    /// Where to write the trajectory picture; the journal and estimate.geojson go beside it (each demo
+    /// replaces the last one's there) unless `--journal` says otherwise.
     #[arg(long, default_value = "out/demo.png")]
     out: PathBuf,
+    /// The run's folder for the journal and estimate.geojson (a new one: a journal is never
+    /// overwritten there).
+    #[arg(long)]
+    journal: Option<PathBuf>,
     /// World: the paper's cone model with this true mistake rate (with the transmitter in a cone of
     /// the hunt's width, the louder antenna is the wrong one this often; between them, half the time),
     /// as `sim`'s flag. The journal records it.
@@ -130,7 +135,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         target.east_m,
         args.seed
     );
-    let run_dir = run_dir_of(&args.out);
+    let run_dir = args.journal.clone().unwrap_or_else(|| run_dir_of(&args.out));
     let fly = FlyConfig {
         mavlink: Some(copter.peer_address()),
         radio: Some(radio_address(&args, frame.to_lat_lon(target), hunt.cone_width_deg)),
@@ -143,9 +148,12 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let mut flight = Flight::new(hunt, fly)?;
     flight.source = Source::Demo;
     // Each demo replaces the last demo's journal in its folder (a flight's is never overwritten).
-    let old_journal = run_dir.join(JOURNAL_FILE);
-    if old_journal.exists() {
-        std::fs::remove_file(&old_journal).with_context(|| format!("removing {}", old_journal.display()))?;
+    if args.journal.is_none() {
+        let old_journal = run_dir.join(JOURNAL_FILE);
+        if old_journal.exists() {
+            std::fs::remove_file(&old_journal)
+                .with_context(|| format!("removing {}", old_journal.display()))?;
+        }
     }
     let stop = stop_on_signal()?;
     let stdout = std::io::stdout();
