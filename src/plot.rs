@@ -3,6 +3,8 @@
 
 use std::sync::Once;
 
+use plotters::style::RGBColor;
+
 static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Registers the embedded font as `sans-serif`; call before drawing any text. Idempotent.
@@ -16,4 +18,18 @@ pub fn init_fonts() {
             tracing::error!("embedded font failed to load; figures will have no text");
         }
     });
+}
+
+/// The series colours of every figure (matplotlib's first five, which readers know).
+pub const COLOURS: [RGBColor; 5] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+];
+
+/// A plotters error as this program reports it.
+pub fn err(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::anyhow!("drawing: {e}")
 }

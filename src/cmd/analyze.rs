@@ -10,6 +10,8 @@ use foxhunt_core::LatLon;
 use foxhunt_journal::analyze::{self, Analysis, PAPER_BETWEEN_FRONT, PAPER_CONE_WRONG, Proportion, Summary};
 use foxhunt_journal::{Journal, Source, Truth};
 use plotters::prelude::*;
+
+use crate::plot::{COLOURS, err};
 use serde::Serialize;
 
 #[derive(Debug, clap::Args)]
@@ -202,18 +204,6 @@ fn text(journals: &[Journal], analyses: &[Analysis], pooled: &Summary, paper: &P
         s.push_str(&format!("the simulated world: σ of the difference {sd} dB\n"));
     }
     s
-}
-
-const COLOURS: [RGBColor; 5] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-];
-
-fn err(e: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::anyhow!("drawing: {e}")
 }
 
 /// The residuals against relative bearing, a colour per journal, with the model's ±σ.

@@ -330,16 +330,7 @@ impl Flight {
         };
         let centre = frame.centre();
         Ok(Header {
-            schema: foxhunt_journal::SCHEMA,
-            source: self.source,
-            foxhunt_version: env!("CARGO_PKG_VERSION").into(),
-            git_commit: option_env!("FOXHUNT_GIT_COMMIT").map(str::to_string),
-            created_utc: time::OffsetDateTime::now_utc()
-                .format(&time::format_description::well_known::Rfc3339)
-                .context("formatting the time")?,
-            hunt: self.hunt.clone(),
             antenna_model: model.clone(),
-            seed: self.fly.seed,
             origin: Some(Origin {
                 lat_deg: centre.lat_deg,
                 lon_deg: centre.lon_deg,
@@ -348,6 +339,7 @@ impl Flight {
             truth,
             radio,
             snapshot_every: self.fly.snapshot_every,
+            ..super::log::new_header(self.source, &self.hunt, self.fly.seed)?
         })
     }
 }

@@ -4,9 +4,32 @@
 
 use std::io::Write;
 
-use foxhunt_core::{Belief, LocalFrame};
-use foxhunt_journal::{BeliefStats, Event, JournalWriter, Radio, Record, Snapshot, Tick};
+use anyhow::Context;
+use foxhunt_core::{Belief, HuntConfig, LocalFrame};
+use foxhunt_journal::{BeliefStats, Event, Header, JournalWriter, Radio, Record, Snapshot, Source, Tick};
 use foxhunt_sdr::RadioRecord;
+
+/// A journal header for a hunt this build runs now: the schema, this build's version and commit, the
+/// time, the configuration with its antenna model resolved, the seed; no origin, truth or radio yet
+/// (the caller sets what it knows).
+pub fn new_header(source: Source, hunt: &HuntConfig, seed: u64) -> anyhow::Result<Header> {
+    Ok(Header {
+        schema: foxhunt_journal::SCHEMA,
+        source,
+        foxhunt_version: env!("CARGO_PKG_VERSION").into(),
+        git_commit: option_env!("FOXHUNT_GIT_COMMIT").map(str::to_string),
+        created_utc: time::OffsetDateTime::now_utc()
+            .format(&time::format_description::well_known::Rfc3339)
+            .context("formatting the time")?,
+        hunt: hunt.clone(),
+        antenna_model: hunt.antenna_model(),
+        seed,
+        origin: None,
+        truth: None,
+        radio: None,
+        snapshot_every: foxhunt_journal::DEFAULT_SNAPSHOT_EVERY,
+    })
+}
 
 pub struct FlightLog<'a, W: Write> {
     pub out: &'a mut W,

@@ -7,17 +7,7 @@ use foxhunt_sim::StudyResult;
 use foxhunt_sim::studies::TracePoint;
 use plotters::prelude::*;
 
-const COLOURS: [RGBColor; 5] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-];
-
-fn err(e: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::anyhow!("drawing figure: {e}")
-}
+use crate::plot::{COLOURS, err};
 
 /// A table as bars (mean ± standard error) with the paper's values as black diamonds; a sweep as
 /// lines with the paper's points.

@@ -8,11 +8,12 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use foxhunt_core::{Belief, Observation, Pose, SensorKind, Step};
 use foxhunt_journal::{
-    BeliefStats, End, Header, JOURNAL_FILE, JournalWriter, Record, SCHEMA, Snapshot, Source, Tick, Truth,
-    WriteError,
+    BeliefStats, End, Header, JOURNAL_FILE, JournalWriter, Record, Snapshot, Source, Tick, Truth, WriteError,
 };
 use foxhunt_sim::runner::Observer;
 use foxhunt_sim::studies::TraceRun;
+
+use crate::cmd::fly::log::new_header;
 
 /// A journal written step by step. The runner's observer cannot fail, so the first write error is
 /// kept and reported by `finish`.
@@ -37,24 +38,12 @@ impl TraceJournal {
         // difference's σ when the bit comes from the antenna model; bearings use neither.
         let fov = hunt.sensor == SensorKind::Fov;
         let header = Header {
-            schema: SCHEMA,
-            source: Source::Sim,
-            foxhunt_version: env!("CARGO_PKG_VERSION").into(),
-            git_commit: option_env!("FOXHUNT_GIT_COMMIT").map(str::to_string),
-            created_utc: time::OffsetDateTime::now_utc()
-                .format(&time::format_description::well_known::Rfc3339)
-                .context("formatting the time")?,
-            hunt: hunt.clone(),
-            antenna_model: hunt.antenna_model(),
-            seed,
-            origin: None,
             truth: Some(Truth {
                 tx_ne: run.target,
                 mistake_rate: world.mistake_rate.filter(|_| fov && !world.antenna_world),
                 soft_sd_db: world.soft_sd_db.filter(|_| fov && world.antenna_world),
             }),
-            radio: None,
-            snapshot_every: foxhunt_journal::DEFAULT_SNAPSHOT_EVERY,
+            ..new_header(Source::Sim, hunt, seed)?
         };
         let writer = JournalWriter::create(&folder, &header)?;
         Ok(Self { writer, ticks: 0, error: None })
