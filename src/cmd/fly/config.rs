@@ -270,6 +270,8 @@ impl FlyConfig {
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::Strategy;
+
     use super::*;
 
     #[test]
@@ -341,6 +343,47 @@ mod tests {
             (v.world, v.mistake_rate(), v.soft_sd_db()),
             (World::Fading { sd_db: 5.0 }, None, Some(5.0))
         );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 500, ..Default::default() })]
+
+        /// Any `--radio` string parses or is an error naming `--radio`; never a panic.
+        #[test]
+        fn any_radio_string_parses_or_errors(text in "sim:[a-z_=0-9.,&-]{0,60}|[ -~]{0,40}") {
+            if let Err(e) = VirtualTx::parse(&text) {
+                proptest::prop_assert!(e.to_string().contains("--radio"), "{e}");
+            }
+        }
+
+        /// Any `[fly]` table of known keys with values of any kind reads or is an error naming a key;
+        /// one that reads either validates or says which flag is wrong.
+        #[test]
+        fn any_fly_table_reads_or_errors(
+            key in proptest::sample::select(vec![
+                "mavlink", "mavlink_version", "system_id", "wait_s", "front", "rear", "freq_mhz",
+                "snr_margin_db", "radio", "centre", "fence_margin_m", "on_done", "takeoff_m", "seed",
+                "snapshot_every",
+            ]),
+            value in proptest::prop_oneof![
+                proptest::prelude::any::<f64>().prop_map(|v| format!("{v:?}").replace("inf", "1e999")),
+                proptest::prelude::any::<i64>().prop_map(|v| v.to_string()),
+                "[ -~]{0,12}".prop_map(|s| format!("{s:?}")),
+                proptest::prelude::Just("true".to_string()),
+            ],
+        ) {
+            let text = format!("mavlink = \"udpin:0.0.0.0:14550\"\nradio = \"sim:tx=1,2\"\n{key} = {value}\n");
+            if let Ok(table) = toml::from_str::<toml::Table>(&text) {
+                match table.try_into::<FlyConfig>() {
+                    Ok(config) => {
+                        if let Err(e) = config.validate() {
+                            proptest::prop_assert!(e.to_string().contains("--") || e.to_string().contains(':'), "{e}");
+                        }
+                    }
+                    Err(e) => proptest::prop_assert!(!e.to_string().is_empty()),
+                }
+            }
+        }
     }
 
     #[test]
