@@ -55,7 +55,7 @@ pub struct HuntFlags {
     /// Planner's bonus for closing on the transmitter, nats [paper 0; product 0.3].
     #[arg(long)]
     pub approach_nats: Option<f64>,
-    /// Duration of one rotate-for-bearing rotation, s [24].
+    /// Duration of one rotate-for-bearing rotation, s (> 0) [24].
     #[arg(long)]
     pub rotation_s: Option<f64>,
     /// Localized when the belief max-norm reaches this [0.5].

@@ -35,7 +35,7 @@ fn greedy_step(c: &mut Criterion) {
         let belief = belief_for(&grid, &fov);
         let pose = Pose::new(grid.centre_of_area(), 0.0);
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        group.throughput(Throughput::Elements((grid.len() * actions.len()) as u64));
+        group.throughput(Throughput::Elements((grid.len() * actions.count()) as u64));
         group.bench_with_input(BenchmarkId::from_parameter(name), &belief, |b, belief| {
             b.iter(|| Planner::Greedy.choose(&Decision::new(belief, &pose, &fov, &actions, 1.0), &mut rng))
         });

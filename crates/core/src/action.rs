@@ -20,7 +20,8 @@ impl Action {
 }
 
 /// The discrete action set: `directions` compass directions evenly spaced from north at `speed_mps`,
-/// crossed with the yaw rates, plus optionally hovering with each yaw rate.
+/// crossed with the yaw rates, plus optionally hovering with each yaw rate. Never empty: every
+/// constructor refuses to make an empty one, so a planner always has an action to index.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActionSet {
     actions: Vec<Action>,
@@ -69,9 +70,10 @@ impl ActionSet {
         Ok(Self { actions })
     }
 
-    /// A set of given actions (a planner's allowed subset, say).
-    pub fn from_actions(actions: Vec<Action>) -> Self {
-        Self { actions }
+    /// A set of given actions (a planner's allowed subset, say); `None` for no actions, which is no
+    /// set a planner can choose from.
+    pub fn from_actions(actions: Vec<Action>) -> Option<Self> {
+        (!actions.is_empty()).then_some(Self { actions })
     }
 
     /// The paper's 24 actions: 8 directions at 5 m/s × {−10, 0, +10}°/s.
@@ -83,12 +85,9 @@ impl ActionSet {
         &self.actions
     }
 
-    pub fn len(&self) -> usize {
+    /// How many actions there are: at least one.
+    pub fn count(&self) -> usize {
         self.actions.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.actions.is_empty()
     }
 }
 
@@ -99,14 +98,14 @@ mod tests {
     #[test]
     fn paper_set_has_24_actions_and_integrates() {
         let set = ActionSet::paper();
-        assert_eq!(set.len(), 24);
+        assert_eq!(set.count(), 24);
         let east_turning =
             set.actions().iter().find(|a| a.velocity_mps.east_m > 4.99 && a.yaw_rate_deg_s > 0.0).unwrap();
         let next = east_turning.apply(&Pose::new(Ne::new(100.0, 100.0), 355.0), 1.0);
         assert!((next.pos.east_m - 105.0).abs() < 1e-12 && (next.pos.north_m - 100.0).abs() < 1e-12);
         assert!((next.heading_deg - 5.0).abs() < 1e-12);
-        assert_eq!(ActionSet::new(5.0, 8, &[0.0, 10.0], true).unwrap().len(), 27);
-        assert_eq!(ActionSet::new(5.0, 8, &[0.0, 10.0, 30.0], false).unwrap().len(), 40);
+        assert_eq!(ActionSet::new(5.0, 8, &[0.0, 10.0], true).unwrap().count(), 27);
+        assert_eq!(ActionSet::new(5.0, 8, &[0.0, 10.0, 30.0], false).unwrap().count(), 40);
     }
 
     #[test]
@@ -114,5 +113,9 @@ mod tests {
         assert_eq!(ActionSet::new(-1.0, 8, &[0.0], false).unwrap_err().name, "speed-mps");
         assert_eq!(ActionSet::new(5.0, 8, &[-5.0], false).unwrap_err().name, "yaw-rates-deg-s");
         assert_eq!(ActionSet::new(5.0, 8, &[], false).unwrap_err().name, "yaw-rates-deg-s");
+        assert_eq!(ActionSet::new(5.0, 0, &[0.0], false).unwrap_err().name, "directions");
+        assert_eq!(ActionSet::from_actions(Vec::new()), None);
+        let one = ActionSet::from_actions(ActionSet::paper().actions()[..1].to_vec()).unwrap();
+        assert_eq!(one.count(), 1);
     }
 }

@@ -98,6 +98,10 @@ impl std::str::FromStr for Preset {
 /// The product preset's approach weight, chosen by a paired sweep (README, "Beyond the paper").
 pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
 
+/// The most cells the filter may hold (the outside ring and the sub-cells included): 2048², 32 MiB
+/// per buffer of the belief, far more than any search area needs at metre resolution.
+pub const MAX_FILTER_CELLS: usize = 1 << 22;
+
 /// Every number a hunt depends on. `Default` is the paper's setting (`Preset::Paper`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -273,11 +277,28 @@ impl HuntConfig {
         }
         let grid = if margin > 0.0 {
             let side = self.area_m + 2.0 * margin;
-            Grid::new(Ne::new(-margin, -margin), side, side, self.cell_m)
-                .map_err(|e| ConfigError::new("outside-margin-m", "a whole number of cells", e.value))?
+            Grid::new(Ne::new(-margin, -margin), side, side, self.cell_m).map_err(|e| {
+                ConfigError::new(
+                    "outside-margin-m",
+                    format!("a ring that keeps the grid whole ({})", e.expected),
+                    margin,
+                )
+            })?
         } else {
             area.clone()
         };
+        let filter_cells = grid.len() as f64 * (self.subcells as f64).powi(2);
+        if grid.len() > MAX_FILTER_CELLS {
+            return Err(ConfigError::new(
+                "area-m",
+                format!(
+                    "an area of at most {MAX_FILTER_CELLS} cells with its outside ring ({} cells of {} m)",
+                    grid.len(),
+                    self.cell_m
+                ),
+                self.area_m,
+            ));
+        }
         if !(0.0..1.0).contains(&self.outside_prior) || (margin > 0.0) != (self.outside_prior > 0.0) {
             return Err(ConfigError::new(
                 "outside-prior",
@@ -287,6 +308,13 @@ impl HuntConfig {
         }
         if !(1..=16).contains(&self.subcells) {
             return Err(ConfigError::new("subcells", "1 to 16 samples per cell side", self.subcells));
+        }
+        if filter_cells > MAX_FILTER_CELLS as f64 {
+            return Err(ConfigError::new(
+                "subcells",
+                format!("at most {MAX_FILTER_CELLS} fine cells in all ({} cells × subcells²)", grid.len()),
+                self.subcells,
+            ));
         }
         let pattern = self.pattern()?;
         let fov = self.fov_sensor()?;
@@ -311,14 +339,28 @@ impl HuntConfig {
         if !(self.approach_nats.is_finite() && self.approach_nats >= 0.0) {
             return Err(ConfigError::new("approach-nats", "a weight >= 0 nats", self.approach_nats));
         }
-        if !(self.rotation_s.is_finite() && self.rotation_s >= 0.0) {
-            return Err(ConfigError::new("rotation-s", "a duration >= 0 s", self.rotation_s));
+        // A rotation that took no time would let a rotate-for-bearing hunt stand still for ever.
+        if !(self.rotation_s.is_finite() && self.rotation_s > 0.0) {
+            return Err(ConfigError::new("rotation-s", "a duration > 0 s", self.rotation_s));
         }
         if !(self.threshold > 0.0 && self.threshold <= 1.0) {
             return Err(ConfigError::new("threshold", "a max-norm in (0, 1]", self.threshold));
         }
         if !(self.max_time_s.is_finite() && self.max_time_s > 0.0) {
             return Err(ConfigError::new("max-time-s", "a finite time > 0 s", self.max_time_s));
+        }
+        // A cap shorter than the first observation would end every hunt past its own cap.
+        let (period_s, period) = if self.sensor == SensorKind::Rfb {
+            (self.rotation_s, "one rotation, rotation-s")
+        } else {
+            (self.dt_s(), "one observation period, 1 / rate-hz")
+        };
+        if self.max_time_s < period_s {
+            return Err(ConfigError::new(
+                "max-time-s",
+                format!("a cap of at least {period} = {period_s} s"),
+                self.max_time_s,
+            ));
         }
         if self.sensor == SensorKind::Rfb && self.planner != Planner::Greedy {
             return Err(ConfigError::new(
@@ -391,5 +433,24 @@ mod tests {
         assert!(err.contains("rate_hz"), "{err}");
         let err = HuntConfig::from_toml_over(&base, "sensor = \"rfb\"\nplanner = \"random\"").unwrap_err();
         assert!(err.to_string().contains("planner"), "{err}");
+    }
+
+    #[test]
+    fn sizes_and_caps_name_the_option_at_fault() {
+        let name = |c: HuntConfig| c.validate().unwrap_err().name;
+        let paper = HuntConfig::default();
+        assert_eq!(name(HuntConfig { area_m: 1e30, ..paper.clone() }), "area-m");
+        assert_eq!(name(HuntConfig { area_m: 20_000.0, ..paper.clone() }), "area-m");
+        assert_eq!(name(HuntConfig { area_m: 2000.0, subcells: 16, ..paper.clone() }), "subcells");
+        assert_eq!(
+            name(HuntConfig { outside_margin_m: 1e30, outside_prior: 0.1, ..paper.clone() }),
+            "outside-margin-m"
+        );
+        // A cap under one period: the first observation would already end past it.
+        assert_eq!(name(HuntConfig { rate_hz: 1e-9, max_time_s: 0.5, ..paper.clone() }), "max-time-s");
+        let rfb = HuntConfig { sensor: SensorKind::Rfb, max_time_s: 20.0, ..paper.clone() };
+        assert_eq!(name(rfb.clone()), "max-time-s");
+        assert!(HuntConfig { max_time_s: 24.0, ..rfb }.validate().is_ok());
+        assert!(HuntConfig { rate_hz: 2.0, max_time_s: 0.5, ..paper }.validate().is_ok());
     }
 }

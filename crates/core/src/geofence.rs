@@ -27,23 +27,24 @@ impl Geofence {
     }
 
     /// The actions of `actions` that end inside the fence from `pose`. When none does (the vehicle is
-    /// already outside), the ones that get closest to the fence's centre, so that it flies back.
+    /// already outside), the ones that get closest to the fence's centre, so that it flies back; when
+    /// not even that can be said (a pose that is not finite), all of them.
     pub fn allowed(&self, actions: &ActionSet, pose: &Pose, dt_s: f64) -> ActionSet {
         let ends = |a: &Action| a.apply(pose, dt_s).pos;
-        let mut inside: Vec<Action> =
-            actions.actions().iter().copied().filter(|a| self.contains(ends(a))).collect();
-        if inside.is_empty() {
-            let centre = self.centre();
-            let best =
-                actions.actions().iter().map(|a| ends(a).distance_m(centre)).fold(f64::INFINITY, f64::min);
-            inside = actions
-                .actions()
-                .iter()
-                .copied()
-                .filter(|a| ends(a).distance_m(centre) <= best + 1e-9)
-                .collect();
-        }
-        ActionSet::from_actions(inside)
+        let keep = |f: &dyn Fn(&Action) -> bool| {
+            ActionSet::from_actions(actions.actions().iter().copied().filter(|a| f(a)).collect())
+        };
+        keep(&|a| self.contains(ends(a)))
+            .or_else(|| {
+                let centre = self.centre();
+                let best = actions
+                    .actions()
+                    .iter()
+                    .map(|a| ends(a).distance_m(centre))
+                    .fold(f64::INFINITY, f64::min);
+                keep(&|a| ends(a).distance_m(centre) <= best + 1e-9)
+            })
+            .unwrap_or_else(|| actions.clone())
     }
 }
 
@@ -58,7 +59,7 @@ mod tests {
         // 2 m from the north edge: every action with a northward component leaves.
         let pose = Pose::new(Ne::new(98.0, 50.0), 0.0);
         let subset = fence.allowed(&actions, &pose, 1.0);
-        assert!(!subset.is_empty() && subset.len() < actions.len());
+        assert!(subset.count() < actions.count());
         for a in subset.actions() {
             assert!(actions.actions().contains(a));
             assert!(a.velocity_mps.north_m < 2.0 + 1e-9);
@@ -67,5 +68,8 @@ mod tests {
         let pose = Pose::new(Ne::new(150.0, 50.0), 0.0);
         let subset = fence.allowed(&actions, &pose, 1.0);
         assert!(subset.actions().iter().all(|a| a.velocity_mps.north_m < -4.9));
+        // A pose that is not finite leaves the whole set to choose from, never an empty one.
+        let lost = Pose::new(Ne::new(f64::NAN, 50.0), 0.0);
+        assert_eq!(fence.allowed(&actions, &lost, 1.0), actions);
     }
 }

@@ -4,6 +4,12 @@
 use crate::error::{ConfigError, positive};
 use crate::geometry::Ne;
 
+/// The longest side a grid may have, m: far beyond any area a multirotor searches, and small enough
+/// that cell arithmetic keeps its precision.
+pub const MAX_EXTENT_M: f64 = 100_000.0;
+/// The most cells along one side of a grid.
+pub const MAX_CELLS_PER_SIDE: usize = 16_000;
+
 /// A validated search grid. Cell `index = row * n_east + col`, row 0 at the south edge. It serialises
 /// as its origin, cell size and cell counts, and is validated again when read back.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -26,11 +32,23 @@ impl Grid {
     }
 
     /// A `north_m` × `east_m` area with its south-west corner at `origin`, in cells of `cell_m`. The
-    /// extents must be whole multiples of the cell size so that every cell is a full square.
+    /// extents must be whole multiples of the cell size so that every cell is a full square, at most
+    /// `MAX_EXTENT_M` and `MAX_CELLS_PER_SIDE` cells.
     pub fn new(origin: Ne, north_m: f64, east_m: f64, cell_m: f64) -> Result<Self, ConfigError> {
         let cell_m = positive("cell-m", cell_m)?;
-        let north_m = positive("area-m", north_m)?;
-        let east_m = positive("area-m", east_m)?;
+        let extent = |extent_m: f64| -> Result<f64, ConfigError> {
+            let extent_m = positive("area-m", extent_m)?;
+            if extent_m > MAX_EXTENT_M {
+                return Err(ConfigError::new(
+                    "area-m",
+                    format!("a side of at most {MAX_EXTENT_M} m"),
+                    extent_m,
+                ));
+            }
+            Ok(extent_m)
+        };
+        let north_m = extent(north_m)?;
+        let east_m = extent(east_m)?;
         let cells = |extent_m: f64| -> Result<usize, ConfigError> {
             if cell_m > extent_m {
                 return Err(ConfigError::new(
@@ -40,15 +58,23 @@ impl Grid {
                 ));
             }
             let n = (extent_m / cell_m).round();
+            // Counted before the divisor test: a cell too small for the area is the problem to name.
+            if n > MAX_CELLS_PER_SIDE as f64 {
+                return Err(ConfigError::new(
+                    "cell-m",
+                    format!(
+                        "a cell of at least {} m (at most {MAX_CELLS_PER_SIDE} cells along a side of {extent_m} m)",
+                        extent_m / MAX_CELLS_PER_SIDE as f64
+                    ),
+                    cell_m,
+                ));
+            }
             if (n * cell_m - extent_m).abs() > 1e-9 * extent_m {
                 return Err(ConfigError::new(
                     "cell-m",
                     format!("a divisor of the area size {extent_m} m"),
                     cell_m,
                 ));
-            }
-            if n > 16_000.0 {
-                return Err(ConfigError::new("cell-m", "at most 16000 cells along a side", cell_m));
             }
             Ok(n as usize)
         };
@@ -202,5 +228,10 @@ mod tests {
         assert_eq!(Grid::square(200.0, 300.0).unwrap_err().name, "cell-m");
         assert_eq!(Grid::square(200.0, 3.0).unwrap_err().name, "cell-m");
         assert_eq!(Grid::square(f64::NAN, 5.0).unwrap_err().name, "area-m");
+        // Too big an area is the area's fault, too small a cell the cell's.
+        assert_eq!(Grid::square(1e30, 5.0).unwrap_err().name, "area-m");
+        assert_eq!(Grid::square(f64::INFINITY, 5.0).unwrap_err().name, "area-m");
+        assert_eq!(Grid::new(Ne::default(), 200.0, 1e30, 5.0).unwrap_err().name, "area-m");
+        assert_eq!(Grid::square(200.0, 0.001).unwrap_err().name, "cell-m");
     }
 }

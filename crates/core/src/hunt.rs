@@ -296,21 +296,25 @@ impl Hunt {
         if let Some(v) = self.verdict() {
             return done(v);
         }
+        // The hunt stops when its next observation would end after the cap, so that a capped hunt has
+        // taken no more than `max_time_s` (and `HuntConfig` refuses a cap under one period).
         let max_time_s = self.config.max_time_s;
-        if t_s >= max_time_s - 1e-9 {
-            return done(Verdict::Capped);
-        }
+        let past_cap = |end_s: f64| end_s.is_nan() || end_s > max_time_s + 1e-9;
         let command = match &self.rfb {
             Some(rfb) => {
                 let at = rfb.choose(self.belief(), pose, self.geofence.as_ref(), self.approach);
                 let travel_s = pose.pos.distance_m(at) / self.config.speed_mps;
-                // The next bearing would end after the cap: stop now.
-                if t_s + travel_s + self.config.rotation_s > max_time_s + 1e-9 {
+                if past_cap(t_s + travel_s + self.config.rotation_s) {
                     return done(Verdict::Capped);
                 }
                 Command::MeasureAt { at }
             }
-            None => Command::Move(self.next_action(pose, self.config.dt_s(), rng)),
+            None => {
+                if past_cap(t_s + self.config.dt_s()) {
+                    return done(Verdict::Capped);
+                }
+                Command::Move(self.next_action(pose, self.config.dt_s(), rng))
+            }
         };
         Step { verdict: None, command, refused }
     }

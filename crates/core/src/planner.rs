@@ -44,7 +44,7 @@ impl Planner {
     /// Index into `d.actions` of the action to take from `d.pose`.
     pub fn choose(&self, d: &Decision, rng: &mut impl Rng) -> usize {
         match self {
-            Planner::Random => rng.random_range(0..d.actions.len()),
+            Planner::Random => rng.random_range(0..d.actions.count()),
             // A one-off decision; `Hunt` keeps a `TwoStep` so its buffers are reused across ticks.
             Planner::TwoStep => crate::two_step::TwoStep::default().choose(d),
             Planner::Greedy => greedy(d),

@@ -23,7 +23,7 @@ fn bonus_is_the_weight_times_the_fraction_of_the_step_closed() {
     let actions = ActionSet::paper();
     let pose = Pose::new(Ne::new(102.5, 102.5), 0.0);
     let belief = point_mass(Ne::new(102.5, 152.5)); // 50 m due east
-    let mut values = vec![0.0; actions.len()];
+    let mut values = vec![0.0; actions.count()];
     let sensor = SensorModel::Fov(FovSensor::paper());
     Decision::new(&belief, &pose, &sensor, &actions, 1.0)
         .with_approach(Approach::new(0.2))
@@ -43,7 +43,7 @@ fn a_belief_spread_around_the_vehicle_gives_almost_no_preference() {
     let actions = ActionSet::paper();
     let belief = Belief::uniform(grid());
     let pose = Pose::new(Ne::new(100.0, 100.0), 0.0);
-    let mut values = vec![0.0; actions.len()];
+    let mut values = vec![0.0; actions.count()];
     let sensor = SensorModel::Fov(FovSensor::paper());
     Decision::new(&belief, &pose, &sensor, &actions, 1.0)
         .with_approach(Approach::new(1.0))

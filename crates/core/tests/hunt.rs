@@ -225,3 +225,21 @@ fn rotate_for_bearing_steps_to_measurement_points_inside_the_fence() {
     let obs = sensor.sample(&late.start_pose(), target, &mut obs_rng);
     assert_eq!(late.step(24.0, &late.start_pose(), Some(&obs), &mut rng()).verdict, Some(Verdict::Capped));
 }
+
+/// Issue 10: with `--max-time-s 2.5` at 1 Hz the hunt used to take a third observation at 3 s and
+/// call itself capped; it now stops at 2 s, when the next observation would end past the cap.
+#[test]
+fn a_capped_hunt_never_runs_past_its_cap() {
+    let c = config(|c| c.max_time_s = 2.5);
+    let mut hunt = Hunt::new(&c).unwrap();
+    let pose = hunt.start_pose();
+    assert_eq!(hunt.step(1.0, &pose, None, &mut rng()).verdict, None);
+    let step = hunt.step(2.0, &pose, None, &mut rng());
+    assert_eq!((step.verdict, step.command), (Some(Verdict::Capped), Command::Hold));
+    // A cap that is a whole number of periods still allows the last one.
+    let mut whole = Hunt::new(&config(|c| c.max_time_s = 3.0)).unwrap();
+    assert_eq!(whole.step(2.0, &pose, None, &mut rng()).verdict, None);
+    assert_eq!(whole.step(3.0, &pose, None, &mut rng()).verdict, Some(Verdict::Capped));
+    // A time that is not a number is past any cap.
+    assert_eq!(whole.step(f64::NAN, &pose, None, &mut rng()).verdict, Some(Verdict::Capped));
+}

@@ -16,6 +16,7 @@ use crate::belief::{binary_entropy_nats, entropy_nats};
 use crate::error::{ConfigError, positive};
 use crate::geometry::{Ne, Pose, wrap_360};
 use crate::grid::Grid;
+use crate::normal::normal_cdf;
 
 /// Steps per degree of the relative-bearing table.
 const STEPS_PER_DEG: usize = 20;
@@ -70,10 +71,6 @@ impl Pattern {
     fn for_each_cell(&self, pose: &Pose, grid: &Grid, mut f: impl FnMut(usize, f64)) {
         for_each_bearing(pose, grid, |i, b| f(i, self.mean_db(b)));
     }
-}
-
-fn normal_cdf(x: f64) -> f64 {
-    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
 }
 
 /// The bit with its calibrated likelihood Φ(m(b)/σ).
