@@ -15,6 +15,7 @@ pub mod grid;
 pub mod hunt;
 pub mod normal;
 pub mod planner;
+pub mod rotation;
 pub mod sensor;
 pub mod two_step;
 
