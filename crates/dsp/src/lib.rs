@@ -5,18 +5,21 @@
 //! - [`strength`]: strength = largest bin in a band, median noise floor, dB.
 //! - [`pulse`]: pulse detection over a robust (median/MAD) floor.
 //! - [`pair`]: front/rear strength on the same frames, gated on pulses.
+//! - [`survey`]: a spectrum survey's DC patch and strongest emitters.
 //! - [`waterfall`]: PSD to display rows.
 
 pub mod pair;
 pub mod pulse;
 pub mod strength;
+pub mod survey;
 pub mod waterfall;
 pub mod welch;
 pub mod window;
 
-pub use pair::{ChannelStrength, PairAnalyzer, PairConfig, PairStrength, PulseGating};
+pub use pair::{ChannelStrength, OutsidePeak, PairAnalyzer, PairConfig, PairStrength, PulseGating};
 pub use pulse::{PulseConfig, PulseDetection, detect_pulses};
-pub use strength::{BandBins, BandSpec, Peak, median_in_place, power_db};
+pub use strength::{BandBins, BandSpec, DC_GUARD_BINS, Peak, largest_bin, median_in_place, power_db};
+pub use survey::{Emitter, patch_dc, strongest};
 pub use waterfall::waterfall_row;
 pub use welch::{Welch, WelchConfig, bin_offset_hz};
 pub use window::Window;

@@ -10,7 +10,7 @@ use num_complex::Complex32;
 
 use crate::DspError;
 use crate::pulse::{PulseConfig, detect_pulses};
-use crate::strength::{BandBins, BandSpec, power_db};
+use crate::strength::{BandBins, BandSpec, largest_bin, power_db};
 use crate::welch::{Welch, WelchConfig, bin_offset_hz};
 
 /// When to average over pulse frames only.
@@ -62,6 +62,20 @@ pub struct ChannelStrength {
     pub snr_db: f32,
     /// Where the peak is, relative to the tuned centre.
     pub peak_offset_hz: f64,
+    /// The largest bin of the window's whole spectrum, DC included, dB: NaN or +inf when the samples
+    /// overflowed the arithmetic. What tells samples out of range from a receiver's.
+    pub max_bin_db: f32,
+    /// When the band is a channel ([`BandSpec::AroundOffset`]): the strongest bin outside it (DC guard
+    /// left out), if that bin is louder than the channel's peak.
+    pub outside: Option<OutsidePeak>,
+}
+
+/// A bin outside the channel louder than the channel's peak: another transmitter or an interferer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutsidePeak {
+    pub peak_db: f32,
+    /// Relative to the tuned centre.
+    pub offset_hz: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,6 +94,8 @@ pub struct PairAnalyzer {
     sample_rate_hz: f64,
     welch: Welch,
     band: BandBins,
+    /// The whole band less the DC guard, when `band` is a channel: where an outside peak is looked for.
+    whole_band: Option<BandBins>,
     segments_per_frame: usize,
     frame_power: [Vec<f32>; 2],
     frame_segments: Vec<usize>,
@@ -93,6 +109,12 @@ impl PairAnalyzer {
     pub fn new(config: PairConfig, sample_rate_hz: f64) -> Result<Self, DspError> {
         let welch = Welch::new(config.welch)?;
         let band = BandBins::new(config.band, welch.fft_size(), sample_rate_hz)?;
+        let whole_band = match config.band {
+            BandSpec::WholeBand { .. } => None,
+            BandSpec::AroundOffset { dc_guard_bins, .. } => {
+                Some(BandBins::new(BandSpec::WholeBand { dc_guard_bins }, welch.fft_size(), sample_rate_hz)?)
+            }
+        };
         if !(config.frame_s.is_finite() && config.frame_s > 0.0) {
             return Err(DspError::OutOfRange {
                 name: "frame_s",
@@ -117,6 +139,7 @@ impl PairAnalyzer {
             sample_rate_hz,
             welch,
             band,
+            whole_band,
             segments_per_frame,
             frame_power: [Vec::new(), Vec::new()],
             frame_segments: Vec::new(),
@@ -174,11 +197,21 @@ impl PairAnalyzer {
             let floor = self.band.median(&self.spectrum, &mut self.scratch);
             let peak_db = power_db(peak.power);
             let floor_db = power_db(floor);
+            // The whole band's peak is outside the channel only when some outside bin beats the
+            // channel's own peak.
+            let outside = self.whole_band.as_ref().map(|whole| whole.peak(&self.spectrum)).and_then(|p| {
+                (!self.band.contains(p.bin) && p.power > peak.power).then(|| OutsidePeak {
+                    peak_db: power_db(p.power),
+                    offset_hz: bin_offset_hz(p.bin, n, self.sample_rate_hz),
+                })
+            });
             *strength = Some(ChannelStrength {
                 peak_db,
                 floor_db,
                 snr_db: peak_db - floor_db,
                 peak_offset_hz: bin_offset_hz(peak.bin, n, self.sample_rate_hz),
+                max_bin_db: power_db(largest_bin(&self.whole[channel])),
+                outside,
             });
         }
         let [Some(front), Some(rear)] = strengths else { unreachable!("both channels are analysed above") };
@@ -195,7 +228,8 @@ impl PairAnalyzer {
         let PulseGating::Auto { max_active_fraction } = self.config.gating else {
             return Ok(None);
         };
-        if frames < 3 {
+        // A spectrum that is not a number has no pulses to find: the caller sees it in `max_bin_db`.
+        if frames < 3 || self.whole.iter().any(|w| !largest_bin(w).is_finite()) {
             return Ok(None);
         }
         let n = self.welch.fft_size();
@@ -219,6 +253,10 @@ impl PairAnalyzer {
                 self.band.peak(&combined).power
             })
             .collect();
+        // A channel with (almost) no floor scales its frames past f32: no series to detect pulses in.
+        if statistic.iter().any(|s| !s.is_finite()) {
+            return Ok(None);
+        }
         let detection = detect_pulses(&statistic, &self.config.pulse)?;
         let active = detection.active_count();
         let gated = active > 0 && (active as f32) < max_active_fraction * frames as f32;
@@ -304,6 +342,55 @@ mod tests {
     }
 
     #[test]
+    fn a_louder_carrier_outside_the_channel_is_reported_not_taken() {
+        // The channel is ±5 kHz around +20 kHz (the tone of `channel`); a carrier 10 times louder sits
+        // at -60 kHz.
+        let n = RATE_HZ as usize / 4;
+        let interferer = |seed| {
+            channel(seed, n, 0.1, |_| true)
+                .into_iter()
+                .enumerate()
+                .map(|(i, s)| s + Complex32::from_polar(1.0, -2.0 * PI * (60e3 / RATE_HZ as f32) * i as f32))
+                .collect::<Vec<_>>()
+        };
+        let (front, rear) = (interferer(5), interferer(6));
+        let band = BandSpec::AroundOffset { offset_hz: 20e3, half_width_hz: 5e3, dc_guard_bins: 3 };
+        let config = PairConfig { band, ..PairConfig::default() };
+        let result = PairAnalyzer::new(config, RATE_HZ).unwrap().analyze(&front, &rear).unwrap();
+        for s in [result.front, result.rear] {
+            assert!((s.peak_offset_hz - 20e3).abs() < 300.0, "{s:?}");
+            let outside = s.outside.expect("the louder carrier outside");
+            assert!((outside.offset_hz + 60e3).abs() < 300.0, "{outside:?}");
+            assert!((outside.peak_db - s.peak_db - 20.0).abs() < 1.0, "{s:?}");
+        }
+        // Without the interferer nothing outside beats the channel's tone; over the whole band there is
+        // no outside at all.
+        let clean = channel(7, n, 0.1, |_| true);
+        let result = PairAnalyzer::new(config, RATE_HZ).unwrap().analyze(&clean, &clean).unwrap();
+        assert_eq!(result.front.outside, None, "{result:?}");
+        let whole =
+            PairAnalyzer::new(PairConfig::default(), RATE_HZ).unwrap().analyze(&front, &rear).unwrap();
+        assert!(whole.front.outside.is_none() && (whole.front.peak_offset_hz + 60e3).abs() < 300.0);
+    }
+
+    #[test]
+    fn samples_out_of_range_show_in_the_largest_bin_not_as_an_error() {
+        let n = RATE_HZ as usize / 8;
+        let good = channel(8, n, 0.1, |_| true);
+        let mut analyzer = PairAnalyzer::new(PairConfig::default(), RATE_HZ).unwrap();
+        let fine = analyzer.analyze(&good, &good).unwrap();
+        assert!(fine.front.max_bin_db.is_finite() && fine.front.max_bin_db < 0.0, "{fine:?}");
+        for bad in [Complex32::new(1e18, 1e18), Complex32::new(f32::NAN, 0.0), Complex32::new(3e38, -3e38)] {
+            let mut samples = good.clone();
+            samples[1000] = bad;
+            let result = analyzer.analyze(&samples, &good).unwrap();
+            let max_db = result.front.max_bin_db;
+            assert!(max_db.is_nan() || max_db > 100.0, "{bad}: {result:?}");
+            assert!(result.rear.max_bin_db.is_finite(), "{bad}: {result:?}");
+        }
+    }
+
+    #[test]
     fn misaligned_or_short_windows_are_errors() {
         let mut analyzer = PairAnalyzer::new(PairConfig::default(), RATE_HZ).unwrap();
         let a = vec![Complex32::default(); 4096];
@@ -311,5 +398,38 @@ mod tests {
         assert!(matches!(analyzer.analyze(&a[..100], &a[..100]), Err(DspError::TooFewSamples { .. })));
         let bad = PairConfig { frame_s: 0.0, ..PairConfig::default() };
         assert!(PairAnalyzer::new(bad, RATE_HZ).is_err());
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, ..Default::default() })]
+
+        /// Any samples at all (any f32 bits: NaN, inf, 1e38): the analysis never fails or panics, and
+        /// whenever the largest bin is finite every strength is finite too.
+        #[test]
+        fn any_samples_give_finite_strengths_or_say_so_in_the_largest_bin(
+            bits in proptest::collection::vec(proptest::prelude::any::<(u32, u32)>(), 256..1024),
+            scale_exp in -40i32..40,
+        ) {
+            let scale = 10f32.powi(scale_exp);
+            let samples: Vec<Complex32> =
+                bits.iter().map(|&(i, q)| Complex32::new(f32::from_bits(i), f32::from_bits(q)) * scale).collect();
+            let welch = WelchConfig { fft_size: 64, ..WelchConfig::default() };
+            let band = BandSpec::AroundOffset { offset_hz: 20e3, half_width_hz: 25e3, dc_guard_bins: 3 };
+            for band in [band, BandSpec::default()] {
+                let config = PairConfig { welch, band, frame_s: 1e-3, ..PairConfig::default() };
+                let mut analyzer = PairAnalyzer::new(config, RATE_HZ).unwrap();
+                let result = analyzer.analyze(&samples, &samples[..]).unwrap();
+                let broken = samples[..64].iter().any(|x| !(x.re.is_finite() && x.im.is_finite()));
+                for s in [result.front, result.rear] {
+                    proptest::prop_assert!(!(broken && s.max_bin_db.is_finite()), "{:?}", s);
+                    if s.max_bin_db.is_finite() {
+                        proptest::prop_assert!(
+                            s.peak_db.is_finite() && s.floor_db <= s.peak_db && s.snr_db.is_finite(),
+                            "{:?}", s
+                        );
+                    }
+                }
+            }
+        }
     }
 }

@@ -4,6 +4,10 @@ use std::ops::Range;
 
 use crate::DspError;
 
+/// Bins left out on each side of DC (besides the DC bin itself): the RTL-SDR's DC spike leaks about
+/// that far through a Hann window. The default band and the survey's DC patch both use it.
+pub const DC_GUARD_BINS: usize = 3;
+
 /// Which bins of a centred PSD count as "the signal's band".
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BandSpec {
@@ -15,9 +19,18 @@ pub enum BandSpec {
 }
 
 impl Default for BandSpec {
-    /// Three bins each side of DC: the RTL-SDR DC spike leaks about that far through a Hann window.
+    /// The whole band less [`DC_GUARD_BINS`] each side of DC.
     fn default() -> Self {
-        Self::WholeBand { dc_guard_bins: 3 }
+        Self::WholeBand { dc_guard_bins: DC_GUARD_BINS }
+    }
+}
+
+impl BandSpec {
+    /// The DC guard of either kind of band.
+    pub fn dc_guard_bins(&self) -> usize {
+        match *self {
+            Self::WholeBand { dc_guard_bins } | Self::AroundOffset { dc_guard_bins, .. } => dc_guard_bins,
+        }
     }
 }
 
@@ -92,10 +105,18 @@ impl BandBins {
         self.ranges.iter().flat_map(|r| r.clone())
     }
 
-    /// The largest bin of `psd` inside the band: the paper's strength estimate.
+    pub fn contains(&self, bin: usize) -> bool {
+        self.ranges.iter().any(|r| r.contains(&bin))
+    }
+
+    /// The largest bin of `psd` inside the band: the paper's strength estimate. A NaN bin makes the
+    /// peak NaN, so a spectrum that is not a number is never read as a strength.
     pub fn peak(&self, psd: &[f32]) -> Peak {
         let mut best = Peak { bin: self.ranges[0].start, power: f32::NEG_INFINITY };
         for bin in self.iter() {
+            if psd[bin].is_nan() {
+                return Peak { bin, power: f32::NAN };
+            }
             if psd[bin] > best.power {
                 best = Peak { bin, power: psd[bin] };
             }
@@ -137,9 +158,18 @@ pub fn median_in_place(values: &mut [f32]) -> f32 {
     }
 }
 
-/// Linear power to dB, with a floor so silence gives a large negative number instead of -inf.
+/// Linear power to dB, with a floor so silence gives a large negative number instead of -inf. NaN
+/// stays NaN (`f32::max` alone would turn it into the floor, and a broken spectrum into silence).
 pub fn power_db(power: f32) -> f32 {
-    10.0 * power.max(1e-30).log10()
+    if power.is_nan() { f32::NAN } else { 10.0 * power.max(1e-30).log10() }
+}
+
+/// The largest bin of a whole spectrum, DC included: NaN if any bin is NaN, +inf if any overflowed.
+/// What tells samples out of range (or not numbers at all) from a receiver's.
+pub fn largest_bin(psd: &[f32]) -> f32 {
+    psd.iter()
+        .try_fold(f32::NEG_INFINITY, |max, &p| if p.is_nan() { None } else { Some(max.max(p)) })
+        .unwrap_or(f32::NAN)
 }
 
 #[cfg(test)]
@@ -179,9 +209,25 @@ mod tests {
     }
 
     #[test]
-    fn power_db_is_finite_for_zero() {
+    fn power_db_is_finite_for_zero_and_keeps_nan() {
         assert_eq!(power_db(1.0), 0.0);
         assert!((power_db(100.0) - 20.0).abs() < 1e-6);
         assert_eq!(power_db(0.0), -300.0);
+        assert!(power_db(f32::NAN).is_nan());
+        assert_eq!(power_db(f32::INFINITY), f32::INFINITY);
+    }
+
+    #[test]
+    fn a_nan_bin_is_never_a_peak_nor_hidden_by_the_largest_bin() {
+        let band = BandBins::new(BandSpec::WholeBand { dc_guard_bins: 0 }, 8, 1.0).unwrap();
+        let mut psd = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0];
+        assert_eq!(band.peak(&psd), Peak { bin: 7, power: 8.0 });
+        assert_eq!(largest_bin(&psd), 8.0);
+        psd[2] = f32::NAN;
+        assert!(band.peak(&psd).power.is_nan());
+        assert!(largest_bin(&psd).is_nan());
+        psd[2] = f32::INFINITY;
+        assert_eq!(largest_bin(&psd), f32::INFINITY);
+        assert!(band.contains(3) && !band.contains(8));
     }
 }
