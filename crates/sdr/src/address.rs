@@ -41,6 +41,16 @@ impl Address {
         })
     }
 
+    /// The options' names, in the order given.
+    pub fn keys(&self) -> impl Iterator<Item = &str> {
+        self.params.iter().map(|(k, _)| k.as_str())
+    }
+
+    /// An option's raw value, left in place.
+    pub fn get(&self, key: &str) -> Option<&str> {
+        self.params.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+    }
+
     /// Removes and returns an option's raw value.
     pub fn take(&mut self, key: &str) -> Option<String> {
         let index = self.params.iter().position(|(k, _)| k == key)?;
@@ -121,16 +131,40 @@ pub(crate) fn freq_mhz_to_hz(address: &mut Address, key: &str) -> Result<Option<
     }
 }
 
-/// A sample rate from an option; positive and at most 100 MS/s.
+/// The sample rates every source accepts, samples/s: from 1 (below that a window or a pacing clock
+/// would need centuries of samples) to 100 MS/s (ten times the fastest RTL-SDR, so that a window of
+/// samples stays a buffer, not an allocation of the whole machine).
+pub const SAMPLE_RATE_HZ: std::ops::RangeInclusive<f64> = 1.0..=100e6;
+
+/// Checks a sample rate from wherever it came (`name` says where: an option, a SigMF field).
+pub(crate) fn check_rate_hz(name: &str, rate_hz: f64) -> Result<f64, SdrError> {
+    if SAMPLE_RATE_HZ.contains(&rate_hz) {
+        Ok(rate_hz)
+    } else {
+        Err(SdrError::out_of_range(name, "a sample rate in [1, 100e6] samples/s", rate_hz))
+    }
+}
+
+/// A sample rate from the `rate_hz` option.
 pub(crate) fn rate_hz(address: &mut Address, default_hz: f64) -> Result<f64, SdrError> {
     match address.take_f64("rate_hz")? {
         None => Ok(default_hz),
-        Some(rate) if rate > 0.0 && rate <= 100e6 => Ok(rate),
-        Some(rate) => Err(SdrError::out_of_range(
-            &format!("{} option rate_hz", address.scheme),
-            "a sample rate in (0, 100e6] samples/s",
-            rate,
-        )),
+        Some(rate) => check_rate_hz(&format!("{} option rate_hz", address.scheme), rate),
+    }
+}
+
+/// Removes an option and parses it as a number within `range` (`expected` says so in the error).
+pub(crate) fn take_in(
+    address: &mut Address,
+    key: &str,
+    range: std::ops::RangeInclusive<f64>,
+    expected: &str,
+) -> Result<Option<f64>, SdrError> {
+    match address.take_f64(key)? {
+        Some(v) if !range.contains(&v) => {
+            Err(SdrError::out_of_range(&format!("{} option {key}", address.scheme), expected, v))
+        }
+        other => Ok(other),
     }
 }
 
@@ -165,12 +199,50 @@ mod tests {
         assert!(msg("sim:front?freq_mhz=-5").contains("MHz"));
     }
 
+    /// An option value as a user might type it, or mistype it.
+    fn value() -> impl Strategy<Value = String> {
+        prop_oneof![
+            (-1000.0f64..1000.0).prop_map(|v| v.to_string()),
+            any::<f64>().prop_map(|v| format!("{v:e}")),
+            any::<i64>().prop_map(|v| v.to_string()),
+            prop::sample::select(vec!["nan", "inf", "-inf", "1e309", "0", "-0", "1", "true", "", "x"])
+                .prop_map(str::to_string),
+        ]
+    }
+
     proptest! {
+        #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+
         #[test]
         fn any_string_parses_or_errors_without_panicking(s in ".{0,60}") {
             if let Ok(mut a) = Address::parse(&s) {
                 let _ = a.take_f64("x");
                 let _ = a.finish();
+            }
+        }
+
+        /// Any `sim:` options with any values: an error, or a source whose samples are finite (and
+        /// `check_pair` never panics on them either).
+        #[test]
+        fn any_sim_options_open_to_finite_samples_or_an_error(
+            channel in prop::sample::select(vec!["front", "rear"]),
+            options in proptest::collection::vec((prop::sample::select(vec![
+                "rate_hz", "tx_mhz", "freq_mhz", "heading_deg", "north_m", "east_m", "rotate_dps",
+                "bearing_deg", "distance_m", "tx_north_m", "tx_east_m", "snr_db", "pulse_ms", "burst_ms",
+                "period_s", "phase_s", "burst_depth_db", "tx", "gain_db", "dc_db", "seed", "duration_s",
+                "realtime",
+            ]), value()), 0..6),
+        ) {
+            let query: Vec<String> = options.iter().map(|(k, v)| format!("{k}={v}")).collect();
+            let address = format!("sim:{channel}?{}", query.join("&"));
+            let _ = crate::sim::check_pair(&address, &address.replacen(channel, "rear", 1));
+            if let Ok(mut source) = open(&address) {
+                if source.is_live() {
+                    return Ok(()); // paced: reading would wait for the clock
+                }
+                let mut buf = vec![num_complex::Complex32::default(); 2048];
+                let n = source.read(&mut buf, std::time::Duration::ZERO).unwrap();
+                prop_assert!(buf[..n].iter().all(|s| s.re.is_finite() && s.im.is_finite()), "{}", address);
             }
         }
     }

@@ -24,6 +24,10 @@ impl Default for CaptureConfig {
     }
 }
 
+/// The most samples in one window (per channel): 2²⁶ complex samples are 512 MiB, 28 s at 2.4 MS/s.
+/// Beyond that a window is an allocation of the whole machine, not a measurement.
+pub const MAX_WINDOW_SAMPLES: usize = 1 << 26;
+
 /// What the capture produces, in order.
 #[derive(Debug)]
 pub enum CaptureEvent {
@@ -74,7 +78,8 @@ impl DualCapture {
         config: CaptureConfig,
     ) -> Result<Self, SdrError> {
         let rate = front.sample_rate_hz();
-        if (rear.sample_rate_hz() - rate).abs() > 1e-6 * rate {
+        let mismatch = (rear.sample_rate_hz() - rate).abs();
+        if mismatch.is_nan() || mismatch > 1e-6 * rate {
             return Err(SdrError::out_of_range(
                 "rear sample rate",
                 &format!("the front's rate, {rate} samples/s"),
@@ -84,7 +89,18 @@ impl DualCapture {
         if !(config.window_s.is_finite() && config.window_s > 0.0) {
             return Err(SdrError::out_of_range("window_s", "a positive duration", config.window_s));
         }
-        let window_len = (config.window_s * rate).round() as usize;
+        let window_samples = (config.window_s * rate).round();
+        if !(1.0..=MAX_WINDOW_SAMPLES as f64).contains(&window_samples) {
+            return Err(SdrError::out_of_range(
+                "window_s",
+                &format!(
+                    "a window of 1 ..= {MAX_WINDOW_SAMPLES} samples at {rate} samples/s ({:.3} s at most)",
+                    MAX_WINDOW_SAMPLES as f64 / rate
+                ),
+                config.window_s,
+            ));
+        }
+        let window_len = window_samples as usize;
         let live = [front.is_live(), rear.is_live()];
         let describe = [front.describe(), rear.describe()];
         let depth = (2 * window_len / config.chunk.max(1)).max(4);

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use num_complex::Complex32;
 
-use crate::address::{Address, freq_mhz_to_hz, rate_hz};
+use crate::address::{Address, check_rate_hz, freq_mhz_to_hz, rate_hz};
 use crate::format::SampleFormat;
 use crate::source::{IqSource, SdrError};
 
@@ -183,7 +183,18 @@ pub fn sigmf_recording(path: &Path) -> Result<Recording, SdrError> {
         offset,
         reason,
     })?;
-    let start_byte = meta.data_offset_bytes + meta.sample_start * meta.format.sample_bytes() as u64;
+    let start_byte = meta
+        .sample_start
+        .checked_mul(meta.format.sample_bytes() as u64)
+        .and_then(|b| b.checked_add(meta.data_offset_bytes))
+        .ok_or_else(|| SdrError::BadFile {
+            path: meta_path.clone(),
+            offset: 0,
+            reason: format!(
+                "core:offset {} + core:sample_start {} samples lies beyond any file",
+                meta.data_offset_bytes, meta.sample_start
+            ),
+        })?;
     let samples = whole_samples(&data_path, meta.format, start_byte)?;
     Ok(Recording {
         data_path,
@@ -229,8 +240,10 @@ pub fn parse_sigmf_meta(text: &str) -> Result<SigmfMeta, (u64, String)> {
     let sample_rate_hz = global
         .get("core:sample_rate")
         .and_then(|r| r.as_f64())
-        .filter(|r| r.is_finite() && *r > 0.0)
         .ok_or((at_field("global"), "global needs \"core:sample_rate\", a positive number".into()))?;
+    // The same rates as a raw file's `rate_hz` option: a rate of 1e300 would size a window past memory.
+    let sample_rate_hz = check_rate_hz("core:sample_rate", sample_rate_hz)
+        .map_err(|e| (at_field("core:sample_rate"), e.to_string()))?;
     if let Some(channels) = global.get("core:num_channels")
         && channels.as_u64() != Some(1)
     {
@@ -248,10 +261,11 @@ pub fn parse_sigmf_meta(text: &str) -> Result<SigmfMeta, (u64, String)> {
     let capture = value.get("captures").and_then(|c| c.as_array()).and_then(|c| c.first());
     let center_freq_hz = match capture.and_then(|c| c.get("core:frequency")) {
         None => 0.0,
-        Some(f) => f
-            .as_f64()
-            .filter(|f| f.is_finite() && *f >= 0.0)
-            .ok_or((at_field("core:frequency"), "core:frequency must be a non-negative number".into()))?,
+        // 0 is "not known", as for a raw file without `freq_mhz`; otherwise what a tuner can be on.
+        Some(f) => f.as_f64().filter(|f| (0.0..=6e9).contains(f)).ok_or((
+            at_field("core:frequency"),
+            format!("core:frequency must be a frequency in [0, 6e9] Hz, got {f}"),
+        ))?,
     };
     let sample_start = match capture.and_then(|c| c.get("core:sample_start")) {
         None => 0,
@@ -314,6 +328,40 @@ mod tests {
     }
 
     #[test]
+    fn meta_numbers_pass_the_raw_files_validation() {
+        let meta = |rate: &str, freq: &str| {
+            format!(
+                r#"{{"global":{{"core:datatype":"cu8","core:sample_rate":{rate}}},"captures":[{{"core:frequency":{freq}}}]}}"#
+            )
+        };
+        for rate in ["1e300", "0", "-2.4e6", "0.5", "1e9"] {
+            let (offset, reason) = parse_sigmf_meta(&meta(rate, "1e8")).unwrap_err();
+            assert!(reason.contains("core:sample_rate") && reason.contains("[1, 100e6]"), "{rate}: {reason}");
+            assert!(offset > 0, "{rate}: points at the field");
+        }
+        for freq in ["1e300", "-1", "7e9"] {
+            let (_, reason) = parse_sigmf_meta(&meta("2.4e6", freq)).unwrap_err();
+            assert!(reason.contains("core:frequency"), "{freq}: {reason}");
+        }
+        assert_eq!(parse_sigmf_meta(&meta("100e6", "0")).unwrap().sample_rate_hz, 100e6);
+    }
+
+    #[test]
+    fn a_meta_offset_past_any_file_is_an_error_not_an_overflow() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = dir.path().join("far");
+        write_sigmf(&base, SampleFormat::Cs16, 1e6, 1e8, &[0; 16]).unwrap();
+        std::fs::write(
+            base.with_extension("sigmf-meta"),
+            r#"{"global":{"core:datatype":"ci16_le","core:sample_rate":1e6,"core:offset":18446744073709551615},
+                "captures":[{"core:sample_start":4611686018427387904}]}"#,
+        )
+        .unwrap();
+        let err = sigmf_recording(&base.with_extension("sigmf-meta")).unwrap_err().to_string();
+        assert!(err.contains("core:offset") && err.contains("beyond any file"), "{err}");
+    }
+
+    #[test]
     fn meta_fields_are_read() {
         let meta = parse_sigmf_meta(
             r#"{"global":{"core:datatype":"cf32_le","core:sample_rate":2.4e6},
@@ -324,10 +372,62 @@ mod tests {
         assert_eq!((meta.sample_rate_hz, meta.center_freq_hz, meta.sample_start), (2.4e6, 432.7e6, 10));
     }
 
+    /// A JSON value for a numeric field: most often one drawn from `plausible`, else anything a file
+    /// might hold instead (huge, negative, fractional, beyond f64, a string, null).
+    fn json_number(plausible: impl Strategy<Value = u64> + 'static) -> impl Strategy<Value = String> {
+        prop_oneof![
+            20 => plausible.prop_map(|v| v.to_string()),
+            1 => any::<f64>().prop_map(|v| if v.is_finite() { format!("{v:e}") } else { "1e400".into() }),
+            1 => any::<u64>().prop_map(|v| v.to_string()),
+            1 => any::<i64>().prop_map(|v| v.to_string()),
+            1 => Just("\"2.4e6\"".to_string()),
+            1 => Just("null".to_string()),
+        ]
+    }
+
     proptest! {
+        #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+
         #[test]
         fn arbitrary_meta_text_never_panics(text in ".{0,200}") {
             let _ = parse_sigmf_meta(&text);
+        }
+
+        /// Every number of a meta file drawn at random: it parses only within the raw files' ranges,
+        /// and opening the recording never panics, whatever the offsets.
+        #[test]
+        fn any_meta_numbers_are_validated_and_never_panic(
+            datatype in prop::sample::select(vec!["cu8", "ci8", "ci16_le", "cf32_le", "ci16_be", "rf32"]),
+            rate in json_number(1u64..=100_000_000),
+            freq in json_number(0u64..=6_000_000_000),
+            offset in json_number(0u64..8),
+            start in json_number(0u64..8),
+            channels in json_number(1u64..=1),
+            data_len in 0usize..64,
+        ) {
+            let text = format!(
+                r#"{{"global":{{"core:datatype":"{datatype}","core:sample_rate":{rate},"core:offset":{offset},"core:num_channels":{channels}}},"captures":[{{"core:frequency":{freq},"core:sample_start":{start}}}]}}"#
+            );
+            if let Ok(meta) = parse_sigmf_meta(&text) {
+                prop_assert!(crate::address::SAMPLE_RATE_HZ.contains(&meta.sample_rate_hz), "{}", text);
+                prop_assert!((0.0..=6e9).contains(&meta.center_freq_hz), "{}", text);
+            }
+            let dir = tempfile::tempdir().unwrap();
+            let base = dir.path().join("x");
+            std::fs::write(base.with_extension("sigmf-meta"), &text).unwrap();
+            std::fs::write(base.with_extension("sigmf-data"), vec![7u8; data_len]).unwrap();
+            if let Ok(recording) = sigmf_recording(&base.with_extension("sigmf-meta")) {
+                let end = recording.start_byte + recording.samples * recording.format.sample_bytes() as u64;
+                prop_assert_eq!(end, data_len as u64);
+                let samples = recording.samples;
+                let mut source = FileSource::open(recording).unwrap();
+                let mut buf = vec![Complex32::default(); 64];
+                let mut read = 0;
+                while let n @ 1.. = source.read(&mut buf, Duration::ZERO).unwrap() {
+                    read += n as u64;
+                }
+                prop_assert_eq!(read, samples);
+            }
         }
 
         #[test]

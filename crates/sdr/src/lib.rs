@@ -26,6 +26,6 @@ pub use address::open;
 pub use capture::{CaptureConfig, CaptureEvent, DualCapture};
 /// The sample type of every source, re-exported so users need not depend on num-complex themselves.
 pub use num_complex::Complex32;
-pub use observer::{NoObservation, Observer, ObserverConfig, RadioRecord};
+pub use observer::{NoObservation, Observer, ObserverConfig, OutOfBand, RadioRecord};
 pub use paced::Paced;
 pub use source::{Channel, IqSource, SdrError};

@@ -19,7 +19,7 @@
 //! The offset is removed here and nowhere else: the record keeps the raw strengths and adds `diff_db`.
 
 use foxhunt_core::{Observation, SensorModel};
-use foxhunt_dsp::{PairAnalyzer, PairConfig, PairStrength};
+use foxhunt_dsp::{ChannelStrength, PairAnalyzer, PairConfig, PairStrength};
 use num_complex::Complex32;
 
 use crate::source::{Channel, SdrError};
@@ -48,6 +48,12 @@ impl Default for ObserverConfig {
 /// constant (whose window sidelobes then make a "peak" 100 dB above nothing) go below −150 dB.
 pub const MIN_NOISE_FLOOR_DB: f32 = -150.0;
 
+/// A spectrum bin above this is not a receiver's. Samples are scaled so full scale is magnitude 1, so
+/// an 8- or 16-bit dongle's strongest carrier reads at most +3 dB; +100 dB leaves room for cf32
+/// recordings written at integer scale (±32768 reads +90 dB). Samples of ~1e18, or random bytes read as
+/// cf32, read far above it or overflow to infinity.
+pub const MAX_POWER_DB: f32 = 100.0;
+
 /// Why a window gave no observation. The filter must never be fed noise, so these are explicit.
 #[derive(Debug, Clone, PartialEq)]
 pub enum NoObservation {
@@ -60,6 +66,23 @@ pub enum NoObservation {
     /// A channel's spectrum has no noise in it (or is not a number): zeros, a constant, or samples out
     /// of range. No receiver is that quiet, so its "peak" would be a numerical artefact.
     NoNoise { channel: Channel, floor_db: f32 },
+    /// A channel's spectrum is not a receiver's at the other end: its largest bin (DC included) is
+    /// above [`MAX_POWER_DB`], infinite or NaN. Samples out of range, e.g. the wrong format.
+    OutOfRange { channel: Channel, max_bin_db: f32 },
+}
+
+impl NoObservation {
+    /// Why `strength` cannot be a receiver's channel, if it cannot: samples out of range, or no noise
+    /// (or a strength that is not a number). The one test of a channel; written so a NaN fails it.
+    pub fn channel_fault(channel: Channel, strength: &ChannelStrength) -> Option<Self> {
+        if strength.max_bin_db.is_nan() || strength.max_bin_db > MAX_POWER_DB {
+            Some(Self::OutOfRange { channel, max_bin_db: strength.max_bin_db })
+        } else if !(strength.floor_db >= MIN_NOISE_FLOOR_DB && strength.peak_db.is_finite()) {
+            Some(Self::NoNoise { channel, floor_db: strength.floor_db })
+        } else {
+            None
+        }
+    }
 }
 
 impl std::fmt::Display for NoObservation {
@@ -75,6 +98,14 @@ impl std::fmt::Display for NoObservation {
             Self::NoNoise { channel, floor_db } => write!(
                 f,
                 "{channel} channel has no noise floor ({floor_db:.0} dB): zeros, a constant or bad samples, not a receiver"
+            ),
+            Self::OutOfRange { channel, max_bin_db } if max_bin_db.is_finite() => write!(
+                f,
+                "{channel} channel: samples out of range (a bin at {max_bin_db:+.0} dB full scale, a receiver's stay under {MAX_POWER_DB:+.0} dB); is the sample format right?"
+            ),
+            Self::OutOfRange { channel, .. } => write!(
+                f,
+                "{channel} channel: non-finite power (samples out of range); is the sample format right?"
             ),
         }
     }
@@ -96,8 +127,22 @@ pub struct RadioRecord {
     /// `diff_db > 0` (front louder) when the window is usable.
     pub z: Option<bool>,
     pub reason: Option<NoObservation>,
+    /// A signal outside the channel louder than the channel's own peak: a warning, never the strength.
+    pub out_of_band: Option<OutOfBand>,
     /// The raw analysis, for logging and tuning.
     pub strength: Option<PairStrength>,
+}
+
+/// A signal outside the channel (the band around the named frequency) that stands above the SNR margin
+/// and is louder than the channel's peak: another transmitter or an interferer, on the louder such
+/// channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutOfBand {
+    pub channel: Channel,
+    /// How far it is above that channel's peak.
+    pub above_channel_db: f32,
+    /// Relative to the tuned centre.
+    pub offset_hz: f64,
 }
 
 impl RadioRecord {
@@ -111,6 +156,7 @@ impl RadioRecord {
             snr_db: None,
             z: None,
             reason: Some(reason),
+            out_of_band: None,
             strength: None,
         }
     }
@@ -162,21 +208,44 @@ impl Observer {
         rear: &[Complex32],
     ) -> Result<RadioRecord, SdrError> {
         let strength = self.analyzer.analyze(front, rear)?;
+        let channels = [(Channel::Front, &strength.front), (Channel::Rear, &strength.rear)];
+        if let Some(fault) = channels.iter().find_map(|(c, s)| NoObservation::channel_fault(*c, s)) {
+            // Strengths of samples out of range mean nothing; only a channel without noise keeps them,
+            // for tuning (they are finite there).
+            let finite = |v: f32| Some(v).filter(|v| v.is_finite());
+            let (front_db, rear_db) = match fault {
+                NoObservation::OutOfRange { .. } => (None, None),
+                _ => (finite(strength.front.peak_db), finite(strength.rear.peak_db)),
+            };
+            return Ok(RadioRecord {
+                front_db,
+                rear_db,
+                strength: Some(strength),
+                ..RadioRecord::none(t_s, fault)
+            });
+        }
+        let margin_db = self.config.snr_margin_db;
         let front_db = strength.front.peak_db;
         let rear_db = strength.rear.peak_db;
         let diff_db = f64::from(front_db) - f64::from(rear_db) - self.config.channel_offset_db;
         let snr_db = strength.front.snr_db.max(strength.rear.snr_db);
-        let dead = [(Channel::Front, &strength.front), (Channel::Rear, &strength.rear)]
-            .into_iter()
-            .find(|(_, s)| !(s.floor_db >= MIN_NOISE_FLOOR_DB && s.peak_db.is_finite()));
         // Written so that a NaN anywhere gives no observation.
-        let (z, reason) = if let Some((channel, s)) = dead {
-            (None, Some(NoObservation::NoNoise { channel, floor_db: s.floor_db }))
-        } else if !(snr_db >= self.config.snr_margin_db && diff_db.is_finite()) {
-            (None, Some(NoObservation::BelowSnrMargin { snr_db, margin_db: self.config.snr_margin_db }))
+        let (z, reason) = if !(snr_db >= margin_db && diff_db.is_finite()) {
+            (None, Some(NoObservation::BelowSnrMargin { snr_db, margin_db }))
         } else {
             (Some(diff_db > 0.0), None)
         };
+        let out_of_band = channels
+            .iter()
+            .filter_map(|(channel, s)| {
+                let outside = s.outside?;
+                (outside.peak_db - s.floor_db >= margin_db).then_some(OutOfBand {
+                    channel: *channel,
+                    above_channel_db: outside.peak_db - s.peak_db,
+                    offset_hz: outside.offset_hz,
+                })
+            })
+            .max_by(|a, b| a.above_channel_db.total_cmp(&b.above_channel_db));
         Ok(RadioRecord {
             t_s,
             front_db: Some(front_db),
@@ -185,6 +254,7 @@ impl Observer {
             snr_db: Some(snr_db),
             z,
             reason,
+            out_of_band,
             strength: Some(strength),
         })
     }
@@ -217,6 +287,7 @@ mod tests {
             snr_db: Some(20.0),
             z: Some(diff_db > 0.0),
             reason: None,
+            out_of_band: None,
             strength: None,
         }
     }
@@ -232,6 +303,78 @@ mod tests {
             assert!(matches!(r.reason, Some(NoObservation::NoNoise { .. })), "{r:?}");
             assert!(r.to_observation(&sensors()[2]).is_none());
         }
+    }
+
+    /// 16 384 samples of a +0.1 cycles/sample tone over noise, `amplitude` loud.
+    fn tone(seed: u64, amplitude: f32) -> Vec<Complex32> {
+        use rand::{Rng, SeedableRng, rngs::SmallRng};
+        let mut rng = SmallRng::seed_from_u64(seed);
+        (0..16_384)
+            .map(|i| {
+                let noise = Complex32::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5) * 1e-3;
+                Complex32::from_polar(amplitude, 2.0 * std::f32::consts::PI * 0.1 * i as f32) + noise
+            })
+            .collect()
+    }
+
+    #[test]
+    fn samples_out_of_range_are_no_observation_with_the_reason() {
+        use crate::format::SampleFormat;
+        use rand::{RngCore, SeedableRng, rngs::SmallRng};
+        let mut observer = Observer::new(ObserverConfig::default(), 48e3).unwrap();
+        let good = tone(1, 0.1);
+        let mut random = vec![0u8; good.len() * 8];
+        SmallRng::seed_from_u64(2).fill_bytes(&mut random);
+        let mut random_cf32 = vec![Complex32::default(); good.len()];
+        SampleFormat::Cf32.decode(&random, &mut random_cf32);
+        let huge: Vec<Complex32> = good.iter().map(|s| s * 1e18).collect();
+        for (name, bad) in [("1e18", huge), ("random cf32", random_cf32)] {
+            for (front, rear, channel) in [(&bad, &good, Channel::Front), (&good, &bad, Channel::Rear)] {
+                let r = observer.observe(0.0, front, rear).unwrap();
+                assert_eq!((r.z, r.diff_db, r.snr_db, r.front_db), (None, None, None, None), "{name}: {r:?}");
+                match &r.reason {
+                    Some(NoObservation::OutOfRange { channel: c, .. }) => assert_eq!(*c, channel, "{name}"),
+                    other => panic!("{name}: {other:?}"),
+                }
+                let text = r.reason.as_ref().unwrap().to_string();
+                assert!(text.contains("out of range") && text.contains(channel.name()), "{name}: {text}");
+            }
+        }
+        // Full scale is fine, and so is a cf32 recording at integer scale.
+        for amplitude in [1.0, 32768.0] {
+            let r = observer.observe(0.0, &tone(3, amplitude), &tone(4, amplitude / 2.0)).unwrap();
+            assert_eq!((r.z, r.reason.clone()), (Some(true), None), "amplitude {amplitude}: {r:?}");
+        }
+    }
+
+    #[test]
+    fn a_louder_signal_outside_the_channel_is_a_warning_not_the_strength() {
+        // The channel: ±2 kHz around the tone at +4.8 kHz (48 kHz rate, 0.1 cycles/sample). A carrier
+        // 20 dB louder at -12 kHz on both channels.
+        let rate_hz = 48e3;
+        let band = foxhunt_dsp::BandSpec::AroundOffset {
+            offset_hz: 4.8e3,
+            half_width_hz: 2e3,
+            dc_guard_bins: foxhunt_dsp::DC_GUARD_BINS,
+        };
+        let config =
+            ObserverConfig { pair: PairConfig { band, ..PairConfig::default() }, ..Default::default() };
+        let mut observer = Observer::new(config, rate_hz).unwrap();
+        let with_interferer = |seed, amplitude| -> Vec<Complex32> {
+            tone(seed, amplitude)
+                .into_iter()
+                .enumerate()
+                .map(|(i, s)| s + Complex32::from_polar(1.0, -2.0 * std::f32::consts::PI * 0.25 * i as f32))
+                .collect()
+        };
+        let r = observer.observe(0.0, &with_interferer(5, 0.05), &with_interferer(6, 0.1)).unwrap();
+        assert_eq!(r.z, Some(false), "the channel decides: the rear's tone is louder, {r:?}");
+        let warning = r.out_of_band.expect("the interferer is reported");
+        assert!((warning.offset_hz + 12e3).abs() < 100.0, "{warning:?}");
+        assert_eq!(warning.channel, Channel::Front, "the larger excess: the front's tone is weaker");
+        assert!((warning.above_channel_db - 26.0).abs() < 1.0, "{warning:?}");
+        let clean = observer.observe(0.0, &tone(7, 0.05), &tone(8, 0.1)).unwrap();
+        assert_eq!((clean.z, clean.out_of_band), (Some(false), None));
     }
 
     #[test]

@@ -23,7 +23,7 @@ use foxhunt_core::sensor::ConeRegion;
 use foxhunt_core::sensor::fov::ConeEdges;
 use foxhunt_core::{Ne, Pose};
 
-use crate::address::{Address, freq_mhz_to_hz, rate_hz};
+use crate::address::{Address, freq_mhz_to_hz, rate_hz, take_in};
 use crate::source::{Channel, IqSource, SdrError};
 
 /// Noise power per sample (full scale = 1): -27 dBFS leaves headroom for strong carriers in u8.
@@ -299,6 +299,47 @@ fn splitmix64(mut x: u64) -> u64 {
     x ^ (x >> 31)
 }
 
+/// The options of a `sim:` address that belong to one dongle, not to the scenario both antennas share.
+pub const PER_CHANNEL_OPTIONS: [&str; 2] = ["gain_db", "dc_db"];
+
+/// Checks that two addresses meant as the front and rear antennas of one scenario are that: when both
+/// are `sim:`, `sim:front` and `sim:rear` with the same options (the transmitter, seed, rate, tuning
+/// and the rest), except [`PER_CHANNEL_OPTIONS`]. Numbers compare by value (`1e3` is `1000`). Any other
+/// pair of addresses passes.
+pub fn check_pair(front: &str, rear: &str) -> Result<(), SdrError> {
+    let (front, rear) = (Address::parse(front)?, Address::parse(rear)?);
+    if front.scheme != "sim" || rear.scheme != "sim" {
+        return Ok(());
+    }
+    let mismatch = |reason: String| SdrError::BadAddress { address: rear.original.clone(), reason };
+    if (front.body.as_str(), rear.body.as_str()) != ("front", "rear") {
+        return Err(mismatch(format!(
+            "the front antenna must be sim:front and the rear sim:rear (got sim:{} and sim:{})",
+            front.body, rear.body
+        )));
+    }
+    let same = |a: &str, b: &str| match (a.parse::<f64>(), b.parse::<f64>()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    let keys = front.keys().chain(rear.keys()).filter(|k| !PER_CHANNEL_OPTIONS.contains(k));
+    for key in keys {
+        match (front.get(key), rear.get(key)) {
+            (Some(a), Some(b)) if same(a, b) => {}
+            (a, b) => {
+                return Err(mismatch(format!(
+                    "sim:front and sim:rear differ in {key} ({} vs {}): the two antennas share one \
+                     scenario, so give both the same options (all but {})",
+                    a.unwrap_or("not given"),
+                    b.unwrap_or("not given"),
+                    PER_CHANNEL_OPTIONS.join(" and ")
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Samples per block sharing one pose and one emission level (0.1 ms at 2.4 MS/s).
 const BLOCK: usize = 256;
 
@@ -395,7 +436,9 @@ impl SimSource {
         let pos =
             Ne::new(address.take_f64("north_m")?.unwrap_or(0.0), address.take_f64("east_m")?.unwrap_or(0.0));
         let pose = Pose::new(pos, heading_deg);
-        let rate_deg_s = address.take_f64("rotate_dps")?.unwrap_or(0.0);
+        // 100 turns a second is no vehicle, and a larger rate would overflow the heading in seconds.
+        let rate_deg_s = take_in(&mut address, "rotate_dps", -36_000.0..=36_000.0, "-36000 ..= 36000 deg/s")?
+            .unwrap_or(0.0);
         let bearing_deg = address.take_f64("bearing_deg")?;
         let distance_m = address.take_f64("distance_m")?;
         let tx_north = address.take_f64("tx_north_m")?;
@@ -417,12 +460,14 @@ impl SimSource {
                 });
             }
         };
-        let snr_db = address.take_f64("snr_db")?.unwrap_or(20.0);
+        // A carrier beyond ±100 dB of the noise is below any receiver's noise or far past full scale.
+        let snr_db = take_in(&mut address, "snr_db", -100.0..=100.0, "-100 ..= 100 dB")?.unwrap_or(20.0);
         let pulse_ms = address.take_f64("pulse_ms")?;
         let burst_ms = address.take_f64("burst_ms")?;
-        let period_s = address.take_f64("period_s")?.unwrap_or(1.0);
+        let period_s = take_in(&mut address, "period_s", 1e-3..=3600.0, "1 ms ..= 1 h")?.unwrap_or(1.0);
         let phase_s = address.take_f64("phase_s")?.unwrap_or(0.25);
-        let depth_db = address.take_f64("burst_depth_db")?.unwrap_or(20.0);
+        let depth_db =
+            take_in(&mut address, "burst_depth_db", 0.0..=100.0, "a depth in 0 ..= 100 dB")?.unwrap_or(20.0);
         let emission = match (address.take_bool("tx")?.unwrap_or(true), pulse_ms, burst_ms) {
             (false, _, _) => Emission::Off,
             (true, None, None) => Emission::Continuous,
@@ -443,9 +488,14 @@ impl SimSource {
             Some(name) if name == "cardioid" => (GainPattern::cardioid(0.0), GainPattern::cardioid(180.0)),
             Some(path) => GainPattern::from_rotation_csv(Path::new(&path))?,
         };
-        let gain_db = address.take_f64("gain_db")?.unwrap_or(0.0);
-        let dc_spike_db = address.take_f64("dc_db")?.unwrap_or(10.0);
-        let seed = address.take_f64("seed")?.unwrap_or(1.0) as u64;
+        let gain_db = take_in(&mut address, "gain_db", -100.0..=100.0, "-100 ..= 100 dB")?.unwrap_or(0.0);
+        let dc_spike_db = take_in(&mut address, "dc_db", -200.0..=100.0, "-200 ..= 100 dB")?.unwrap_or(10.0);
+        let seed = match address.take("seed") {
+            None => 1,
+            Some(raw) => raw.parse::<u64>().map_err(|_| {
+                SdrError::out_of_range("sim option seed", "a whole number in 0 ..= 18446744073709551615", raw)
+            })?,
+        };
         let duration_s = address.take_f64("duration_s")?;
         address.finish()?;
         let scenario = Arc::new(Scenario {
@@ -568,6 +618,9 @@ impl IqSource for SimSource {
         self.center_freq_hz
     }
     fn set_center_freq_hz(&mut self, freq_hz: f64) -> Result<(), SdrError> {
+        if !(freq_hz > 0.0 && freq_hz <= 6e9) {
+            return Err(SdrError::out_of_range("frequency", "(0, 6000] MHz", freq_hz));
+        }
         self.center_freq_hz = freq_hz;
         Ok(())
     }
@@ -791,6 +844,44 @@ mod tests {
             "sim:front?pattern=/nonexistent.csv",
         ] {
             assert!(SimSource::open_address(Address::parse(bad).unwrap()).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn out_of_range_sim_options_are_named() {
+        for (bad, option) in [
+            ("sim:front?burst_ms=10&burst_depth_db=-5", "burst_depth_db"),
+            ("sim:front?seed=1.5", "seed"),
+            ("sim:front?seed=-1", "seed"),
+            ("sim:front?snr_db=1e6", "snr_db"),
+            ("sim:front?gain_db=400", "gain_db"),
+            ("sim:front?dc_db=1e9", "dc_db"),
+            ("sim:front?period_s=0", "period_s"),
+            ("sim:front?rate_hz=0.001", "rate_hz"),
+        ] {
+            let err = SimSource::open_address(Address::parse(bad).unwrap()).err().unwrap().to_string();
+            assert!(err.contains(&format!("sim option {option}")), "{bad}: {err}");
+        }
+        let seeded = SimSource::open_address(Address::parse("sim:front?seed=18446744073709551615").unwrap());
+        assert_eq!(seeded.unwrap().scenario.seed, u64::MAX, "every u64 is a seed");
+        let mut source = SimSource::open_address(Address::parse("sim:front").unwrap()).unwrap();
+        assert!(source.set_center_freq_hz(f64::NAN).is_err());
+    }
+
+    #[test]
+    fn a_front_and_rear_pair_must_share_its_scenario() {
+        check_pair("sim:front?snr_db=10&seed=3", "sim:rear?seed=3.0&snr_db=1e1&gain_db=-3&dc_db=0").unwrap();
+        check_pair("file:a.cu8", "sim:rear?seed=5").unwrap();
+        for (front, rear, named) in [
+            ("sim:front?seed=3", "sim:rear?seed=4", "seed (3 vs 4)"),
+            ("sim:front?snr_db=10", "sim:rear", "snr_db (10 vs not given)"),
+            ("sim:front", "sim:rear?rate_hz=1e6", "rate_hz (not given vs 1e6)"),
+            ("sim:front?realtime=1", "sim:rear", "realtime"),
+            ("sim:rear", "sim:front", "must be sim:front"),
+            ("sim:front", "sim:front", "must be sim:front"),
+        ] {
+            let err = check_pair(front, rear).unwrap_err().to_string();
+            assert!(err.contains(named), "{front} {rear}: {err}");
         }
     }
 }

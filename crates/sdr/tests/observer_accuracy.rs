@@ -122,8 +122,19 @@ fn noise_alone_is_never_an_observation() {
     assert_eq!(observed, 0, "{observed} of {trials} noise-only windows reported as observations");
     // The same through the pulse path: a pulse too weak to find must not become an observation either.
     let faint = Emission::Pulsed { pulse_s: 0.02, period_s: 1.0, phase_s: 0.4 };
-    let (right, observed, _) = run(25, -15.0, faint);
-    assert_eq!(right, observed, "every observation made at -15 dB is right");
+    let (_, observed, trials) = run(25, -15.0, faint);
+    assert_eq!(observed, 0, "{observed} of {trials} windows with a -15 dB pulse reported as observations");
+}
+
+#[test]
+fn a_marginal_pulse_is_never_observed_wrongly() {
+    // At 8 dB the SNR margin drops some windows (docs/radio.md: 79 of 100); those it keeps are right.
+    // The count is asserted too, so "all right" cannot pass on no observations at all.
+    let pulses = Emission::Pulsed { pulse_s: 0.02, period_s: 1.0, phase_s: 0.4 };
+    let (right, observed, trials) = run(25, 8.0, pulses);
+    eprintln!("pulsed 8 dB: {right}/{observed} observed right, of {trials}");
+    assert!(observed >= trials / 2, "{observed} of {trials} observed");
+    assert_eq!(right, observed, "every observation made at 8 dB is right");
 }
 
 #[test]

@@ -226,8 +226,25 @@ mod fuzz {
     use super::*;
     use proptest::prelude::*;
 
+    /// Samples as a file of `format` holds them (the inverse of `SampleFormat::decode`, clipped).
+    fn encode(format: SampleFormat, samples: &[Complex32]) -> Vec<u8> {
+        let parts = samples.iter().flat_map(|s| [s.re, s.im]);
+        match format {
+            SampleFormat::Cu8 => {
+                let mut out = Vec::new();
+                encode_cu8(samples, &mut out);
+                out
+            }
+            SampleFormat::Cs8 => parts.map(|x| (x * 128.0).clamp(-128.0, 127.0) as i8 as u8).collect(),
+            SampleFormat::Cs16 => {
+                parts.flat_map(|x| ((x * 32768.0).clamp(-32768.0, 32767.0) as i16).to_le_bytes()).collect()
+            }
+            SampleFormat::Cf32 => parts.flat_map(f32::to_le_bytes).collect(),
+        }
+    }
+
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
         /// A peer sending a valid greeting, then arbitrary bytes in arbitrary pieces: the client decodes
         /// exactly the whole u8 pairs, whatever the split, and never panics.
@@ -266,6 +283,40 @@ mod fuzz {
             prop_assert_eq!(got, want);
         }
 
+        /// A peer sending anything at all (half the time after a valid greeting), in one piece, then
+        /// hanging up: the client either refuses it naming the greeting, or reads exactly the whole u8
+        /// pairs after the 12 greeting bytes; never a panic.
+        #[test]
+        fn any_peer_bytes_are_refused_or_read_as_samples(
+            bytes in proptest::collection::vec(any::<u8>(), 0..600),
+            greet in any::<bool>(),
+        ) {
+            let mut sent = if greet { b"RTL0\0\0\0\x05\0\0\0\x1d".to_vec() } else { Vec::new() };
+            sent.extend_from_slice(&bytes);
+            let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+            let port = listener.local_addr().unwrap().port();
+            let payload = sent.clone();
+            let peer = std::thread::spawn(move || {
+                let (mut stream, _) = listener.accept().unwrap();
+                let _ = stream.write_all(&payload);
+                let _ = stream.shutdown(std::net::Shutdown::Write);
+                let _ = std::io::copy(&mut stream, &mut std::io::sink());
+            });
+            match open(&format!("rtltcp:127.0.0.1:{port}")) {
+                Ok(mut client) => {
+                    prop_assert!(sent.len() >= 12 && sent[..4] == *b"RTL0");
+                    let got = read_all(&mut client);
+                    drop(client);
+                    prop_assert_eq!(got.len(), (sent.len() - 12) / 2);
+                }
+                Err(e) => {
+                    prop_assert!(sent.len() < 12 || sent[..4] != *b"RTL0", "{}", e);
+                    prop_assert!(e.to_string().contains("RTL0"), "{}", e);
+                }
+            }
+            peer.join().unwrap();
+        }
+
         /// Any bytes under any raw format's name: either an error naming the byte offset where the last
         /// partial sample starts, or exactly the whole samples.
         #[test]
@@ -286,6 +337,60 @@ mod fuzz {
                     prop_assert_eq!(offset as usize, bytes.len() / size * size);
                 }
                 Err(other) => prop_assert!(false, "unexpected error {other}"),
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+        /// Any bytes in any raw format, observed as a front/rear pair: never a panic or an error, and
+        /// every record either has a reason (and no z) or finite strengths, difference and SNR. Half the
+        /// cases are random bytes; half are plausible samples (within full scale) in that format.
+        #[test]
+        fn any_bytes_in_any_format_give_finite_strengths_or_a_reason(
+            format in prop::sample::select(vec![
+                SampleFormat::Cu8, SampleFormat::Cs8, SampleFormat::Cs16, SampleFormat::Cf32,
+            ]),
+            random in proptest::collection::vec(any::<u8>(), 1024..4096),
+            plausible in any::<bool>(),
+            seed in any::<u64>(),
+        ) {
+            use rand::{Rng, SeedableRng, rngs::SmallRng};
+            let bytes: Vec<u8> = if plausible {
+                // Noise plus a tone, encoded in the format (cf32 as little-endian floats).
+                let mut rng = SmallRng::seed_from_u64(seed);
+                let samples: Vec<Complex32> = (0..random.len() / format.sample_bytes())
+                    .map(|i| {
+                        let tone = Complex32::from_polar(0.3, 0.7 * i as f32);
+                        tone + Complex32::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5) * 0.1
+                    })
+                    .collect();
+                encode(format, &samples)
+            } else {
+                random
+            };
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join(format!("x.{}", format.name()));
+            std::fs::write(&path, &bytes[..bytes.len() / format.sample_bytes() * format.sample_bytes()]).unwrap();
+            let samples = read_all(&mut open(&format!("file:{}?rate_hz=48e3", path.display())).unwrap());
+            let half = samples.len() / 2;
+            let welch = foxhunt_dsp::WelchConfig { fft_size: 64, ..foxhunt_dsp::WelchConfig::default() };
+            let config = foxhunt_sdr::ObserverConfig {
+                pair: foxhunt_dsp::PairConfig { welch, frame_s: 1e-3, ..foxhunt_dsp::PairConfig::default() },
+                ..foxhunt_sdr::ObserverConfig::default()
+            };
+            let mut observer = foxhunt_sdr::Observer::new(config, 48e3).unwrap();
+            let record = observer.observe(0.0, &samples[..half], &samples[half..2 * half]).unwrap();
+            let finite = [record.front_db, record.rear_db, record.snr_db].iter().flatten().all(|v| v.is_finite())
+                && record.diff_db.is_none_or(f64::is_finite);
+            prop_assert!(finite, "{:?}", record);
+            match &record.reason {
+                Some(_) => prop_assert_eq!(record.z, None),
+                None => prop_assert!(record.z.is_some() && record.diff_db.is_some() && record.snr_db.is_some()),
+            }
+            if plausible {
+                prop_assert!(record.reason.is_none(), "a tone within full scale is observed: {:?}", record);
             }
         }
     }
