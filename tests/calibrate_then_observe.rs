@@ -96,7 +96,7 @@ fn calibrate_on_a_rotation() -> Calibration {
     }
     csv.push_str(&rear_rows);
     let rotation = parse_rotation_csv(csv.as_bytes(), "synthetic rotation").expect("rotation CSV");
-    assert_eq!(rotation.front.len(), windows);
+    assert_eq!(rotation.front().len(), windows);
     calibrate(&[rotation]).expect("calibration")
 }
 

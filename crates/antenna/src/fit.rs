@@ -14,13 +14,10 @@
 //!    P(z = 1 | b) = Φ(m(b)/σ) on a 0.5° bearing grid (the cone model closest to the soft model in
 //!    Kullback–Leibler divergence).
 
-use foxhunt_core::antenna::AntennaModel;
-
-use crate::rotation::{Antenna, Rotation, Sample};
-
-/// Largest gap between consecutive bearings a rotation may have; interpolation and the Fourier fit both
-/// need the whole turn covered.
-pub const MAX_GAP_DEG: f64 = 30.0;
+use foxhunt_core::antenna::{Antenna, AntennaModel, AntennaModelError, SIGMA_RANGE_DB};
+use foxhunt_core::geometry::{wrap_180, wrap_360};
+use foxhunt_core::normal::normal_cdf;
+use foxhunt_core::rotation::{Rotation, Sample};
 
 /// Highest harmonic BIC may choose. Eight harmonics resolve 22° features, finer than the 60° cone
 /// edges we care about, and keep at least several samples per parameter for one rotation of ~60 samples.
@@ -29,17 +26,32 @@ pub const MAX_HARMONIC: usize = 8;
 /// Why a calibration could not be fitted.
 #[derive(Debug, thiserror::Error)]
 pub enum FitError {
-    #[error(
-        "{source_name}: {antenna:?} antenna bearings leave a {gap_deg:.1}° gap after {from_deg:.1}°; \
-         a calibration needs a full turn with gaps of at most {max_deg}°"
-    )]
-    Coverage { source_name: String, antenna: Antenna, gap_deg: f64, from_deg: f64, max_deg: f64 },
     #[error("no rotation given")]
     NoRotations,
     #[error("{samples} paired samples are too few for even one harmonic and {offsets} offsets")]
     TooFewSamples { samples: usize, offsets: usize },
     #[error("the least-squares system is singular (bearings too clustered for {harmonics} harmonics)")]
     Singular { harmonics: usize },
+    #[error(
+        "{source_name}: front − rear is {diff_db:+.3} dB at every bearing (spread {spread_db:.3} dB, under \
+         {min_db} dB): the two antennas read alike, so nothing tells front from rear (one antenna or dongle \
+         recorded twice, or a constant column?)"
+    )]
+    NoContrast { source_name: String, diff_db: f64, spread_db: f64, min_db: f64 },
+    #[error(
+        "the curve fits the rotation to a residual σ of {sigma_db:.1e} dB, under the {min_db} dB any measured \
+         difference has: the readings carry no noise to estimate σ from (synthetic or copied data?)"
+    )]
+    NoResidual { sigma_db: f64, min_db: f64 },
+    #[error("the fitted model is not usable")]
+    Model(#[from] AntennaModelError),
+    #[error("a mistake rate to inflate σ to must be between 0 and 0.5 (a coin flip), got {mu}")]
+    MistakeRateOutOfRange { mu: f64 },
+    #[error(
+        "m(b) makes a mistake rate of only {rate:.3} in {alpha_deg}° cones even at σ = {sigma_db} dB, \
+         the largest a model may have; it cannot be brought to {mu}"
+    )]
+    MistakeRateUnreachable { mu: f64, alpha_deg: f64, sigma_db: f64, rate: f64 },
 }
 
 /// How front and rear were brought onto common instants.
@@ -78,17 +90,9 @@ pub struct Paired {
     pub samples: Vec<PairedSample>,
 }
 
-/// Wraps a bearing into [0, 360).
-pub fn wrap_360(deg: f64) -> f64 {
-    let wrapped = deg.rem_euclid(360.0);
-    // rem_euclid can round up to exactly 360 for tiny negative inputs.
-    if wrapped >= 360.0 { 0.0 } else { wrapped }
-}
-
 /// Folds a bearing into [0, 180]: the angle off the front axis.
 pub fn off_axis_deg(deg: f64) -> f64 {
-    let wrapped = wrap_360(deg);
-    if wrapped > 180.0 { 360.0 - wrapped } else { wrapped }
+    wrap_180(deg).abs()
 }
 
 /// Drops a final row that repeats the first (same wrapped bearing and strength).
@@ -105,24 +109,13 @@ fn without_closing_row(samples: &[Sample]) -> (&[Sample], usize) {
     }
 }
 
-/// The samples sorted by wrapped bearing, after checking the turn is covered.
-fn sorted_covering(samples: &[Sample], source: &str, antenna: Antenna) -> Result<Vec<(f64, f64)>, FitError> {
+/// (wrapped bearing, strength) of the samples, sorted by bearing. A [`Rotation`] covers the turn, so
+/// neighbours are at most `MAX_GAP_DEG` apart.
+fn sorted(samples: &[Sample]) -> Vec<(f64, f64)> {
     let mut sorted: Vec<(f64, f64)> =
         samples.iter().map(|s| (wrap_360(s.rel_bearing_deg), s.strength_db)).collect();
     sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for (i, &(bearing, _)) in sorted.iter().enumerate() {
-        let next = sorted.get(i + 1).map_or(sorted[0].0 + 360.0, |s| s.0);
-        if next - bearing > MAX_GAP_DEG {
-            return Err(FitError::Coverage {
-                source_name: source.to_string(),
-                antenna,
-                gap_deg: next - bearing,
-                from_deg: bearing,
-                max_deg: MAX_GAP_DEG,
-            });
-        }
-    }
-    Ok(sorted)
+    sorted
 }
 
 /// Linear interpolation around the circle in samples sorted by wrapped bearing.
@@ -146,11 +139,10 @@ fn interpolate_circular(sorted: &[(f64, f64)], bearing_deg: f64) -> f64 {
 /// of a pair alike and the difference is unaffected. Otherwise the antenna with more samples is
 /// interpolated (linearly, wrapping at 360°) onto the bearings of the other; that pairs equal times only
 /// for a steady single turn with a steady transmitter, which is why the pairing is reported.
-pub fn pair(rotation: &Rotation) -> Result<Paired, FitError> {
-    let (front, front_dropped) = without_closing_row(&rotation.front);
-    let (rear, rear_dropped) = without_closing_row(&rotation.rear);
-    let front_sorted = sorted_covering(front, &rotation.source, Antenna::Front)?;
-    let rear_sorted = sorted_covering(rear, &rotation.source, Antenna::Rear)?;
+pub fn pair(rotation: &Rotation) -> Paired {
+    let (front, front_dropped) = without_closing_row(rotation.front());
+    let (rear, rear_dropped) = without_closing_row(rotation.rear());
+    let (front_sorted, rear_sorted) = (sorted(front), sorted(rear));
     let same_instants = front.len() == rear.len()
         && front.iter().zip(rear).all(|(f, r)| (f.rel_bearing_deg - r.rel_bearing_deg).abs() < 1e-9);
     let (pairing, samples) = if same_instants {
@@ -185,12 +177,12 @@ pub fn pair(rotation: &Rotation) -> Result<Paired, FitError> {
             .collect();
         (Pairing::InterpolatedOnto(Antenna::Rear), samples)
     };
-    Ok(Paired {
-        source: rotation.source.clone(),
+    Paired {
+        source: rotation.source().to_string(),
         pairing,
         closing_rows_dropped: front_dropped + rear_dropped,
         samples,
-    })
+    }
 }
 
 /// A fitted cone model and how well it explains the data.
@@ -310,10 +302,11 @@ pub fn model_mistake_rate(model: &AntennaModel, alpha_deg: f64, sigma_db: f64) -
 }
 
 /// The noise σ (dB) at which the soft model's mistake rate in cones of `alpha_deg` equals `mu`, by
-/// bisection over 0.01–100 dB; `None` if no σ in that range reaches it. This links a rotation, whose
-/// noise is low, to the higher mistake rates seen in flight.
+/// bisection over the σ a model may have ([`SIGMA_RANGE_DB`], 0.01–100 dB); `None` if no σ in that
+/// range reaches it. This links a rotation, whose noise is low, to the higher mistake rates seen in
+/// flight.
 pub fn sigma_for_mistake_rate(model: &AntennaModel, alpha_deg: f64, mu: f64) -> Option<f64> {
-    let (mut lo, mut hi) = (0.01f64, 100.0f64);
+    let (mut lo, mut hi) = SIGMA_RANGE_DB;
     let excess = |sigma: f64| model_mistake_rate(model, alpha_deg, sigma) - mu;
     if excess(lo) > 0.0 || excess(hi) < 0.0 {
         return None;
@@ -444,11 +437,6 @@ fn least_squares(paired: &[Paired], harmonics: usize) -> Result<LeastSquares, Fi
     Ok(LeastSquares { coefficients, rss })
 }
 
-/// Standard normal cumulative distribution.
-pub fn normal_cdf(x: f64) -> f64 {
-    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
-}
-
 /// The cone model closest to the soft model's P(z = 1 | b) = Φ(m(b)/σ) (maximum expected
 /// log-likelihood over a 0.5° bearing grid, the same grid as [`model_mistake_rate`]).
 pub fn cones_from_model(model: &AntennaModel) -> ConeFit {
@@ -461,16 +449,74 @@ pub fn cones_from_model(model: &AntennaModel) -> ConeFit {
     fit_cones(&implied)
 }
 
-/// Raises `model.sigma_db` so that the model's mistake rate in cones of `alpha_deg` is `mu`, and
-/// returns the new σ; leaves σ alone (and returns it) when the model already makes that many mistakes.
+/// What [`inflate_sigma_to_mistake_rate`] did to σ.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum Inflation {
+    /// σ was raised from the rotation's residual to reach the mistake rate.
+    Raised { from_db: f64, to_db: f64 },
+    /// The model already makes at least that mistake rate at its σ (`mistake_rate`); σ is unchanged.
+    Kept { sigma_db: f64, mistake_rate: f64 },
+}
+
+/// Raises `model.sigma_db` so that the model's mistake rate in cones of `alpha_deg` is `mu` (in (0, 0.5));
+/// leaves σ alone when the model already makes that many mistakes, and never lowers it.
 /// A rotation is recorded close to the transmitter with the vehicle still, so its residual σ understates
 /// the noise of a difference measured in flight; matching a mistake rate measured in flight carries the
 /// rotation's curve over to flight conditions.
-pub fn inflate_sigma_to_mistake_rate(model: &mut AntennaModel, alpha_deg: f64, mu: f64) -> f64 {
-    if let Some(sigma) = sigma_for_mistake_rate(model, alpha_deg, mu) {
-        model.sigma_db = model.sigma_db.max(sigma);
+pub fn inflate_sigma_to_mistake_rate(
+    model: &mut AntennaModel,
+    alpha_deg: f64,
+    mu: f64,
+) -> Result<Inflation, FitError> {
+    if !(mu > 0.0 && mu < 0.5) {
+        return Err(FitError::MistakeRateOutOfRange { mu });
     }
-    model.sigma_db
+    let from_db = model.sigma_db;
+    let rate = model_mistake_rate(model, alpha_deg, from_db);
+    if rate >= mu {
+        return Ok(Inflation::Kept { sigma_db: from_db, mistake_rate: rate });
+    }
+    match sigma_for_mistake_rate(model, alpha_deg, mu) {
+        Some(to_db) if to_db > from_db => {
+            model.sigma_db = to_db;
+            Ok(Inflation::Raised { from_db, to_db })
+        }
+        // The bisection's last step can land a hair below σ when the rate at σ is a hair below μ.
+        Some(_) => Ok(Inflation::Kept { sigma_db: from_db, mistake_rate: rate }),
+        None => {
+            let sigma_db = SIGMA_RANGE_DB.1;
+            Err(FitError::MistakeRateUnreachable {
+                mu,
+                alpha_deg,
+                sigma_db,
+                rate: model_mistake_rate(model, alpha_deg, sigma_db),
+            })
+        }
+    }
+}
+
+/// The spread of front − rear below which a rotation cannot tell front from rear: the smallest σ a
+/// model may have, since the residual of such a rotation is smaller still.
+const MIN_CONTRAST_DB: f64 = SIGMA_RANGE_DB.0;
+
+/// Refuses a rotation whose two antennas read alike (front − rear the same at every bearing).
+fn check_contrast(paired: &Paired) -> Result<(), FitError> {
+    let (lo, hi) = paired
+        .samples
+        .iter()
+        .map(PairedSample::diff_db)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), d| (lo.min(d), hi.max(d)));
+    if hi - lo < MIN_CONTRAST_DB {
+        return Err(FitError::NoContrast {
+            source_name: paired.source.clone(),
+            // Rounded so that a difference of −1e−17 does not print as −0.000.
+            diff_db: (0.5 * (lo + hi) * 1e3).round() / 1e3 + 0.0,
+            spread_db: hi - lo,
+            min_db: MIN_CONTRAST_DB,
+        });
+    }
+    Ok(())
 }
 
 /// Fits the antenna model, the channel offsets and the cone model to one or more rotations.
@@ -478,7 +524,8 @@ pub fn calibrate(rotations: &[Rotation]) -> Result<Calibration, FitError> {
     if rotations.is_empty() {
         return Err(FitError::NoRotations);
     }
-    let paired = rotations.iter().map(pair).collect::<Result<Vec<_>, _>>()?;
+    let paired: Vec<Paired> = rotations.iter().map(pair).collect();
+    paired.iter().try_for_each(check_contrast)?;
     let n: usize = paired.iter().map(|p| p.samples.len()).sum();
     let offsets = paired.len();
     // Keep at least three samples per parameter so σ has degrees of freedom left.
@@ -518,7 +565,11 @@ pub fn calibrate(rotations: &[Rotation]) -> Result<Calibration, FitError> {
     let offset_db =
         paired.iter().zip(&offsets_db).map(|(p, o)| o * p.samples.len() as f64).sum::<f64>() / n as f64;
     let sigma_db = (fit.rss / (n - parameters) as f64).sqrt();
+    if sigma_db < SIGMA_RANGE_DB.0 {
+        return Err(FitError::NoResidual { sigma_db, min_db: SIGMA_RANGE_DB.0 });
+    }
     let model = AntennaModel { sigma_db, offset_db, cos_db, sin_db };
+    model.validate()?;
 
     let observed: Vec<(f64, f64)> = paired
         .iter()
@@ -537,22 +588,36 @@ pub fn calibrate(rotations: &[Rotation]) -> Result<Calibration, FitError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn rotation(front: &[(f64, f64)], rear: &[(f64, f64)]) -> Rotation {
         let samples = |v: &[(f64, f64)]| {
             v.iter().map(|&(rel_bearing_deg, strength_db)| Sample { rel_bearing_deg, strength_db }).collect()
         };
-        Rotation { source: "test".into(), front: samples(front), rear: samples(rear) }
+        Rotation::new("test", samples(front), samples(rear)).unwrap()
     }
 
-    /// A synthetic pair: cardioid-like patterns, a 2 dB channel offset, and a transmitter whose power
-    /// ramps by 10 dB during the turn (seen by both antennas).
-    fn synthetic(n: usize, offset_db: f64) -> Rotation {
+    /// Deterministic noise, uniform in ±`amplitude_db` (a measured rotation always has some).
+    fn noise(seed: u64, amplitude_db: f64) -> impl FnMut() -> f64 {
+        let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            amplitude_db * (2.0 * (state >> 11) as f64 / (1u64 << 53) as f64 - 1.0)
+        }
+    }
+
+    /// A synthetic pair: cardioid-like patterns, a 2 dB channel offset, a transmitter whose power ramps
+    /// by 10 dB during the turn (seen by both antennas), and front readings with `noise_db` of noise.
+    fn synthetic(n: usize, offset_db: f64, noise_db: f64) -> Rotation {
+        let mut noise = noise(7, noise_db);
         let front: Vec<(f64, f64)> = (0..n)
             .map(|i| {
                 let b = i as f64 * 360.0 / n as f64;
                 let ramp = 10.0 * i as f64 / n as f64;
-                (b, ramp + 6.0 * b.to_radians().cos() + 1.5 * (3.0 * b.to_radians()).cos() + offset_db)
+                let pattern = 6.0 * b.to_radians().cos() + 1.5 * (3.0 * b.to_radians()).cos();
+                (b, ramp + pattern + offset_db + noise())
             })
             .collect();
         let rear: Vec<(f64, f64)> = (0..n)
@@ -567,21 +632,73 @@ mod tests {
 
     #[test]
     fn recovers_offset_and_curve_despite_power_ramp() {
-        let cal = calibrate(&[synthetic(72, 2.0)]).unwrap();
+        let cal = calibrate(&[synthetic(72, 2.0, 0.2)]).unwrap();
         assert_eq!(cal.paired[0].pairing, Pairing::SameInstants);
-        assert!((cal.offsets_db[0] - 2.0).abs() < 1e-9, "{:?}", cal.offsets_db);
-        assert!((cal.model.cos_db[1] - 12.0).abs() < 1e-9 && (cal.model.cos_db[3] - 3.0).abs() < 1e-9);
-        assert!((cal.model.mean_db(180.0) + 15.0).abs() < 1e-9);
+        // Uniform ±0.2 dB noise has σ 0.115 dB; 72 samples pin each coefficient to about 0.02 dB.
+        assert!((cal.offsets_db[0] - 2.0).abs() < 0.05, "{:?}", cal.offsets_db);
+        assert!((cal.model.cos_db[1] - 12.0).abs() < 0.05 && (cal.model.cos_db[3] - 3.0).abs() < 0.05);
+        assert!((cal.model.mean_db(180.0) + 15.0).abs() < 0.2);
+        assert!((0.08..0.15).contains(&cal.model.sigma_db), "{}", cal.model.sigma_db);
+    }
+
+    /// Rotations that cannot give a model are refused with the reason, never fitted to σ = 0.
+    #[test]
+    fn degenerate_rotations_are_refused() {
+        let bearings = |n: usize| (0..n).map(move |i| i as f64 * 360.0 / n as f64);
+        let mut wobble = noise(3, 2.0);
+        let front: Vec<(f64, f64)> =
+            bearings(36).map(|b| (b, 10.0 * b.to_radians().cos() + wobble())).collect();
+        let shifted: Vec<(f64, f64)> = front.iter().map(|&(b, s)| (b, s - 3.0)).collect();
+        let constant: Vec<(f64, f64)> = bearings(36).map(|b| (b, -40.0)).collect();
+        for (front, rear, want) in [
+            (&front, &front, "front − rear is +0.000 dB at every bearing"),
+            (&front, &shifted, "front − rear is +3.000 dB at every bearing"),
+            (&constant, &constant, "the two antennas read alike"),
+        ] {
+            let err = calibrate(&[rotation(front, rear)]).unwrap_err();
+            assert!(matches!(err, FitError::NoContrast { .. }) && err.to_string().contains(want), "{err}");
+        }
+        // One file without contrast spoils a joint fit too, and is named.
+        let good = synthetic(72, 0.0, 0.2);
+        let err = calibrate(&[good, rotation(&front, &front)]).unwrap_err().to_string();
+        assert!(err.starts_with("test: front − rear"), "{err}");
+        // Readings without noise fit exactly: no σ to estimate.
+        let err = calibrate(&[synthetic(72, 2.0, 0.0)]).unwrap_err();
+        assert!(matches!(err, FitError::NoResidual { .. }) && err.to_string().contains("no noise"), "{err}");
+    }
+
+    #[test]
+    fn inflation_raises_keeps_or_refuses() {
+        let mut model =
+            AntennaModel { sigma_db: 1.0, offset_db: 0.0, cos_db: vec![0.0, 10.0], sin_db: vec![0.0, 0.0] };
+        let raised = inflate_sigma_to_mistake_rate(&mut model, 120.0, 0.1).unwrap();
+        let Inflation::Raised { from_db, to_db } = raised else { panic!("{raised:?}") };
+        assert_eq!((from_db, to_db), (1.0, model.sigma_db));
+        assert!((model_mistake_rate(&model, 120.0, to_db) - 0.1).abs() < 1e-6);
+        // Already noisy enough: σ stays, and the report says so.
+        let kept = inflate_sigma_to_mistake_rate(&mut model, 120.0, 0.05).unwrap();
+        assert!(
+            matches!(kept, Inflation::Kept { sigma_db, mistake_rate } if sigma_db == to_db && mistake_rate > 0.05)
+        );
+        assert_eq!(model.sigma_db, to_db);
+        for mu in [0.0, 0.5, -1.0, f64::NAN] {
+            let err = inflate_sigma_to_mistake_rate(&mut model, 120.0, mu).unwrap_err();
+            assert!(matches!(err, FitError::MistakeRateOutOfRange { .. }), "{mu}: {err}");
+        }
+        // A curve so strong that even the largest σ leaves fewer mistakes than asked.
+        let mut strong =
+            AntennaModel { sigma_db: 1.0, offset_db: 0.0, cos_db: vec![0.0, 150.0], sin_db: vec![0.0, 0.0] };
+        let err = inflate_sigma_to_mistake_rate(&mut strong, 120.0, 0.45).unwrap_err();
+        assert!(err.to_string().contains("cannot be brought to 0.45"), "{err}");
+        assert_eq!(strong.sigma_db, 1.0);
     }
 
     #[test]
     fn closing_row_is_dropped_and_interleaved_bearings_are_interpolated() {
-        let mut rot = synthetic(36, 0.0);
-        let first = rot.front[0];
-        rot.front.push(first);
-        let first = rot.rear[0];
-        rot.rear.push(first);
-        let paired = pair(&rot).unwrap();
+        let rot = synthetic(36, 0.0, 0.0);
+        let closed = |samples: &[Sample]| samples.iter().chain(samples.first()).copied().collect::<Vec<_>>();
+        let rot = Rotation::new("test", closed(rot.front()), closed(rot.rear())).unwrap();
+        let paired = pair(&rot);
         assert_eq!((paired.closing_rows_dropped, paired.samples.len()), (2, 36));
 
         // Rear read half-way between front readings of a static transmitter: interpolation onto the
@@ -591,19 +708,11 @@ mod tests {
         let rear: Vec<(f64, f64)> = (0..72)
             .map(|i| (i as f64 * 5.0 + 2.5, -6.0 * (i as f64 * 5.0 + 2.5).to_radians().cos()))
             .collect();
-        let paired = pair(&rotation(&front, &rear)).unwrap();
+        let paired = pair(&rotation(&front, &rear));
         assert_eq!(paired.pairing, Pairing::InterpolatedOnto(Antenna::Front));
         for s in &paired.samples {
             assert!((s.diff_db() - 12.0 * s.rel_bearing_deg.to_radians().cos()).abs() < 0.03, "{s:?}");
         }
-    }
-
-    #[test]
-    fn gap_in_the_turn_is_an_error() {
-        let front: Vec<(f64, f64)> = (0..30).map(|i| (i as f64 * 10.0, 0.0)).collect();
-        let err = pair(&rotation(&front, &front)).unwrap_err();
-        assert!(matches!(err, FitError::Coverage { antenna: Antenna::Front, .. }), "{err}");
-        assert!(err.to_string().contains("70.0° gap after 290.0°"), "{err}");
     }
 
     #[test]
@@ -651,5 +760,46 @@ mod tests {
         // More noise, more mistakes.
         assert!(model_mistake_rate(&model, 120.0, 2.0 * sigma) > 0.1);
         assert!(sigma_for_mistake_rate(&model, 120.0, 0.6).is_none());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+
+        /// Any rotation, however odd its readings: calibrate refuses it with a reason, or gives a model
+        /// that `--antenna-model` accepts; inflating that model's σ keeps it valid.
+        #[test]
+        fn calibrate_gives_a_valid_model_or_a_reason(
+            n in 12usize..60,
+            front_back_db in prop_oneof![Just(0.0), 0.0..40.0f64],
+            noise_db in prop_oneof![Just(0.0), Just(1e-6), 0.0..10.0f64],
+            seed in any::<u64>(),
+            wild in prop::option::weighted(0.1, (0usize..12, -1000.0..1000.0f64)),
+            copy_rear in prop::bool::weighted(0.2),
+            mu in 0.01..0.49f64,
+        ) {
+            let mut noise = noise(seed, noise_db);
+            let mut reading = |b: f64, sign: f64| sign * front_back_db / 2.0 * b.to_radians().cos() + noise();
+            let bearings: Vec<f64> = (0..n).map(|i| i as f64 * 360.0 / n as f64).collect();
+            let mut front: Vec<(f64, f64)> = bearings.iter().map(|&b| (b, reading(b, 1.0))).collect();
+            if let Some((i, value)) = wild {
+                front[i].1 = value;
+            }
+            let rear: Vec<(f64, f64)> =
+                if copy_rear { front.clone() } else { bearings.iter().map(|&b| (b, reading(b, -1.0))).collect() };
+            match calibrate(&[rotation(&front, &rear)]) {
+                Ok(mut cal) => {
+                    prop_assert!(!copy_rear);
+                    prop_assert!(cal.model.validate().is_ok(), "{:?}", cal.model);
+                    if inflate_sigma_to_mistake_rate(&mut cal.model, 120.0, mu).is_ok() {
+                        prop_assert!(cal.model.validate().is_ok(), "{:?}", cal.model);
+                    }
+                }
+                // A copied column has no contrast whatever the readings; other refusals say why.
+                Err(err) => prop_assert!(
+                    !copy_rear || matches!(err, FitError::NoContrast { .. }),
+                    "{err}"
+                ),
+            }
+        }
     }
 }

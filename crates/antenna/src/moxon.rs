@@ -39,7 +39,10 @@ pub enum MoxonError {
         min_mm: f64,
         max_mm: f64,
     },
-    #[error("--awg: expected a gauge from 0000 (or 4/0, -3) to 40, got `{value}`")]
+    #[error(
+        "--awg: expected a gauge 0000, 000, 00, 0 (also written 4/0, 3/0, 2/0, 1/0, or -3 to 0) or 1 to 40 \
+         without leading zeros, got `{value}`"
+    )]
     BadAwg { value: String },
 }
 
@@ -66,20 +69,42 @@ impl Awg {
     }
 }
 
+/// The ways the gauges above 0 are written: `00` is `2/0`, and the formula's `n` is −1.
+const AUGHT_GAUGES: [(&str, &str, &str, i32); 4] =
+    [("0", "1/0", "0", 0), ("00", "2/0", "-1", -1), ("000", "3/0", "-2", -2), ("0000", "4/0", "-3", -3)];
+
 impl FromStr for Awg {
     type Err = MoxonError;
 
-    /// Accepts `14`, `0`, `00`, `000`, `0000`, `2/0`, `3/0`, `4/0` and `-1` … `-3`.
+    /// Accepts `1` … `40` written without leading zeros, and each aught gauge in its three spellings:
+    /// `0` = `1/0`, `00` = `2/0` = `-1`, `000` = `3/0` = `-2`, `0000` = `4/0` = `-3`. Anything else,
+    /// `014`, `00000`, `5/0`, `+14` or `1.5` among them, is an error rather than a guess.
     fn from_str(text: &str) -> Result<Self, MoxonError> {
         let bad = || MoxonError::BadAwg { value: text.to_string() };
         let trimmed = text.trim();
-        let n = match trimmed {
-            "00" | "2/0" => -1,
-            "000" | "3/0" => -2,
-            "0000" | "4/0" => -3,
-            _ => trimmed.parse::<i32>().map_err(|_| bad())?,
+        let aught =
+            AUGHT_GAUGES.iter().find(|(zeros, slash, minus, _)| [zeros, slash, minus].contains(&&trimmed));
+        let n = match aught {
+            Some(&(_, _, _, n)) => n,
+            None if trimmed.starts_with(|c: char| ('1'..='9').contains(&c))
+                && trimmed.bytes().all(|b| b.is_ascii_digit())
+                && trimmed.len() <= 2 =>
+            {
+                trimmed.parse::<i32>().map_err(|_| bad())?
+            }
+            None => return Err(bad()),
         };
         Self::new(n).map_err(|_| bad())
+    }
+}
+
+impl std::fmt::Display for Awg {
+    /// The usual spelling: `14`, `0`, `2/0` … `4/0`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            n if n >= 0 => write!(f, "{n}"),
+            n => write!(f, "{}/0", 1 - n),
+        }
     }
 }
 
@@ -241,9 +266,34 @@ mod tests {
             let got = gauge.parse::<Awg>().unwrap().diameter_mm();
             assert!((got - mm).abs() < 0.001, "AWG {gauge}: {got}");
         }
-        assert_eq!("4/0".parse::<Awg>().unwrap(), Awg::new(-3).unwrap());
-        for bad in ["41", "-4", "fourteen", "", "1.5"] {
-            assert!(bad.parse::<Awg>().is_err(), "{bad:?} accepted");
+    }
+
+    /// Every spelling of every gauge, and the spellings that are not gauges.
+    #[test]
+    fn awg_spellings() {
+        for (spellings, n, shown) in [
+            (&["0000", "4/0", "-3"][..], -3, "4/0"),
+            (&["000", "3/0", "-2"][..], -2, "3/0"),
+            (&["00", "2/0", "-1"][..], -1, "2/0"),
+            (&["0", "1/0"][..], 0, "0"),
+            (&["1"][..], 1, "1"),
+            (&["14", " 14 "][..], 14, "14"),
+            (&["40"][..], 40, "40"),
+        ] {
+            for spelling in spellings {
+                let awg: Awg = spelling.parse().unwrap_or_else(|e| panic!("{spelling:?}: {e}"));
+                assert_eq!((awg.gauge(), awg.to_string().as_str()), (n, shown), "{spelling:?}");
+            }
+        }
+        for n in 1..=40 {
+            assert_eq!(n.to_string().parse::<Awg>().unwrap().gauge(), n);
+        }
+        for bad in [
+            "41", "-4", "-0", "00000", "014", "0014", "01", "5/0", "0/0", "1/1", "+14", "fourteen", "",
+            "1.5", "1e1", "١٤",
+        ] {
+            let err = bad.parse::<Awg>().unwrap_err().to_string();
+            assert!(err.contains(&format!("got `{bad}`")) && err.contains("1/0"), "{bad:?}: {err}");
         }
     }
 

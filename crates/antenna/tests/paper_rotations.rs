@@ -24,13 +24,13 @@ fn both_files_pair_at_equal_times_and_give_the_papers_cones_within_reason() {
     for rotation in paper_files() {
         let cal = calibrate(std::slice::from_ref(&rotation)).unwrap();
         let paired = &cal.paired[0];
-        assert_eq!(paired.pairing, Pairing::SameInstants, "{}", rotation.source);
+        assert_eq!(paired.pairing, Pairing::SameInstants, "{}", rotation.source());
         assert_eq!((paired.samples.len(), paired.closing_rows_dropped), (62, 2));
         // The paper chose α = 120°, μ = 0.1 (conservatively; it measured 0.073 in flight). A rotation
         // close to the transmitter is cleaner than flight, so μ comes out lower.
         for cones in [cal.cones_observed, cal.cones_model] {
-            assert!((110.0..=140.0).contains(&cones.alpha_deg), "{}: {cones:?}", rotation.source);
-            assert!(cones.mu <= 0.05, "{}: {cones:?}", rotation.source);
+            assert!((110.0..=140.0).contains(&cones.alpha_deg), "{}: {cones:?}", rotation.source());
+            assert!(cones.mu <= 0.05, "{}: {cones:?}", rotation.source());
         }
         assert!(cal.offsets_db[0].abs() < 0.5, "{:?}", cal.offsets_db);
         assert!((0.5..1.2).contains(&cal.model.sigma_db), "{}", cal.model.sigma_db);
@@ -49,7 +49,7 @@ fn transmitter_power_change_cancels_in_the_difference() {
     // Each rotation's front readings about their own mean, compared sample by sample: both turns were
     // sampled every ~6° from 0°, so the k-th samples lie within a few degrees of each other.
     let front = |r: &Rotation| -> Vec<f64> {
-        let p = fit::pair(r).unwrap();
+        let p = fit::pair(r);
         let mean = p.samples.iter().map(|s| s.front_db).sum::<f64>() / p.samples.len() as f64;
         p.samples.iter().map(|s| s.front_db - mean).collect()
     };
@@ -64,7 +64,7 @@ fn shipped_default_model_is_the_joint_fit_of_the_paper_files() {
     let cal = calibrate(&paper_files()).unwrap();
     assert_eq!(cal.model.cos_db.len(), 6, "BIC should pick 5 harmonics for the joint fit");
     let mut refit = cal.model.clone();
-    fit::inflate_sigma_to_mistake_rate(&mut refit, 120.0, FLIGHT_MU);
+    fit::inflate_sigma_to_mistake_rate(&mut refit, 120.0, FLIGHT_MU).unwrap();
     let shipped = AntennaModel::from_toml_str(SHIPPED_DEFAULT).unwrap();
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + a.abs());
     assert!(close(refit.sigma_db, shipped.sigma_db), "{} vs {}", refit.sigma_db, shipped.sigma_db);

@@ -120,14 +120,14 @@ impl AntennaModel {
                     "1 to {} coefficients (the constant and up to {MAX_HARMONICS} harmonics)",
                     MAX_HARMONICS + 1
                 ),
-                format!("{} coefficients", self.cos_db.len()),
+                self.cos_db.len(),
             ));
         }
         if self.sin_db.len() != self.cos_db.len() {
             return Err(invalid(
                 "sin_db",
                 format!("as many coefficients as cos_db ({})", self.cos_db.len()),
-                format!("{} coefficients", self.sin_db.len()),
+                self.sin_db.len(),
             ));
         }
         for (name, coefficients) in [("cos_db", &self.cos_db), ("sin_db", &self.sin_db)] {
@@ -223,7 +223,7 @@ mod tests {
                 "`sin_db`",
                 "as many coefficients as cos_db (2), got 1",
             ),
-            (model_toml("1", "0", "0.0", "0.0, 1.0"), "`sin_db`", "(1), got 2 coefficients"),
+            (model_toml("1", "0", "0.0", "0.0, 1.0"), "`sin_db`", "cos_db (1), got 2"),
             (model_toml("1", "0", "0.0, 1e308", "0.0, 0.0"), "`cos_db[1]`", "within ±200 dB, got 1e308"),
             (model_toml("1", "0", "0.0, 1.0", "0.0, -inf"), "`sin_db[1]`", "got -inf"),
             (model_toml("1", "0", "0.0, 1.0", "2.0, 3.0"), "`sin_db[0]`", "expected 0"),

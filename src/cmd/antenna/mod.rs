@@ -2,6 +2,7 @@
 //! rotation), issue 3. The algorithms live in `foxhunt-antenna`; this module reads files, prints, and
 //! draws the calibration plot.
 
+mod output;
 mod plot;
 
 use std::path::{Path, PathBuf};
@@ -9,8 +10,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use clap::{Args, Subcommand, ValueEnum};
 use foxhunt_antenna::fit::{self, Calibration, ConeFit, OrderScore, PairedSample};
-use foxhunt_antenna::{Awg, MoxonDesign, Pairing};
+use foxhunt_antenna::{Awg, Inflation, MoxonDesign, Pairing};
 use foxhunt_core::antenna::AntennaModel;
+use foxhunt_core::geometry::wrap_180;
 
 /// The cone width and mistake rate the paper chose; calibrate reports the data's mistake rate at that
 /// width, and the noise σ at which the fitted curve would make that many mistakes.
@@ -43,8 +45,8 @@ pub struct MoxonArgs {
     /// Wire diameter, mm.
     #[arg(long, value_name = "D", allow_negative_numbers = true)]
     wire_mm: Option<f64>,
-    /// Wire gauge (AWG): 0000 (or 4/0) to 40.
-    #[arg(long, value_name = "N")]
+    /// Wire gauge (AWG): 0000 (4/0), 000 (3/0), 00 (2/0), 0 (1/0), 1 … 40.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     awg: Option<String>,
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
@@ -63,7 +65,7 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
     /// Draw both antennas' patterns with the fitted cones, and the difference curve, into this PNG.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE.png")]
     plot: Option<PathBuf>,
     /// Raise σ in the written model so that the fitted curve makes this mistake rate in the paper's
     /// 120° cones (e.g. 0.0726, the rate the paper measured in flight). A rotation's residual σ
@@ -90,11 +92,14 @@ struct MoxonReport<'a> {
 }
 
 fn moxon(args: MoxonArgs) -> anyhow::Result<()> {
+    if let Some(path) = &args.nec {
+        output::check_file("--nec", path)?;
+    }
     let (wire_mm, wire_name, awg) = match (&args.wire_mm, &args.awg) {
         (Some(mm), None) => (*mm, "--wire-mm", None),
         (None, Some(gauge)) => {
             let awg: Awg = gauge.parse()?;
-            (awg.diameter_mm(), "--awg", Some(awg.gauge()))
+            (awg.diameter_mm(), "--awg", Some(awg))
         }
         // clap's argument group enforces exactly one of the two.
         _ => anyhow::bail!("give exactly one of --wire-mm and --awg"),
@@ -106,11 +111,12 @@ fn moxon(args: MoxonArgs) -> anyhow::Result<()> {
     }
     match args.format {
         Format::Json => {
-            let report = MoxonReport { design: &design, awg, nec_file: args.nec.as_deref() };
+            let report =
+                MoxonReport { design: &design, awg: awg.map(Awg::gauge), nec_file: args.nec.as_deref() };
             println!("{}", serde_json::to_string_pretty(&report)?);
         }
         Format::Text => {
-            let gauge = awg.map(|n| format!(" ({n} AWG)")).unwrap_or_default();
+            let gauge = awg.map(|awg| format!(" ({awg} AWG)")).unwrap_or_default();
             println!(
                 "Moxon rectangle for {} MHz, wire {:.3} mm{gauge}, wavelength {:.2} cm",
                 design.freq_mhz, design.wire_diameter_mm, design.wavelength_cm
@@ -159,6 +165,12 @@ struct CalibrationReport<'a> {
 }
 
 fn calibrate(args: CalibrateArgs) -> anyhow::Result<()> {
+    if let Some(path) = &args.out {
+        output::check_file("--out", path)?;
+    }
+    if let Some(path) = &args.plot {
+        output::check_png("--plot", path)?;
+    }
     let rotations = args
         .rotations
         .iter()
@@ -172,16 +184,17 @@ fn calibrate(args: CalibrateArgs) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut calibration = foxhunt_antenna::calibrate(&rotations)?;
     let rotation_sigma_db = calibration.model.sigma_db;
-    if let Some(mu) = args.inflate_to_mu {
-        if !(mu > 0.0 && mu < 0.5) {
-            anyhow::bail!("--inflate-to-mu must be a mistake rate between 0 and 0.5, got {mu}");
-        }
-        fit::inflate_sigma_to_mistake_rate(&mut calibration.model, PAPER_ALPHA_DEG, mu);
-    }
+    let result = args
+        .inflate_to_mu
+        .map(|mu| fit::inflate_sigma_to_mistake_rate(&mut calibration.model, PAPER_ALPHA_DEG, mu))
+        .transpose()
+        .context("--inflate-to-mu")?;
     let inflated = Inflated {
         rotation_sigma_db,
         mu: args.inflate_to_mu,
-        cones: args.inflate_to_mu.map(|_| fit::cones_from_model(&calibration.model)),
+        result,
+        cones: matches!(result, Some(Inflation::Raised { .. }))
+            .then(|| fit::cones_from_model(&calibration.model)),
     };
     if let Some(path) = &args.out {
         std::fs::write(path, model_file_text(&calibration, &inflated))
@@ -244,7 +257,9 @@ struct Inflated {
     /// σ of the fit, before any inflation; the model's `sigma_db` is the value after.
     rotation_sigma_db: f64,
     mu: Option<f64>,
-    /// Cone model closest to the soft model with the inflated σ.
+    /// Raised, or kept because m(b) already makes that many mistakes.
+    result: Option<Inflation>,
+    /// Cone model closest to the soft model with the raised σ.
     cones: Option<ConeFit>,
 }
 
@@ -282,17 +297,21 @@ fn model_file_text(calibration: &Calibration, inflated: &Inflated) -> String {
         observed.mu,
         model.alpha_deg,
         model.mu,
-    ) + &inflation_comment(calibration, inflated)
+    ) + &inflation_comment(inflated)
         + &calibration.model.to_toml_string()
 }
 
-fn inflation_comment(calibration: &Calibration, inflated: &Inflated) -> String {
-    match (inflated.mu, inflated.cones) {
-        (Some(mu), Some(cones)) => format!(
-            "# sigma_db raised from the rotation residual {:.3} dB to {:.3} dB so that m(b) makes mistake \
-             rate {mu} in {PAPER_ALPHA_DEG:.0} deg cones (`--inflate-to-mu {mu}`); closest cones then: \
+fn inflation_comment(inflated: &Inflated) -> String {
+    match (inflated.mu, inflated.result, inflated.cones) {
+        (Some(mu), Some(Inflation::Raised { from_db, to_db }), Some(cones)) => format!(
+            "# sigma_db raised from the rotation residual {from_db:.3} dB to {to_db:.3} dB so that m(b) makes \
+             mistake rate {mu} in {PAPER_ALPHA_DEG:.0} deg cones (`--inflate-to-mu {mu}`); closest cones then: \
              alpha = {:.0} deg, mu = {:.3}.\n",
-            inflated.rotation_sigma_db, calibration.model.sigma_db, cones.alpha_deg, cones.mu
+            cones.alpha_deg, cones.mu
+        ),
+        (Some(mu), Some(Inflation::Kept { sigma_db, mistake_rate }), _) => format!(
+            "# sigma_db kept at the rotation residual {sigma_db:.3} dB: m(b) already makes mistake rate \
+             {mistake_rate:.3} >= {mu} in {PAPER_ALPHA_DEG:.0} deg cones (`--inflate-to-mu {mu}`).\n"
         ),
         _ => String::new(),
     }
@@ -353,9 +372,15 @@ fn print_text(calibration: &Calibration, figures: &Figures, inflated: &Inflated,
             score.harmonics, score.parameters, score.residual_sd_db, score.bic
         );
     }
-    if let (Some(mu), Some(cones)) = (inflated.mu, &inflated.cones) {
-        println!("model σ raised to {:.2} dB to give μ = {mu} at α = {PAPER_ALPHA_DEG:.0}°", model.sigma_db);
-        cone_line("  cones closest to the soft model with that σ", cones);
+    match (inflated.mu, inflated.result, &inflated.cones) {
+        (Some(mu), Some(Inflation::Raised { to_db, .. }), Some(cones)) => {
+            println!("model σ raised to {to_db:.2} dB to give μ = {mu} at α = {PAPER_ALPHA_DEG:.0}°");
+            cone_line("  cones closest to the soft model with that σ", cones);
+        }
+        (Some(mu), Some(Inflation::Kept { sigma_db, mistake_rate }), _) => println!(
+            "model σ kept at {sigma_db:.2} dB: m(b) already gives μ = {mistake_rate:.3} ≥ {mu} at α = {PAPER_ALPHA_DEG:.0}°"
+        ),
+        _ => {}
     }
     if let Some(path) = &args.out {
         println!("wrote antenna model to {}", path.display());
@@ -367,11 +392,5 @@ fn print_text(calibration: &Calibration, figures: &Figures, inflated: &Inflated,
 
 /// Points of one paired rotation relative to its channel offset: (bearing in (−180, 180], d − offset).
 fn centred(samples: &[PairedSample], offset_db: f64) -> Vec<(f64, f64)> {
-    samples
-        .iter()
-        .map(|s| {
-            let b = fit::wrap_360(s.rel_bearing_deg);
-            (if b > 180.0 { b - 360.0 } else { b }, s.diff_db() - offset_db)
-        })
-        .collect()
+    samples.iter().map(|s| (wrap_180(s.rel_bearing_deg), s.diff_db() - offset_db)).collect()
 }
