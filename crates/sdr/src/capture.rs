@@ -6,7 +6,9 @@ use std::time::{Duration, Instant};
 
 use num_complex::Complex32;
 
-use crate::source::{Channel, IqSource, SdrError};
+use foxhunt_core::antenna::Antenna;
+
+use crate::source::{IqSource, SdrError};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CaptureConfig {
@@ -36,10 +38,10 @@ pub enum CaptureEvent {
     /// A live channel (dongle, rtl_tcp) has been silent for `silent_s`; repeated every `window_s` while
     /// it stays silent.
     /// When it resumes, buffered samples of both channels are dropped to realign.
-    Stalled { t_s: f64, channel: Channel, silent_s: f64 },
+    Stalled { t_s: f64, channel: Antenna, silent_s: f64 },
     /// A channel ended or failed; the capture is over. `error` is `None` only for a recording or
     /// simulation reaching its end; a live stream that ends reports `SdrError::StreamEnded`.
-    Ended { t_s: f64, channel: Channel, error: Option<SdrError> },
+    Ended { t_s: f64, channel: Antenna, error: Option<SdrError> },
 }
 
 enum Message {
@@ -108,7 +110,7 @@ impl DualCapture {
         let mut queues = Vec::new();
         // Readers are detached: each stops at its next send once the capture is dropped, and a reader
         // stuck in a dead device's read must not block the caller.
-        for (channel, source) in [(Channel::Front, front), (Channel::Rear, rear)] {
+        for (channel, source) in [(Antenna::Front, front), (Antenna::Rear, rear)] {
             let (tx, rx) = sync_channel(depth);
             queues.push(rx);
             std::thread::Builder::new()
@@ -169,7 +171,7 @@ fn read_loop(mut source: Box<dyn IqSource>, tx: SyncSender<Message>, chunk: usiz
     }
 }
 
-const CHANNELS: [Channel; 2] = [Channel::Front, Channel::Rear];
+const CHANNELS: [Antenna; 2] = [Antenna::Front, Antenna::Rear];
 
 impl Iterator for DualCapture {
     type Item = CaptureEvent;

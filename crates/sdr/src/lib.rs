@@ -28,4 +28,4 @@ pub use capture::{CaptureConfig, CaptureEvent, DualCapture};
 pub use num_complex::Complex32;
 pub use observer::{NoObservation, Observer, ObserverConfig, OutOfBand, RadioRecord};
 pub use paced::Paced;
-pub use source::{Channel, IqSource, SdrError};
+pub use source::{IqSource, SdrError};

@@ -22,7 +22,9 @@ use foxhunt_core::{Observation, SensorModel};
 use foxhunt_dsp::{ChannelStrength, PairAnalyzer, PairConfig, PairStrength};
 use num_complex::Complex32;
 
-use crate::source::{Channel, SdrError};
+use foxhunt_core::antenna::Antenna;
+
+use crate::source::SdrError;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObserverConfig {
@@ -60,21 +62,21 @@ pub enum NoObservation {
     /// Neither channel stood above its noise floor by the margin.
     BelowSnrMargin { snr_db: f32, margin_db: f32 },
     /// A channel delivered no samples for `silent_s`.
-    Stalled { channel: Channel, silent_s: f64 },
+    Stalled { channel: Antenna, silent_s: f64 },
     /// A channel failed or ended.
-    ChannelFailed { channel: Channel, message: String },
+    ChannelFailed { channel: Antenna, message: String },
     /// A channel's spectrum has no noise in it (or is not a number): zeros, a constant, or samples out
     /// of range. No receiver is that quiet, so its "peak" would be a numerical artefact.
-    NoNoise { channel: Channel, floor_db: f32 },
+    NoNoise { channel: Antenna, floor_db: f32 },
     /// A channel's spectrum is not a receiver's at the other end: its largest bin (DC included) is
     /// above [`MAX_POWER_DB`], infinite or NaN. Samples out of range, e.g. the wrong format.
-    OutOfRange { channel: Channel, max_bin_db: f32 },
+    OutOfRange { channel: Antenna, max_bin_db: f32 },
 }
 
 impl NoObservation {
     /// Why `strength` cannot be a receiver's channel, if it cannot: samples out of range, or no noise
     /// (or a strength that is not a number). The one test of a channel; written so a NaN fails it.
-    pub fn channel_fault(channel: Channel, strength: &ChannelStrength) -> Option<Self> {
+    pub fn channel_fault(channel: Antenna, strength: &ChannelStrength) -> Option<Self> {
         if strength.max_bin_db.is_nan() || strength.max_bin_db > MAX_POWER_DB {
             Some(Self::OutOfRange { channel, max_bin_db: strength.max_bin_db })
         } else if !(strength.floor_db >= MIN_NOISE_FLOOR_DB && strength.peak_db.is_finite()) {
@@ -138,7 +140,7 @@ pub struct RadioRecord {
 /// channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OutOfBand {
-    pub channel: Channel,
+    pub channel: Antenna,
     /// How far it is above that channel's peak.
     pub above_channel_db: f32,
     /// Relative to the tuned centre.
@@ -208,7 +210,7 @@ impl Observer {
         rear: &[Complex32],
     ) -> Result<RadioRecord, SdrError> {
         let strength = self.analyzer.analyze(front, rear)?;
-        let channels = [(Channel::Front, &strength.front), (Channel::Rear, &strength.rear)];
+        let channels = [(Antenna::Front, &strength.front), (Antenna::Rear, &strength.rear)];
         if let Some(fault) = channels.iter().find_map(|(c, s)| NoObservation::channel_fault(*c, s)) {
             // Strengths of samples out of range mean nothing; only a channel without noise keeps them,
             // for tuning (they are finite there).
@@ -329,7 +331,7 @@ mod tests {
         SampleFormat::Cf32.decode(&random, &mut random_cf32);
         let huge: Vec<Complex32> = good.iter().map(|s| s * 1e18).collect();
         for (name, bad) in [("1e18", huge), ("random cf32", random_cf32)] {
-            for (front, rear, channel) in [(&bad, &good, Channel::Front), (&good, &bad, Channel::Rear)] {
+            for (front, rear, channel) in [(&bad, &good, Antenna::Front), (&good, &bad, Antenna::Rear)] {
                 let r = observer.observe(0.0, front, rear).unwrap();
                 assert_eq!((r.z, r.diff_db, r.snr_db, r.front_db), (None, None, None, None), "{name}: {r:?}");
                 match &r.reason {
@@ -371,7 +373,7 @@ mod tests {
         assert_eq!(r.z, Some(false), "the channel decides: the rear's tone is louder, {r:?}");
         let warning = r.out_of_band.expect("the interferer is reported");
         assert!((warning.offset_hz + 12e3).abs() < 100.0, "{warning:?}");
-        assert_eq!(warning.channel, Channel::Front, "the larger excess: the front's tone is weaker");
+        assert_eq!(warning.channel, Antenna::Front, "the larger excess: the front's tone is weaker");
         assert!((warning.above_channel_db - 26.0).abs() < 1.0, "{warning:?}");
         let clean = observer.observe(0.0, &tone(7, 0.05), &tone(8, 0.1)).unwrap();
         assert_eq!((clean.z, clean.out_of_band), (Some(false), None));
@@ -398,7 +400,7 @@ mod tests {
             ..usable(4.0)
         };
         let stalled =
-            RadioRecord::none(1.0, NoObservation::Stalled { channel: Channel::Rear, silent_s: 1.5 });
+            RadioRecord::none(1.0, NoObservation::Stalled { channel: Antenna::Rear, silent_s: 1.5 });
         for sensor in sensors() {
             assert_eq!(below.to_observation(&sensor), None, "{}", sensor.name());
             assert_eq!(stalled.to_observation(&sensor), None, "{}", sensor.name());

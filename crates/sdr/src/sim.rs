@@ -24,7 +24,10 @@ use foxhunt_core::sensor::fov::ConeEdges;
 use foxhunt_core::{Ne, Pose};
 
 use crate::address::{Address, freq_mhz_to_hz, rate_hz, take_in};
-use crate::source::{Channel, IqSource, SdrError};
+use foxhunt_core::antenna::Antenna;
+use foxhunt_core::rotation::{Sample, parse_csv};
+
+use crate::source::{IqSource, SdrError};
 
 /// Noise power per sample (full scale = 1): -27 dBFS leaves headroom for strong carriers in u8.
 pub const NOISE_POWER: f64 = 2e-3;
@@ -94,48 +97,18 @@ impl GainPattern {
         Self { points }
     }
 
-    /// Front and rear tables from a rotation CSV (`antenna,relative_bearing_deg,strength`, as in the
-    /// paper's data), each normalised to its own maximum (0 dB): the dongle offset is modelled separately.
+    /// Front and rear tables from a rotation CSV, read by the one reader (`foxhunt_core::rotation`,
+    /// the rules `foxhunt calibrate` reads by), each normalised to its own maximum (0 dB): the dongle
+    /// offset is modelled separately.
     pub fn from_rotation_csv(path: &Path) -> Result<(Self, Self), SdrError> {
-        let bad =
-            |line: u64, reason: String| SdrError::BadFile { path: path.to_path_buf(), offset: line, reason };
-        let mut reader =
-            csv::Reader::from_path(path).map_err(|e| bad(0, format!("cannot read rotation CSV: {e}")))?;
-        let mut front = Vec::new();
-        let mut rear = Vec::new();
-        for record in reader.records() {
-            let record = record.map_err(|e| {
-                let offset = e.position().map_or(0, |p| p.byte());
-                bad(offset, format!("bad CSV row: {e}"))
-            })?;
-            let offset = record.position().map_or(0, |p| p.byte());
-            let field = |i: usize, name: &str| {
-                record.get(i).ok_or_else(|| bad(offset, format!("row has no {name} column")))
-            };
-            let number = |i: usize, name: &str| {
-                field(i, name)?
-                    .trim()
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| bad(offset, format!("{name} is not a finite number")))
-            };
-            let point = (number(1, "relative_bearing_deg")?, number(2, "strength")?);
-            match field(0, "antenna")?.trim() {
-                "front" => front.push(point),
-                "rear" => rear.push(point),
-                other => return Err(bad(offset, format!("antenna {other:?}, expected front or rear"))),
-            }
-        }
-        let normalise = |mut points: Vec<(f64, f64)>, name: &str| {
-            let max = points.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
-            if points.len() < 3 {
-                return Err(bad(0, format!("needs at least 3 {name} rows")));
-            }
-            points.iter_mut().for_each(|p| p.1 -= max);
-            Self::from_points(points)
+        let file = std::fs::File::open(path)
+            .map_err(|source| SdrError::FileIo { path: path.to_path_buf(), source })?;
+        let rotation = parse_csv(std::io::BufReader::new(file), &path.display().to_string())?;
+        let table = |samples: &[Sample]| {
+            let max = samples.iter().map(|s| s.strength_db).fold(f64::NEG_INFINITY, f64::max);
+            Self::from_points(samples.iter().map(|s| (s.rel_bearing_deg, s.strength_db - max)).collect())
         };
-        Ok((normalise(front, "front")?, normalise(rear, "rear")?))
+        Ok((table(rotation.front())?, table(rotation.rear())?))
     }
 
     pub fn gain_db(&self, relative_bearing_deg: f64) -> f64 {
@@ -206,7 +179,7 @@ impl Scenario {
         let make = |channel, gain_db| {
             SimSource::new(self.clone(), pose.clone(), channel, gain_db, sample_rate_hz, center_freq_hz)
         };
-        (make(Channel::Front, 0.0), make(Channel::Rear, rear_gain_offset_db))
+        (make(Antenna::Front, 0.0), make(Antenna::Rear, rear_gain_offset_db))
     }
 
     /// The transmitter's power factor (linear, 1 = full) at time `t_s`.
@@ -226,10 +199,10 @@ impl Scenario {
         }
     }
 
-    fn pattern(&self, channel: Channel) -> &GainPattern {
+    fn pattern(&self, channel: Antenna) -> &GainPattern {
         match channel {
-            Channel::Front => &self.front_pattern,
-            Channel::Rear => &self.rear_pattern,
+            Antenna::Front => &self.front_pattern,
+            Antenna::Rear => &self.rear_pattern,
         }
     }
 }
@@ -347,7 +320,7 @@ const BLOCK: usize = 256;
 pub struct SimSource {
     scenario: Arc<Scenario>,
     pose: Arc<dyn PoseSource>,
-    channel: Channel,
+    channel: Antenna,
     gain_db: f64,
     sample_rate_hz: f64,
     center_freq_hz: f64,
@@ -365,14 +338,14 @@ impl SimSource {
     pub fn new(
         scenario: Arc<Scenario>,
         pose: Arc<dyn PoseSource>,
-        channel: Channel,
+        channel: Antenna,
         gain_db: f64,
         sample_rate_hz: f64,
         center_freq_hz: f64,
     ) -> Self {
         let channel_salt = match channel {
-            Channel::Front => 0x0f0f,
-            Channel::Rear => 0xf0f0,
+            Antenna::Front => 0x0f0f,
+            Antenna::Rear => 0xf0f0,
         };
         let rng = SmallRng::seed_from_u64(splitmix64(scenario.seed ^ channel_salt));
         Self {
@@ -417,8 +390,8 @@ impl SimSource {
 
     pub(crate) fn open_address(mut address: Address) -> Result<Self, SdrError> {
         let channel = match address.body.as_str() {
-            "front" => Channel::Front,
-            "rear" => Channel::Rear,
+            "front" => Antenna::Front,
+            "rear" => Antenna::Rear,
             other => {
                 return Err(SdrError::BadAddress {
                     address: address.original.clone(),
@@ -525,8 +498,8 @@ impl SimSource {
         let tx = self.scenario.tx_pos;
         let b = pose.relative_bearing_deg(tx);
         let sign = match self.channel {
-            Channel::Front => 1.0,
-            Channel::Rear => -1.0,
+            Antenna::Front => 1.0,
+            Antenna::Rear => -1.0,
         };
         match self.world {
             World::Patterns => self.scenario.pattern(self.channel).gain_db(b),
@@ -845,6 +818,29 @@ mod tests {
         ] {
             assert!(SimSource::open_address(Address::parse(bad).unwrap()).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_rotation_pattern_is_read_by_the_one_rotation_reader() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("turn.csv");
+        let mut text = String::from("antenna,relative_bearing_deg,strength\n");
+        for antenna in ["front", "rear"] {
+            for k in 0..24 {
+                let b = k as f64 * 15.0;
+                let peak = if antenna == "front" { 0.0 } else { 180.0 };
+                text.push_str(&format!("{antenna},{b},{}\n", -40.0 + 10.0 * (b - peak).to_radians().cos()));
+            }
+        }
+        std::fs::write(&path, &text).unwrap();
+        let (front, rear) = GainPattern::from_rotation_csv(&path).unwrap();
+        assert!(front.gain_db(0.0).abs() < 1e-9 && (front.gain_db(180.0) + 20.0).abs() < 1e-9);
+        assert!(rear.gain_db(180.0).abs() < 1e-9);
+        // calibrate's rules: a bad field names the file and line.
+        std::fs::write(&path, text.replacen("front,15,", "front,fifteen,", 1)).unwrap();
+        let address = format!("sim:front?pattern={}", path.display());
+        let err = SimSource::open_address(Address::parse(&address).unwrap()).err().unwrap().to_string();
+        assert!(err.contains("turn.csv:3:") && err.contains("relative_bearing_deg"), "{err}");
     }
 
     #[test]

@@ -61,28 +61,6 @@ impl<T: IqSource + ?Sized> IqSource for Box<T> {
     }
 }
 
-/// Which antenna a channel is fed by.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Channel {
-    Front,
-    Rear,
-}
-
-impl Channel {
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Front => "front",
-            Self::Rear => "rear",
-        }
-    }
-}
-
-impl std::fmt::Display for Channel {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
 #[derive(Debug, thiserror::Error)]
 pub enum SdrError {
     #[error("bad source address {address:?}: {reason}")]
@@ -110,6 +88,8 @@ pub enum SdrError {
     Device { device: String, reason: String },
     #[error(transparent)]
     Dsp(#[from] foxhunt_dsp::DspError),
+    #[error(transparent)]
+    Rotation(#[from] foxhunt_core::rotation::RotationError),
 }
 
 impl SdrError {

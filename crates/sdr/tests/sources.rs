@@ -4,9 +4,10 @@ use std::io::Write;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use foxhunt_core::antenna::Antenna;
 use foxhunt_sdr::format::{SampleFormat, encode_cu8};
 use foxhunt_sdr::rtltcp::{Command, RtlTcpServer, RtlTcpSource, ServeEnd, TunerSettings};
-use foxhunt_sdr::{CaptureConfig, CaptureEvent, Channel, DualCapture, IqSource, SdrError, open};
+use foxhunt_sdr::{CaptureConfig, CaptureEvent, DualCapture, IqSource, SdrError, open};
 use num_complex::Complex32;
 
 fn read_all(source: &mut dyn IqSource) -> Vec<Complex32> {
@@ -200,7 +201,7 @@ fn dual_capture_aligns_windows_and_reports_a_stalled_channel() {
     }
     match capture.next() {
         Some(CaptureEvent::Stalled { channel, silent_s, t_s }) => {
-            assert_eq!(channel, Channel::Rear);
+            assert_eq!(channel, Antenna::Rear);
             assert!(silent_s >= 0.3, "{silent_s}");
             assert_eq!(t_s, 2.0);
         }
@@ -216,7 +217,7 @@ fn dual_capture_ends_with_the_channel_that_ended() {
     let events: Vec<CaptureEvent> = DualCapture::start(front, rear, config).unwrap().collect();
     let windows = events.iter().filter(|e| matches!(e, CaptureEvent::Window { .. })).count();
     assert_eq!(windows, 3);
-    assert!(matches!(events.last(), Some(CaptureEvent::Ended { channel: Channel::Rear, error: None, .. })));
+    assert!(matches!(events.last(), Some(CaptureEvent::Ended { channel: Antenna::Rear, error: None, .. })));
     let mismatched =
         DualCapture::start(open("sim:front").unwrap(), open("sim:rear?rate_hz=1e6").unwrap(), config);
     assert!(mismatched.is_err());
