@@ -2,9 +2,11 @@
 //! on a loopback MAVLink socket, a virtual transmitter seen through synthetic front and rear antennas
 //! fed the copter's telemetry pose, the radio observer, and exactly the link, loop and safety code of
 //! `foxhunt fly`, in real time. It prints the hunt as it goes and writes a picture of the trajectory
-//! over the final belief, and the estimate as GeoJSON. The Monte Carlo view of one trial is
+//! over the final belief, and the estimate as GeoJSON; `--format json` ends it with one JSON object
+//! on stdout (the hunt's lines go to stderr then). The Monte Carlo view of one trial is
 //! `foxhunt sim trace`.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,9 +20,20 @@ use foxhunt_vehicle::{LatLon, LocalFrame};
 use plotters::prelude::*;
 
 use crate::cmd::fly::config::{FlyConfig, OnDone};
-use crate::cmd::fly::flight::{Flight, Tick};
+use crate::cmd::fly::flight::{Flight, Outcome, Tick};
 use crate::cmd::fly::{exit_code, report, stop_on_signal};
 use crate::cmd::settings::{self, HuntFlags};
+use crate::cmd::sim::out;
+
+/// What `demo` prints on stdout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// The hunt as it goes, and the closing lines.
+    Text,
+    /// One JSON object at the end (verdict, time, estimate, error, files); the hunt's lines go to
+    /// stderr.
+    Json,
+}
 
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
@@ -63,6 +76,9 @@ pub struct DemoArgs {
     /// as `sim`'s flag. The journal records it.
     #[arg(long)]
     true_soft_sd_db: Option<f64>,
+    /// What stdout carries: the hunt as text, or one JSON summary at the end.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    format: Format,
 }
 
 /// The virtual transmitter's address: at `tx`, seeded, in the world the flags ask for (the cone
@@ -87,10 +103,12 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             let &[north_m, east_m] = v.as_slice() else {
                 bail!("--target-ne-m: expected two numbers N,E in metres, got {} values", v.len());
             };
+            if !(north_m.is_finite() && east_m.is_finite()) {
+                bail!("--target-ne-m: N,E must be finite numbers of metres, got {north_m},{east_m}");
+            }
             let t = Ne::new(north_m, east_m);
-            let finite = t.north_m.is_finite() && t.east_m.is_finite();
             // Without the outside ring a transmitter outside the area can only be misplaced inside it.
-            if !finite || (hunt.outside_margin_m == 0.0 && !scenario.area().contains(t)) {
+            if hunt.outside_margin_m == 0.0 && !scenario.area().contains(t) {
                 bail!(
                     "--target-ne-m: expected a point inside the {0} m × {0} m area (this configuration has \
                      no outside hypothesis), got {1},{2}",
@@ -103,6 +121,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         }
         None => draw_target(&scenario, &mut TrialStreams::new(args.seed, 0).target),
     };
+    // Where the picture goes is checked before the flight, not after it.
+    out::prepare_png("--out", &args.out)?;
     let home = LatLon::parse("--home", &args.home)?;
     let frame = LocalFrame::new(home, Ne::new(hunt.area_m / 2.0, hunt.area_m / 2.0));
     let endpoint = Endpoint::parse("udpin:127.0.0.1:0").context("the simulated copter's socket")?;
@@ -114,7 +134,12 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     copter.model.validate().context("--wind-mps / --gps-sd-m")?;
     let copter = SimVehicle::spawn(copter).context("starting the simulated copter")?;
 
-    println!(
+    // With `--format json` stdout holds only the summary; the hunt's lines go to stderr.
+    let json = args.format == Format::Json;
+    let mut lines: Box<dyn Write> =
+        if json { Box::new(std::io::stderr()) } else { Box::new(std::io::stdout()) };
+    writeln!(
+        lines,
         "foxhunt demo, {} preset: {} sensor, {} planner, {} m area in {} m cells{}, {} Hz",
         preset.name(),
         hunt.sensor.name(),
@@ -127,14 +152,15 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             String::new()
         },
         hunt.rate_hz
-    );
-    println!(
+    )?;
+    writeln!(
+        lines,
         "simulated ArduCopter in GUIDED at {home} ({}), virtual transmitter hidden at {:.1} m N, {:.1} m E (seed {})",
         copter.peer_address(),
         target.north_m,
         target.east_m,
         args.seed
-    );
+    )?;
     let run_dir = args.journal.clone().unwrap_or_else(|| run_dir_of(&args.out));
     let fly = FlyConfig {
         mavlink: Some(copter.peer_address()),
@@ -156,15 +182,52 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let stop = stop_on_signal()?;
-    let stdout = std::io::stdout();
-    let outcome = flight.run(&stop, &mut stdout.lock())?;
+    let outcome = flight.run(&stop, &mut lines)?;
     copter.shutdown().context("stopping the simulated copter")?;
-    println!("{}", report::summary(&outcome));
-    println!("error {:.1} m from the hidden transmitter", outcome.estimate.ne.distance_m(target));
+    let error_m = outcome.estimate.ne.distance_m(target);
+    writeln!(lines, "{}", report::summary(&outcome))?;
+    writeln!(lines, "error {error_m:.1} m from the hidden transmitter")?;
     draw(&args.out, &outcome.belief, &outcome.area, &outcome.ticks, target)
         .with_context(|| format!("writing {}", args.out.display()))?;
-    println!("wrote {} and {}", args.out.display(), outcome.run_dir.join("estimate.geojson").display());
+    let geojson = outcome.run_dir.join("estimate.geojson");
+    writeln!(lines, "wrote {} and {}", args.out.display(), geojson.display())?;
+    if json {
+        let summary = summary_json(&outcome, target, error_m, &args, preset, &geojson);
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
     Ok(exit_code(outcome.end))
+}
+
+/// The one-object summary of `--format json`.
+fn summary_json(
+    outcome: &Outcome,
+    target: Ne,
+    error_m: f64,
+    args: &DemoArgs,
+    preset: Preset,
+    geojson: &std::path::Path,
+) -> serde_json::Value {
+    let e = &outcome.estimate;
+    serde_json::json!({
+        "verdict": outcome.end.name(),
+        "time_s": outcome.time_s,
+        "seed": args.seed,
+        "preset": preset.name(),
+        "estimate": {
+            "north_m": e.ne.north_m,
+            "east_m": e.ne.east_m,
+            "lat_deg": e.lat_lon.lat_deg,
+            "lon_deg": e.lat_lon.lon_deg,
+            "radius95_m": e.radius95_m,
+            "max_norm": e.max_norm,
+        },
+        "target": { "north_m": target.north_m, "east_m": target.east_m },
+        "error_m": error_m,
+        "ticks": outcome.ticks.len(),
+        "picture": args.out,
+        "journal_dir": outcome.run_dir,
+        "estimate_geojson": geojson,
+    })
 }
 
 /// The demo's run folder: the picture's.

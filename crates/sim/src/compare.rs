@@ -11,21 +11,22 @@ use crate::study::StudyResult;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VariantSummary {
     pub name: String,
-    pub mean_s: f64,
-    pub stderr_s: f64,
+    pub mean_s: Option<f64>,
+    pub stderr_s: Option<f64>,
     /// Mean of (this variant − first variant) over the same trials, s.
-    pub diff_s: f64,
-    pub diff_stderr_s: f64,
-    pub hit_rate: f64,
-    pub mean_max_norm: f64,
-    pub cred95_coverage: f64,
-    pub mean_error_m: f64,
+    pub diff_s: Option<f64>,
+    pub diff_stderr_s: Option<f64>,
+    pub hit_rate: Option<f64>,
+    pub mean_max_norm: Option<f64>,
+    pub cred95_coverage: Option<f64>,
+    pub mean_error_m: Option<f64>,
     pub capped: usize,
     pub outside: usize,
     pub trials: usize,
 }
 
-/// The comparison of every case of `result` against its first case.
+/// The comparison of every case of `result` against its first case. A statistic the trials cannot
+/// give (the standard error of one trial's difference) is `None`.
 pub fn compare(result: &StudyResult) -> Vec<VariantSummary> {
     let Some(first) = result.records.first() else {
         return Vec::new();

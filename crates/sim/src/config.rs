@@ -4,6 +4,11 @@ use foxhunt_core::sensor::{FovSensor, Pattern};
 use foxhunt_core::{ConfigError, Grid, Hunt, HuntConfig, Preset};
 use serde::{Deserialize, Serialize};
 
+/// The largest uncalibrated channel offset a robustness study may leave in the differences, dB.
+pub const MAX_OFFSET_ERROR_DB: f64 = 100.0;
+/// How far outside the area a robustness study may put the transmitter, m.
+pub const TARGET_OUTSIDE_M: std::ops::RangeInclusive<f64> = 1.0..=foxhunt_core::grid::MAX_EXTENT_M;
+
 /// A simulated hunt: the hunt's own configuration, and how the simulated world differs from the model
 /// the hunt assumes.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -75,14 +80,26 @@ impl SimConfig {
         if let Some(sd) = t.soft_sd_db {
             foxhunt_core::error::positive("true-soft-sd-db", sd)?;
         }
-        if !t.offset_error_db.is_finite() {
-            return Err(ConfigError::new("offset-error-db", "a finite value", t.offset_error_db));
+        if !(t.offset_error_db.is_finite() && t.offset_error_db.abs() <= MAX_OFFSET_ERROR_DB) {
+            return Err(ConfigError::new(
+                "offset-error-db",
+                format!("an offset within ±{MAX_OFFSET_ERROR_DB} dB"),
+                t.offset_error_db,
+            ));
         }
         if !(t.noise_rho >= 0.0 && t.noise_rho < 1.0) {
             return Err(ConfigError::new("noise-rho", "a correlation in [0, 1)", t.noise_rho));
         }
-        if let Some(d) = t.target_outside_m {
-            foxhunt_core::error::positive("target-outside-m", d)?;
+        // The target is drawn by rejection from the area grown by the band: a band much thinner than a
+        // metre would almost never be hit, and one wider than a grid would overflow the draw.
+        if let Some(d) = t.target_outside_m
+            && !TARGET_OUTSIDE_M.contains(&d)
+        {
+            return Err(ConfigError::new(
+                "target-outside-m",
+                format!("a band of {} to {} m", TARGET_OUTSIDE_M.start(), TARGET_OUTSIDE_M.end()),
+                d,
+            ));
         }
         Ok(Scenario { config: self.clone(), hunt, pattern: h.pattern()?, fov: h.fov_sensor()? })
     }

@@ -4,6 +4,7 @@
 
 pub mod compare;
 pub mod config;
+pub mod export;
 pub mod paper;
 pub mod runner;
 pub mod stats;
@@ -14,4 +15,4 @@ pub mod truth;
 pub use config::{Scenario, SimConfig, TruthConfig};
 pub use runner::{TrialOutcome, TrialStreams, run_trial};
 pub use stats::Summary;
-pub use study::{Case, Row, Shard, Study, StudyError, StudyResult};
+pub use study::{Case, Row, Shard, Study, StudyError, StudyKind, StudyResult};

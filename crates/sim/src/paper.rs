@@ -2,14 +2,72 @@
 
 use foxhunt_core::{Planner, SensorKind};
 
-/// Table I: mean localization time, s.
-pub const TABLE: [(SensorKind, Planner, f64); 5] = [
-    (SensorKind::Fov, Planner::Greedy, 30.8),
-    (SensorKind::Fov, Planner::Random, 499.0),
-    (SensorKind::Ib, Planner::Greedy, 17.5),
-    (SensorKind::Ib, Planner::Random, 115.0),
-    (SensorKind::Rfb, Planner::Greedy, 99.2),
-];
+use crate::studies::TraceModality;
+
+/// A row of the paper's Table I, the one place that names them: its sensor, its planner, the mean
+/// localization time the paper reports, and how `--rows` spells it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TableRow {
+    FovGreedy,
+    FovRandom,
+    IbGreedy,
+    IbRandom,
+    RfbGreedy,
+}
+
+impl TableRow {
+    pub const ALL: [TableRow; 5] = [
+        TableRow::FovGreedy,
+        TableRow::FovRandom,
+        TableRow::IbGreedy,
+        TableRow::IbRandom,
+        TableRow::RfbGreedy,
+    ];
+
+    /// The row's sensor, planner and the paper's mean localization time, s.
+    pub fn spec(self) -> (SensorKind, Planner, f64) {
+        match self {
+            TableRow::FovGreedy => (SensorKind::Fov, Planner::Greedy, 30.8),
+            TableRow::FovRandom => (SensorKind::Fov, Planner::Random, 499.0),
+            TableRow::IbGreedy => (SensorKind::Ib, Planner::Greedy, 17.5),
+            TableRow::IbRandom => (SensorKind::Ib, Planner::Random, 115.0),
+            TableRow::RfbGreedy => (SensorKind::Rfb, Planner::Greedy, 99.2),
+        }
+    }
+
+    pub fn sensor(self) -> SensorKind {
+        self.spec().0
+    }
+
+    pub fn planner(self) -> Planner {
+        self.spec().1
+    }
+
+    /// The paper's mean localization time, s.
+    pub fn paper_s(self) -> f64 {
+        self.spec().2
+    }
+
+    /// As `--rows` spells it: `fov-greedy`.
+    pub fn name(self) -> String {
+        format!("{}-{}", self.sensor().name(), self.planner().name())
+    }
+
+    /// As tables and figures label it: `fov greedy`.
+    pub fn label(self) -> String {
+        format!("{} {}", self.sensor().name(), self.planner().name())
+    }
+}
+
+impl std::str::FromStr for TableRow {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL.into_iter().find(|r| r.name() == s).ok_or_else(|| {
+            let names: Vec<String> = Self::ALL.iter().map(|r| r.name()).collect();
+            format!("expected one of {}, got {s:?}", names.join(", "))
+        })
+    }
+}
 
 /// The cone-width figure: (mistake rate, [(cone width deg, mean s)]).
 pub const CONE_WIDTH: [(f64, [(f64, f64); 4]); 3] = [
@@ -33,10 +91,6 @@ pub const RATE: [(f64, f64); 8] = [
 /// The snapshot figure's max-norm traces, CSV `modality,time_s,max_norm`.
 pub const SNAPSHOT_CSV: &str = include_str!("../data/paper_snapshot_maxnorm.csv");
 
-pub fn table_value(sensor: SensorKind, policy: Planner) -> Option<f64> {
-    TABLE.iter().find(|(s, p, _)| *s == sensor && *p == policy).map(|t| t.2)
-}
-
 pub fn cone_width_value(mistake_rate: f64, cone_width_deg: f64) -> Option<f64> {
     CONE_WIDTH
         .iter()
@@ -50,16 +104,34 @@ pub fn rate_value(rate_hz: f64) -> Option<f64> {
 }
 
 /// The snapshot traces as (modality, time s, max-norm) rows.
-pub fn snapshot() -> Vec<(String, f64, f64)> {
+pub fn snapshot() -> Vec<(TraceModality, f64, f64)> {
     SNAPSHOT_CSV
         .lines()
         .skip(1)
         .filter_map(|line| {
             let mut f = line.split(',');
-            let m = f.next()?.to_string();
+            let m = f.next()?.parse().ok()?;
             let t = f.next()?.parse().ok()?;
             let v = f.next()?.parse().ok()?;
             Some((m, t, v))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_spell_back_and_the_snapshot_reads_whole() {
+        for row in TableRow::ALL {
+            assert_eq!(row.name().parse::<TableRow>(), Ok(row));
+        }
+        assert!("fov-two-step".parse::<TableRow>().unwrap_err().contains("fov-greedy"));
+        let rows = snapshot();
+        assert_eq!(rows.len(), SNAPSHOT_CSV.lines().count() - 1, "every line of the snapshot parses");
+        for m in TraceModality::ALL {
+            assert!(rows.iter().any(|r| r.0 == m), "{m:?}");
+        }
+    }
 }

@@ -6,7 +6,8 @@
 //! first included, so a hunt that ends on its k-th observation took k / rate seconds. RFB charges the
 //! rotation for every bearing (the first included) plus travel at the cruise speed. The UAV may leave
 //! the area (no clamping). A hunt is localized the first time the max-norm reaches the threshold;
-//! one not localized by `max_time_s` stops there and counts as capped at that time.
+//! one whose next observation would end after `max_time_s` stops and counts as capped at the time it
+//! stopped, which is never after the cap.
 //!
 //! The loop is `Hunt::step`, the same as the demo's, flight's and replay's; this adapter only draws
 //! the observations from the simulated world, moves a kinematic vehicle and counts time.
@@ -35,6 +36,9 @@ pub struct TrialOutcome {
     pub in_cred95: bool,
     /// Distance from the most probable cell's centre to the truth, m.
     pub error_m: f64,
+    /// The transmitter this trial hunted (the same for every case of a study on the same trial,
+    /// unless a case moves it outside the area).
+    pub target: Ne,
 }
 
 /// Independent random streams of one trial. Every policy in a study gets the same streams for the
@@ -124,6 +128,7 @@ fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observati
         hit: truth == Some(best),
         in_cred95: truth.is_some_and(|t| belief.credible_region(0.95).contains(&t)),
         error_m: grid.centre(best).distance_m(target),
+        target,
     }
 }
 
@@ -152,8 +157,7 @@ pub fn run_trial(
         let step = hunt.step(time_s, &pose, Some(&obs), &mut streams.policy);
         observer.on_step(time_s, &pose, &obs, &step, hunt.belief());
         if let Some(v) = step.verdict {
-            let end_s = if v == Verdict::Capped { cfg.max_time_s } else { time_s };
-            return outcome(hunt.belief(), target, end_s, v, observations);
+            return outcome(hunt.belief(), target, time_s, v, observations);
         }
         match step.command {
             Command::Move(action) => pose = action.apply(&pose, dt_s),

@@ -1,4 +1,5 @@
-//! Summary statistics of a set of trial outcomes.
+//! Summary statistics of a set of trial outcomes. A statistic that a set of trials cannot give (the
+//! mean of none, the standard error of one) is `None`, which JSON writes as `null` and reads back.
 
 use serde::{Deserialize, Serialize};
 
@@ -8,67 +9,70 @@ use crate::runner::TrialOutcome;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub trials: usize,
-    pub mean_s: f64,
-    /// Standard error of the mean.
-    pub stderr_s: f64,
-    pub median_s: f64,
+    pub mean_s: Option<f64>,
+    /// Standard error of the mean (from two trials on).
+    pub stderr_s: Option<f64>,
+    pub median_s: Option<f64>,
     /// 95th percentile (nearest rank).
-    pub p95_s: f64,
+    pub p95_s: Option<f64>,
     /// Trials stopped at the time cap (their capped time is in the mean).
     pub capped: usize,
     /// Trials that ended declaring the transmitter outside the search area (not found).
     pub outside: usize,
     /// Fraction of trials whose true transmitter lies in the most probable cell at termination.
-    pub hit_rate: f64,
-    pub mean_max_norm: f64,
+    pub hit_rate: Option<f64>,
+    pub mean_max_norm: Option<f64>,
     /// Fraction of trials whose truth lies inside the reported 95% credible region.
-    pub cred95_coverage: f64,
+    pub cred95_coverage: Option<f64>,
     /// Mean distance from the most probable cell's centre to the truth, m.
-    pub mean_error_m: f64,
+    pub mean_error_m: Option<f64>,
 }
 
-pub fn mean(x: &[f64]) -> f64 {
-    if x.is_empty() { f64::NAN } else { x.iter().sum::<f64>() / x.len() as f64 }
+pub fn mean(x: &[f64]) -> Option<f64> {
+    (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64)
 }
 
-/// Standard error of the mean (sample standard deviation / sqrt n).
-pub fn stderr(x: &[f64]) -> f64 {
+/// Standard error of the mean (sample standard deviation / sqrt n); needs two values.
+pub fn stderr(x: &[f64]) -> Option<f64> {
     let n = x.len();
     if n < 2 {
-        return f64::NAN;
+        return None;
     }
-    let m = mean(x);
+    let m = mean(x)?;
     let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64;
-    (var / n as f64).sqrt()
+    Some((var / n as f64).sqrt())
+}
+
+fn sorted(x: &[f64]) -> Vec<f64> {
+    let mut s = x.to_vec();
+    s.sort_by(f64::total_cmp);
+    s
 }
 
 /// Nearest-rank quantile, `q` in (0, 1].
-pub fn quantile(x: &[f64], q: f64) -> f64 {
-    if x.is_empty() {
-        return f64::NAN;
-    }
-    let mut s = x.to_vec();
-    s.sort_by(f64::total_cmp);
-    let rank = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len());
-    s[rank - 1]
+pub fn quantile(x: &[f64], q: f64) -> Option<f64> {
+    let s = sorted(x);
+    let rank = ((q * s.len() as f64).ceil() as usize).clamp(1, s.len().max(1));
+    s.get(rank - 1).copied()
 }
 
 /// Median: the mean of the two middle values for an even count.
-pub fn median(x: &[f64]) -> f64 {
-    if x.is_empty() {
-        return f64::NAN;
-    }
-    let mut s = x.to_vec();
-    s.sort_by(f64::total_cmp);
+pub fn median(x: &[f64]) -> Option<f64> {
+    let s = sorted(x);
     let n = s.len();
-    if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(s[n / 2]),
+        _ => Some(0.5 * (s[n / 2 - 1] + s[n / 2])),
+    }
 }
 
 impl Summary {
     pub fn of(outcomes: &[TrialOutcome]) -> Self {
         let times: Vec<f64> = outcomes.iter().map(|o| o.time_s).collect();
         let frac = |f: fn(&TrialOutcome) -> bool| {
-            outcomes.iter().filter(|o| f(o)).count() as f64 / outcomes.len().max(1) as f64
+            let yes: Vec<f64> = outcomes.iter().map(|o| if f(o) { 1.0 } else { 0.0 }).collect();
+            mean(&yes)
         };
         Self {
             trials: outcomes.len(),
@@ -93,11 +97,19 @@ mod tests {
     #[test]
     fn known_values() {
         let x = [1.0, 2.0, 3.0, 4.0];
-        assert_eq!(mean(&x), 2.5);
-        assert_eq!(median(&x), 2.5);
-        assert_eq!(quantile(&x, 0.95), 4.0);
-        assert_eq!(quantile(&x, 0.5), 2.0);
+        assert_eq!(mean(&x), Some(2.5));
+        assert_eq!(median(&x), Some(2.5));
+        assert_eq!(quantile(&x, 0.95), Some(4.0));
+        assert_eq!(quantile(&x, 0.5), Some(2.0));
         // sd = sqrt(5/3), stderr = sd / 2.
-        assert!((stderr(&x) - (5.0f64 / 3.0).sqrt() / 2.0).abs() < 1e-12);
+        assert!((stderr(&x).unwrap() - (5.0f64 / 3.0).sqrt() / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn what_too_few_trials_cannot_say_is_absent() {
+        assert_eq!((mean(&[]), median(&[]), quantile(&[], 0.95), stderr(&[])), (None, None, None, None));
+        assert_eq!((mean(&[3.0]), median(&[3.0]), stderr(&[3.0])), (Some(3.0), Some(3.0), None));
+        let none = Summary::of(&[]);
+        assert_eq!((none.trials, none.hit_rate, none.mean_error_m), (0, None, None));
     }
 }

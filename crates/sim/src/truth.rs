@@ -4,7 +4,7 @@
 
 use foxhunt_core::sensor::fov::FovSensor;
 use foxhunt_core::sensor::pattern::difference_db;
-use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel};
+use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel, normal_cdf};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -16,10 +16,6 @@ pub struct World {
     rho: f64,
     /// Standard-normal AR(1) state: g_t = ρ g_{t−1} + √(1−ρ²) w_t, so every g_t is N(0, 1).
     state: Option<f64>,
-}
-
-fn normal_cdf(x: f64) -> f64 {
-    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
 }
 
 impl World {

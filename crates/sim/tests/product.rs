@@ -4,7 +4,7 @@
 
 use foxhunt_core::{Preset, SensorKind};
 use foxhunt_sim::compare::compare;
-use foxhunt_sim::{Case, SimConfig, Study};
+use foxhunt_sim::{Case, SimConfig, Study, StudyKind};
 
 fn case(label: &str, config: SimConfig) -> Case {
     Case { label: label.into(), config, paper_s: None }
@@ -17,7 +17,7 @@ fn product_beats_the_paper_and_its_confidence_is_honest() {
     no_approach.hunt.approach_nats = 0.0;
     assert_eq!(product.hunt.sensor, SensorKind::Soft);
     let study = Study {
-        kind: "compare".into(),
+        kind: StudyKind::Compare,
         seed: 7,
         trials: 80,
         cases: vec![
@@ -29,16 +29,31 @@ fn product_beats_the_paper_and_its_confidence_is_honest() {
     let result = study.run(None, &|| {}).unwrap();
     let v = compare(&result);
     let (product, paper, no_approach) = (&v[0], &v[1], &v[2]);
+    let [paper_diff, paper_se, no_approach_diff, no_approach_se] =
+        [paper.diff_s, paper.diff_stderr_s, no_approach.diff_s, no_approach.diff_stderr_s]
+            .map(Option::unwrap);
     // Measured at 1000 trials: 20.2 s against the paper's 31; the paired difference here is about
     // 10 s with a standard error near 1 s.
-    assert!(paper.diff_s > 5.0 * paper.diff_stderr_s && paper.diff_s > 6.0, "{paper:?}");
+    assert!(paper_diff > 5.0 * paper_se && paper_diff > 6.0, "{paper:?}");
     // Without the approach bonus the same sensor and filter take ~3 s longer (se ~0.4 s here).
-    assert!(no_approach.diff_s > 3.0 * no_approach.diff_stderr_s, "{no_approach:?}");
-    // Honest: the reported max-norm matches the hit rate within sampling noise (se ≈ 0.055 at 80
-    // trials), and the 95% region holds the truth about 95% of the time. The paper's filter, on the
-    // same targets, claims ~0.59 and is right about a third of the time.
-    assert!((product.hit_rate - product.mean_max_norm).abs() < 0.15, "{product:?}");
-    assert!(product.cred95_coverage >= 0.88, "{product:?}");
-    assert!(paper.mean_max_norm - paper.hit_rate > 0.1, "{paper:?}");
+    assert!(no_approach_diff > 3.0 * no_approach_se, "{no_approach:?}");
+    // Honest: the reported max-norm is the probability that the most probable cell holds the
+    // truth, so the hit rate over n trials is a binomial proportion about it with standard error
+    // sqrt(p(1 − p) / n): at p ≈ 0.63 and n = 80, 0.054. The check allows two standard errors
+    // (≈ 0.11, the 95% interval); 80 trials cannot support the 0.05 that the 1000-trial run in the
+    // README shows (se 0.015 there).
+    let n = product.trials as f64;
+    let binomial_se = |p: f64| (p * (1.0 - p) / n).sqrt();
+    let (hit, claimed) = (product.hit_rate.unwrap(), product.mean_max_norm.unwrap());
+    let tolerance = 2.0 * binomial_se(claimed);
+    assert!(tolerance < 0.12, "the trial count gives a tolerance of {tolerance}");
+    assert!((hit - claimed).abs() < tolerance, "{product:?}: |hit − max-norm| ≥ {tolerance:.3}");
+    // The 95% region holds the truth about 95% of the time: its binomial se at 80 trials is 0.024,
+    // and 0.88 is three of them below 0.95.
+    assert!(product.cred95_coverage.unwrap() >= 0.95 - 3.0 * binomial_se(0.95), "{product:?}");
+    // The paper's filter, on the same targets, claims ~0.59 and is right about a third of the time:
+    // overconfident by far more than two standard errors.
+    let (paper_hit, paper_claimed) = (paper.hit_rate.unwrap(), paper.mean_max_norm.unwrap());
+    assert!(paper_claimed - paper_hit > 2.0 * binomial_se(paper_claimed), "{paper:?}");
     assert_eq!(product.capped + product.outside, 0, "{product:?}");
 }

@@ -1,5 +1,6 @@
 //! `foxhunt sim ...`: the paper's simulation study (table, sweeps, trace) and shard merging.
 
+pub mod out;
 mod plot;
 mod trace_journal;
 
@@ -8,8 +9,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use foxhunt_core::Preset;
-use foxhunt_sim::studies::{self, TracePoint};
-use foxhunt_sim::{Shard, SimConfig, Study, StudyResult};
+use foxhunt_sim::paper::TableRow;
+use foxhunt_sim::studies::{self, TraceModality, TracePoint};
+use foxhunt_sim::{Shard, SimConfig, Study, StudyKind, StudyResult};
 
 use crate::cmd::settings::HuntFlags;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -27,7 +29,7 @@ enum SimCommand {
     Table {
         /// Only these rows, e.g. `fov-greedy,ib-random` (default: all five).
         #[arg(long, value_delimiter = ',')]
-        rows: Vec<String>,
+        rows: Vec<TableRow>,
         #[command(flatten)]
         run: RunArgs,
         #[command(flatten)]
@@ -105,7 +107,7 @@ struct RunArgs {
     /// Directory for the JSON and CSV results and the PNG figure.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Worker threads (default: all cores). Results do not depend on it.
+    /// Worker threads (default: all cores; at most 4 per core). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
     /// Run only shard K of N (1-based) of the trials; join the shards with `foxhunt sim merge`.
@@ -181,28 +183,32 @@ impl ModelArgs {
     }
 }
 
+/// Worker threads per core that `--threads` may ask for: enough to cover a core's waits, and no
+/// more, so that a typo like `--threads 5000` is an error, not minutes of thread spawning.
+const THREADS_PER_CORE: usize = 4;
+
 pub fn run(args: SimArgs) -> anyhow::Result<()> {
     match args.command {
         SimCommand::Table { rows, run, model } => {
             let config = model.single(Preset::Paper)?;
-            let mut study = studies::table(&config, run.seed, run.trials);
+            let mut chosen: Vec<TableRow> = TableRow::ALL.to_vec();
             if let Some(sensor) = model.hunt.sensor {
-                study.cases.retain(|c| c.config.hunt.sensor == sensor);
-                if study.cases.is_empty() {
+                chosen.retain(|r| r.sensor() == sensor);
+                if chosen.is_empty() {
                     bail!("--sensor: the table has rows for fov, ib and rfb only");
                 }
             }
             if let Some(planner) = model.hunt.planner {
-                study.cases.retain(|c| c.config.hunt.planner == planner);
+                chosen.retain(|r| r.planner() == planner);
             }
             if !rows.is_empty() {
-                let known: Vec<String> = study.cases.iter().map(|c| c.label.replace(' ', "-")).collect();
-                if let Some(bad) = rows.iter().find(|r| !known.contains(r)) {
-                    bail!("--rows: expected some of {}, got {bad:?}", known.join(","));
-                }
-                study.cases.retain(|c| rows.contains(&c.label.replace(' ', "-")));
+                chosen.retain(|r| rows.contains(r));
             }
-            execute(&study, &run, "table")
+            if chosen.is_empty() {
+                let names: Vec<String> = TableRow::ALL.iter().map(|r| r.name()).collect();
+                bail!("--rows / --sensor / --planner: no row of the table ({}) is left", names.join(", "));
+            }
+            execute(&studies::table(&config, run.seed, run.trials, &chosen), &run)
         }
         SimCommand::Sweep { run, model } => {
             let config = model.apply(SimConfig::preset(Preset::Paper))?;
@@ -213,16 +219,21 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             for case in &study.cases {
                 case.config.validate()?;
             }
-            let name = if rates.len() > 1 { "sweep-rate" } else { "sweep-cone" };
-            execute(&study, &run, name)
+            execute(&study, &run)
         }
         SimCommand::Compare { variants, run, model } => {
             let base = model.single(Preset::Product)?;
-            let mut cases = Vec::new();
+            let mut cases: Vec<foxhunt_sim::Case> = Vec::new();
             for spec in &variants {
                 let (name, flags) = spec
                     .split_once('=')
                     .ok_or_else(|| anyhow::anyhow!("--variant: expected NAME=FLAGS, got {spec:?}"))?;
+                if name.trim().is_empty() {
+                    bail!("--variant {spec:?}: the variant needs a name before '='");
+                }
+                if cases.iter().any(|c| c.label == name) {
+                    bail!("--variant {name}: two variants are named {name:?}; each needs its own name");
+                }
                 let parsed =
                     VariantCli::try_parse_from(std::iter::once("variant").chain(flags.split_whitespace()))
                         .map_err(|e| anyhow::anyhow!("--variant {name}: {e}"))?;
@@ -230,11 +241,15 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
                 let config = parsed.model.apply(base.clone()).with_context(|| format!("--variant {name}"))?;
                 cases.push(foxhunt_sim::Case { label: name.to_string(), config, paper_s: None });
             }
-            let study = Study { kind: "compare".into(), seed: run.seed, trials: run.trials, cases };
-            execute(&study, &run, "compare")
+            let study = Study { kind: StudyKind::Compare, seed: run.seed, trials: run.trials, cases };
+            execute(&study, &run)
         }
         SimCommand::Trace { seed, out, journal, model } => {
             let config = model.single(Preset::Paper)?;
+            out::prepare_dir("--out", &out)?;
+            if let Some(dir) = &journal {
+                out::prepare_dir("--journal", dir)?;
+            }
             let points = match &journal {
                 None => studies::trace(&config, seed)?,
                 Some(dir) => {
@@ -249,86 +264,85 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
             write_trace(&points, &out)
         }
         SimCommand::Merge { inputs, format, out } => {
-            let parts = inputs
-                .iter()
-                .map(|p| {
-                    let text =
-                        std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-                    serde_json::from_str::<StudyResult>(&text).with_context(|| {
-                        format!("{}: not a foxhunt sim result (JSON written by --out)", p.display())
-                    })
-                })
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            let merged = StudyResult::merge(&parts)?;
-            let name = parts[0].kind.clone();
-            report(&merged, format, out.as_deref(), &name)
+            if let Some(dir) = &out {
+                out::prepare_dir("--out", dir)?;
+            }
+            let parts = inputs.iter().map(|p| read_result(p)).collect::<anyhow::Result<Vec<_>>>()?;
+            let merged = StudyResult::merge(&parts).map_err(|e| match e {
+                // Every input was checked on reading: what is left is how they fit together.
+                foxhunt_sim::StudyError::Input { input, reason } => {
+                    anyhow::anyhow!("{}: {reason}", inputs[input - 1].display())
+                }
+                other => other.into(),
+            })?;
+            report(&merged, format, out.as_deref())
         }
     }
 }
 
-fn execute(study: &Study, run: &RunArgs, name: &str) -> anyhow::Result<()> {
-    if run.trials == 0 {
-        bail!("--trials: expected at least 1");
-    }
+/// A result written by `--out` or `--format json`, checked whole; errors name the file.
+fn read_result(path: &Path) -> anyhow::Result<StudyResult> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let result = serde_json::from_str::<StudyResult>(&text).with_context(|| {
+        format!("{}: not a foxhunt sim result (JSON written by --out or --format json)", path.display())
+    })?;
+    result.check().with_context(|| format!("{}: not a result a study can have produced", path.display()))?;
+    Ok(result)
+}
+
+/// The worker pool `--threads` asks for, refused beyond `THREADS_PER_CORE` per core.
+fn worker_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
     let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = run.threads {
-        if n == 0 {
-            bail!("--threads: expected at least 1");
+    if let Some(n) = threads {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let most = THREADS_PER_CORE * cores;
+        if n == 0 || n > most {
+            bail!(
+                "--threads: expected 1 to {most} ({THREADS_PER_CORE} per core, {cores} cores here), got {n}"
+            );
         }
         pool = pool.num_threads(n);
     }
-    let pool = pool.build().context("starting worker threads")?;
-    let total: u64 = study.cases.len() as u64
-        * (0..study.trials).filter(|t| run.shard.is_none_or(|s| s.contains(*t))).count() as u64;
+    pool.build().context("starting worker threads")
+}
+
+fn execute(study: &Study, run: &RunArgs) -> anyhow::Result<()> {
+    if run.trials == 0 {
+        bail!("--trials: expected at least 1");
+    }
+    if run.trials > foxhunt_sim::study::MAX_HUNTS {
+        bail!("--trials: expected at most {}, got {}", foxhunt_sim::study::MAX_HUNTS, run.trials);
+    }
+    let pool = worker_pool(run.threads)?;
+    if let Some(dir) = &run.out {
+        out::prepare_dir("--out", dir)?;
+    }
+    let total = (study.cases.len() as u64)
+        .saturating_mul(run.shard.map_or(study.trials, |s| s.trials_of(study.trials)));
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} trials, {elapsed} elapsed, ETA {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    bar.set_prefix(name.to_string());
+    bar.set_prefix(study.kind.name());
     let result = pool.install(|| study.run(run.shard, &|| bar.inc(1)))?;
     bar.finish_and_clear();
-    report(&result, run.format, run.out.as_deref(), name)
+    report(&result, run.format, run.out.as_deref())
 }
 
-fn csv_text(result: &StudyResult) -> String {
-    let mut s = String::from(
-        "label,sensor,policy,cone_width_deg,mistake_rate,rate_hz,trials,mean_s,stderr_s,median_s,p95_s,capped,hit_rate,mean_max_norm,cred95_coverage,mean_error_m,paper_s\n",
-    );
-    for r in &result.rows {
-        let m = &r.summary;
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{},{:.4},{:.4},{:.4},{:.4},{}\n",
-            r.label,
-            r.sensor.name(),
-            r.policy.name(),
-            r.cone_width_deg,
-            r.mistake_rate,
-            r.rate_hz,
-            m.trials,
-            m.mean_s,
-            m.stderr_s,
-            m.median_s,
-            m.p95_s,
-            m.capped,
-            m.hit_rate,
-            m.mean_max_norm,
-            m.cred95_coverage,
-            m.mean_error_m,
-            r.paper_s.map(|v| v.to_string()).unwrap_or_default()
-        ));
-    }
-    s
+/// A figure to `decimals` places, `-` where the trials cannot give it.
+fn fixed(v: Option<f64>, decimals: usize) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.decimals$}"))
 }
 
 fn text_table(result: &StudyResult) -> String {
     let mut s = format!(
         "{} — seed {}, {} trials{}\n",
-        result.kind,
+        result.kind.name(),
         result.seed,
         result.trials,
-        result.shard.map(|sh| format!(", shard {}/{}", sh.index, sh.count)).unwrap_or_default()
+        result.shard.map(|sh| format!(", shard {}/{}", sh.index(), sh.count())).unwrap_or_default()
     );
     s.push_str(&format!(
         "{:<28} {:>6} {:>9} {:>7} {:>8} {:>8} {:>6} {:>8} {:>7}  {}\n",
@@ -346,24 +360,27 @@ fn text_table(result: &StudyResult) -> String {
     for r in &result.rows {
         let m = &r.summary;
         let (paper, ratio) = match r.paper_s {
-            Some(p) => (format!("{p:.1}"), format!("{:+.1}%", 100.0 * (m.mean_s / p - 1.0))),
+            Some(p) => (
+                format!("{p:.1}"),
+                m.mean_s.map_or_else(|| "-".into(), |mean| format!("{:+.1}%", 100.0 * (mean / p - 1.0))),
+            ),
             None => (String::from("-"), String::from("-")),
         };
         s.push_str(&format!(
-            "{:<28} {:>6} {:>9.2} {:>7.2} {:>8.1} {:>8.1} {:>6} {:>8} {:>7}  {:.2}/{:.2}/{:.2}/{:.1}\n",
+            "{:<28} {:>6} {:>9} {:>7} {:>8} {:>8} {:>6} {:>8} {:>7}  {}/{}/{}/{}\n",
             r.label,
             m.trials,
-            m.mean_s,
-            m.stderr_s,
-            m.median_s,
-            m.p95_s,
+            fixed(m.mean_s, 2),
+            fixed(m.stderr_s, 2),
+            fixed(m.median_s, 1),
+            fixed(m.p95_s, 1),
             m.capped,
             paper,
             ratio,
-            m.hit_rate,
-            m.mean_max_norm,
-            m.cred95_coverage,
-            m.mean_error_m
+            fixed(m.hit_rate, 2),
+            fixed(m.mean_max_norm, 2),
+            fixed(m.cred95_coverage, 2),
+            fixed(m.mean_error_m, 1)
         ));
     }
     s
@@ -395,16 +412,16 @@ fn compare_text(result: &StudyResult) -> String {
     ));
     for v in foxhunt_sim::compare::compare(result) {
         s.push_str(&format!(
-            "{:<22} {:>9.2} {:>7.2} {:>+10.2} {:>7.2} {:>7.3} {:>9.3} {:>7.3} {:>7.1} {:>6} {:>7}\n",
+            "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>6} {:>7}\n",
             v.name,
-            v.mean_s,
-            v.stderr_s,
-            v.diff_s,
-            if v.diff_stderr_s.is_nan() { 0.0 } else { v.diff_stderr_s },
-            v.hit_rate,
-            v.mean_max_norm,
-            v.cred95_coverage,
-            v.mean_error_m,
+            fixed(v.mean_s, 2),
+            fixed(v.stderr_s, 2),
+            v.diff_s.map_or_else(|| "-".into(), |d| format!("{d:+.2}")),
+            fixed(v.diff_stderr_s, 2),
+            fixed(v.hit_rate, 3),
+            fixed(v.mean_max_norm, 3),
+            fixed(v.cred95_coverage, 3),
+            fixed(v.mean_error_m, 1),
             v.capped,
             v.outside
         ));
@@ -412,8 +429,8 @@ fn compare_text(result: &StudyResult) -> String {
     s
 }
 
-fn report(result: &StudyResult, format: Format, out: Option<&Path>, name: &str) -> anyhow::Result<()> {
-    let compare = result.kind == "compare";
+fn report(result: &StudyResult, format: Format, out: Option<&Path>) -> anyhow::Result<()> {
+    let compare = result.kind == StudyKind::Compare;
     match format {
         Format::Text if compare => print!("{}", compare_text(result)),
         Format::Text => print!("{}", text_table(result)),
@@ -426,12 +443,12 @@ fn report(result: &StudyResult, format: Format, out: Option<&Path>, name: &str) 
             }))?
         ),
         Format::Json => println!("{}", json_text(result)?),
-        Format::Csv => print!("{}", csv_text(result)),
+        Format::Csv => print!("{}", foxhunt_sim::export::result_csv(result)?),
     }
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let name = result.kind.name();
         let stem = match result.shard {
-            Some(s) => format!("{name}-shard{}of{}", s.index, s.count),
+            Some(s) => format!("{name}-shard{}of{}", s.index(), s.count()),
             None => name.to_string(),
         };
         let write = |ext: &str, text: String| -> anyhow::Result<PathBuf> {
@@ -440,7 +457,7 @@ fn report(result: &StudyResult, format: Format, out: Option<&Path>, name: &str) 
             Ok(path)
         };
         let json = write("json", json_text(result)?)?;
-        let csv = write("csv", csv_text(result))?;
+        let csv = write("csv", foxhunt_sim::export::result_csv(result)?)?;
         let png = dir.join(format!("{stem}.png"));
         plot::study(result, &png)?;
         eprintln!("wrote {}, {}, {}", json.display(), csv.display(), png.display());
@@ -449,19 +466,14 @@ fn report(result: &StudyResult, format: Format, out: Option<&Path>, name: &str) 
 }
 
 fn write_trace(points: &[TracePoint], dir: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut csv = String::from("modality,time_s,max_norm\n");
-    for p in points {
-        csv.push_str(&format!("{},{},{}\n", p.modality, p.time_s, p.max_norm));
-    }
     let csv_path = dir.join("trace.csv");
-    std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
+    std::fs::write(&csv_path, foxhunt_sim::export::trace_csv(points)?)
+        .with_context(|| format!("writing {}", csv_path.display()))?;
     let png = dir.join("trace.png");
     plot::trace(points, &png)?;
-    for m in ["IB", "FOV", "RFB"] {
-        let last = points.iter().rfind(|p| p.modality == m);
-        if let Some(p) = last {
-            println!("{m}: max-norm {:.3} at {:.1} s", p.max_norm, p.time_s);
+    for m in TraceModality::ALL {
+        if let Some(p) = points.iter().rfind(|p| p.modality == m) {
+            println!("{}: max-norm {:.3} at {:.1} s", m.name(), p.max_norm, p.time_s);
         }
     }
     eprintln!("wrote {}, {}", csv_path.display(), png.display());

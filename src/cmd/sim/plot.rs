@@ -3,40 +3,84 @@
 use std::path::Path;
 
 use anyhow::Context;
-use foxhunt_sim::StudyResult;
-use foxhunt_sim::studies::TracePoint;
+use foxhunt_sim::studies::{TraceModality, TracePoint};
+use foxhunt_sim::{StudyKind, StudyResult};
 use plotters::prelude::*;
 
 use crate::plot::{COLOURS, err};
 
-/// A table as bars (mean ± standard error) with the paper's values as black diamonds; a sweep as
-/// lines with the paper's points.
+/// The figure of each kind of study: the table as bars (mean ± standard error, log scale) with the
+/// paper's values as black dots; a comparison as bars of its variants; a sweep as lines with the
+/// paper's points.
 pub fn study(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
     crate::plot::init_fonts();
-    if result.kind == "table" { table(result, path) } else { sweep(result, path) }
-        .with_context(|| format!("writing {}", path.display()))
+    match result.kind {
+        StudyKind::Table => bars(result, path, Scale::Log),
+        StudyKind::Compare => bars(result, path, Scale::Linear),
+        StudyKind::SweepCone => sweep(result, path, false),
+        StudyKind::SweepRate => sweep(result, path, true),
+    }
+    .with_context(|| format!("writing {}", path.display()))
 }
 
-fn table(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
+/// The top of a row's error bar or its paper value, whichever is higher, s.
+fn row_top(r: &foxhunt_sim::Row) -> f64 {
+    let m = r.summary.mean_s.unwrap_or(0.0) + 2.0 * r.summary.stderr_s.unwrap_or(0.0);
+    m.max(r.paper_s.unwrap_or(0.0))
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Scale {
+    /// The table's rows span 17 s to 500 s.
+    Log,
+    /// Variants of one hunt differ by seconds.
+    Linear,
+}
+
+fn bars(result: &StudyResult, path: &Path, scale: Scale) -> anyhow::Result<()> {
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let n = result.rows.len();
-    let top = result
-        .rows
-        .iter()
-        .map(|r| (r.summary.mean_s + 2.0 * r.summary.stderr_s).max(r.paper_s.unwrap_or(0.0)))
-        .fold(1.0, f64::max);
-    // Log scale: the rows span 17 s to 500 s.
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("Mean localization time, {} trials (bars: foxhunt ± se, ●: paper)", result.trials),
-            ("sans-serif", 20),
-        )
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, (5.0f64..top * 1.5).log_scale())
-        .map_err(err)?;
+    let top = result.rows.iter().map(row_top).fold(1.0, f64::max);
+    let caption = match scale {
+        Scale::Log => {
+            format!("Mean localization time, {} trials (bars: foxhunt ± se, ●: paper)", result.trials)
+        }
+        Scale::Linear => {
+            format!(
+                "Mean localization time, {} trials paired on the same targets (bars: ± se)",
+                result.trials
+            )
+        }
+    };
+    let floor = if scale == Scale::Log { 5.0 } else { 0.0 };
+    let x_range = -0.5f64..n as f64 - 0.5;
+    let mut builder = ChartBuilder::on(&root);
+    builder.caption(caption, ("sans-serif", 20)).margin(15).x_label_area_size(40).y_label_area_size(60);
+    match scale {
+        Scale::Log => {
+            let chart = builder.build_cartesian_2d(x_range, (floor..top * 1.5).log_scale()).map_err(err)?;
+            draw_bars(result, chart, floor, "time to localize, s (log)")?;
+        }
+        Scale::Linear => {
+            let chart = builder.build_cartesian_2d(x_range, floor..top * 1.15).map_err(err)?;
+            draw_bars(result, chart, floor, "time to localize, s")?;
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+fn draw_bars<'a, Y>(
+    result: &StudyResult,
+    mut chart: ChartContext<'a, BitMapBackend<'a>, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
+    floor: f64,
+    y_desc: &str,
+) -> anyhow::Result<()>
+where
+    Y: Ranged<ValueType = f64> + plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    let n = result.rows.len();
     let labels: Vec<String> = result.rows.iter().map(|r| r.label.clone()).collect();
     chart
         .configure_mesh()
@@ -49,30 +93,32 @@ fn table(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
                 String::new()
             }
         })
-        .y_desc("time to max-norm 0.5, s (log)")
+        .y_desc(y_desc)
         .disable_x_mesh()
         .draw()
         .map_err(err)?;
     for (i, r) in result.rows.iter().enumerate() {
+        // A shard's case with no trials has no mean to draw.
+        let Some(m) = r.summary.mean_s else { continue };
         let x = i as f64;
-        let m = r.summary.mean_s;
         chart
             .draw_series(std::iter::once(Rectangle::new(
-                [(x - 0.3, 5.0), (x + 0.3, m)],
+                [(x - 0.3, floor), (x + 0.3, m.max(floor))],
                 COLOURS[i % 5].filled(),
             )))
             .map_err(err)?;
-        let se = r.summary.stderr_s;
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(x, (m - se).max(5.0)), (x, m + se)],
-                BLACK.stroke_width(2),
-            )))
-            .map_err(err)?;
+        if let Some(se) = r.summary.stderr_s {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x, (m - se).max(floor)), (x, (m + se).max(floor))],
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(err)?;
+        }
         chart
             .draw_series(std::iter::once(Text::new(
                 format!("{m:.1}"),
-                (x - 0.15, m * 1.12),
+                (x - 0.15, (m * 1.12).max(floor)),
                 ("sans-serif", 15),
             )))
             .map_err(err)?;
@@ -80,22 +126,18 @@ fn table(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
             chart.draw_series(std::iter::once(Circle::new((x + 0.2, p), 6, BLACK.filled()))).map_err(err)?;
         }
     }
-    root.present().map_err(err)?;
     Ok(())
 }
 
-fn sweep(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
+/// A sweep's lines: against the sample rate (the rate figure, a series per cone width and mistake
+/// rate) or the cone width (a series per mistake rate).
+fn sweep(result: &StudyResult, path: &Path, by_rate: bool) -> anyhow::Result<()> {
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let by_rate = {
-        let first = result.rows.first().map(|r| r.rate_hz);
-        result.rows.iter().any(|r| Some(r.rate_hz) != first)
-    };
     let x_of = |r: &foxhunt_sim::Row| if by_rate { r.rate_hz } else { r.cone_width_deg };
-    // One series per mistake rate (cone sweep) or a single series (rate sweep).
-    let mut groups: Vec<(f64, Vec<&foxhunt_sim::Row>)> = Vec::new();
+    let mut groups: Vec<((f64, f64), Vec<&foxhunt_sim::Row>)> = Vec::new();
     for r in &result.rows {
-        let key = if by_rate { r.cone_width_deg } else { r.mistake_rate };
+        let key = if by_rate { (r.cone_width_deg, r.mistake_rate) } else { (r.mistake_rate, r.rate_hz) };
         match groups.iter_mut().find(|(k, _)| *k == key) {
             Some((_, v)) => v.push(r),
             None => groups.push((key, vec![r])),
@@ -104,12 +146,7 @@ fn sweep(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
     let xs: Vec<f64> = result.rows.iter().map(x_of).collect();
     let (x0, x1) = xs.iter().fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
     let pad = ((x1 - x0) * 0.05).max(1.0);
-    let y1 = result
-        .rows
-        .iter()
-        .map(|r| (r.summary.mean_s + 2.0 * r.summary.stderr_s).max(r.paper_s.unwrap_or(0.0)))
-        .fold(1.0, f64::max)
-        * 1.15;
+    let y1 = result.rows.iter().map(row_top).fold(1.0, f64::max) * 1.15;
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!(
@@ -131,23 +168,25 @@ fn sweep(result: &StudyResult, path: &Path) -> anyhow::Result<()> {
         .y_desc("mean localization time, s")
         .draw()
         .map_err(err)?;
-    for (g, (key, rows)) in groups.iter().enumerate() {
+    for (g, ((a, b), rows)) in groups.iter().enumerate() {
         let colour = COLOURS[g % 5];
-        let label = if by_rate { format!("α = {key}°") } else { format!("μ = {key}") };
+        let label = if by_rate { format!("α = {a}°, μ = {b}") } else { format!("μ = {a}") };
+        let points: Vec<(f64, f64, Option<f64>, Option<f64>)> = rows
+            .iter()
+            .filter_map(|r| Some((x_of(r), r.summary.mean_s?, r.summary.stderr_s, r.paper_s)))
+            .collect();
         chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (x_of(r), r.summary.mean_s)),
-                colour.stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(points.iter().map(|p| (p.0, p.1)), colour.stroke_width(2)))
             .map_err(err)?
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
-        for r in rows {
-            let (x, m, se) = (x_of(r), r.summary.mean_s, r.summary.stderr_s);
-            chart
-                .draw_series(std::iter::once(PathElement::new(vec![(x, m - se), (x, m + se)], colour)))
-                .map_err(err)?;
-            if let Some(p) = r.paper_s {
+        for &(x, m, se, paper) in &points {
+            if let Some(se) = se {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(vec![(x, m - se), (x, m + se)], colour)))
+                    .map_err(err)?;
+            }
+            if let Some(p) = paper {
                 chart.draw_series(std::iter::once(Circle::new((x, p), 5, colour.filled()))).map_err(err)?;
             }
         }
@@ -178,12 +217,12 @@ pub fn trace(points: &[TracePoint], path: &Path) -> anyhow::Result<()> {
             .map_err(err)?;
         chart.configure_mesh().x_desc("time, s").y_desc("belief max-norm").draw().map_err(err)?;
         let paper = foxhunt_sim::paper::snapshot();
-        for (i, m) in ["IB", "FOV", "RFB"].into_iter().enumerate() {
+        for (i, m) in TraceModality::ALL.into_iter().enumerate() {
             let colour = COLOURS[i];
             // RFB's max-norm only changes after a rotation: draw it as steps.
             let mut ours: Vec<(f64, f64)> = Vec::new();
             for p in points.iter().filter(|p| p.modality == m) {
-                if m == "RFB"
+                if m.is_stepwise()
                     && let Some(&(_, last)) = ours.last()
                 {
                     ours.push((p.time_s, last));
@@ -193,10 +232,10 @@ pub fn trace(points: &[TracePoint], path: &Path) -> anyhow::Result<()> {
             chart
                 .draw_series(LineSeries::new(ours, colour.stroke_width(2)))
                 .map_err(err)?
-                .label(m)
+                .label(m.name())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
             let theirs: Vec<(f64, f64)> =
-                paper.iter().filter(|(pm, _, _)| pm == m).map(|(_, t, v)| (*t, *v)).collect();
+                paper.iter().filter(|(pm, _, _)| *pm == m).map(|(_, t, v)| (*t, *v)).collect();
             chart
                 .draw_series(DashedLineSeries::new(theirs, 6, 4, colour.mix(0.6).stroke_width(1)))
                 .map_err(err)?;

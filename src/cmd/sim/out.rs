@@ -1,0 +1,37 @@
+//! Output paths checked before any work starts: a run of minutes must not end on a folder that
+//! cannot be written or a picture name the encoder refuses.
+
+use std::path::Path;
+
+use anyhow::{Context, bail};
+
+/// Makes `dir` (and its parents) a folder this process can write in, or says why it cannot.
+pub fn prepare_dir(option: &str, dir: &Path) -> anyhow::Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("{option} {}: exists and is not a folder", dir.display());
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{option} {}: cannot create the folder", dir.display()))?;
+    // Permissions alone do not say it (root, read-only mounts, /proc): try.
+    let probe = dir.join(format!(".foxhunt-write-check-{}", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .with_context(|| format!("{option} {}: cannot write in this folder", dir.display()))?;
+    std::fs::remove_file(&probe).with_context(|| format!("removing {}", probe.display()))?;
+    Ok(())
+}
+
+/// Checks that `path` names a PNG picture that can be written: ends in `.png`, is not a folder, and
+/// its folder is writable (made if missing).
+pub fn prepare_png(option: &str, path: &Path) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!("{option} {}: is a folder; expected a picture file name ending in .png", path.display());
+    }
+    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        bail!("{option} {}: expected a picture file name ending in .png", path.display());
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    prepare_dir(option, dir)
+}
