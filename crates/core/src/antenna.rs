@@ -216,7 +216,7 @@ mod tests {
             (
                 model_toml("1", "0", &["1.0"; 34].join(","), &["0.0"; 34].join(",")),
                 "`cos_db`",
-                "34 coefficients",
+                "harmonics), got 34",
             ),
             (
                 model_toml("1", "0", "0.0, 10.0", "0.0"),
