@@ -172,7 +172,12 @@ pub struct SettingsFile {
 impl SettingsFile {
     pub fn read(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let mut file: SettingsFile = toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
+        Self::parse(&text, path)
+    }
+
+    /// The file's text as read from `path` (which names it in errors and anchors relative paths).
+    pub fn parse(text: &str, path: &Path) -> anyhow::Result<Self> {
+        let mut file: SettingsFile = toml::from_str(text).with_context(|| format!("{}", path.display()))?;
         if let Some(model) = &file.antenna_model_file {
             let resolved = path.parent().map_or_else(|| model.clone(), |dir| dir.join(model));
             file.antenna_model_file = Some(resolved);
@@ -266,6 +271,126 @@ mod tests {
                 hunt_config(&HuntFlags::default(), Some(&path), Preset::Product).unwrap_err()
             );
             assert!(err.contains("bad.toml") && err.contains(expect), "{text}: {err}");
+        }
+    }
+
+    /// The `[hunt]` keys, as `foxhunt.toml` spells them.
+    fn hunt_keys() -> Vec<String> {
+        let mut keys: Vec<String> =
+            toml::Table::try_from(HuntConfig::preset(Preset::Product)).unwrap().keys().cloned().collect();
+        keys.push("antenna_model".into());
+        keys
+    }
+
+    /// The keys an error about `key` may name instead: the settings checked together with it.
+    fn partners(key: &str) -> &'static [&'static str] {
+        match key {
+            "outside_margin_m" => &["outside-prior"],
+            "outside_prior" => &["outside-margin-m"],
+            "rate_hz" => &["max-time-s"],
+            "sensor" => &["planner", "max-time-s"],
+            "planner" => &["sensor"],
+            "cell_m" => &["area-m", "outside-margin-m", "subcells"],
+            "area_m" => &["cell-m", "outside-margin-m", "subcells"],
+            _ => &[],
+        }
+    }
+
+    fn toml_value() -> impl Strategy<Value = toml::Value> {
+        let float = prop_oneof![
+            any::<f64>(),
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(-0.0),
+            Just(1e30),
+            -1e4..1e4f64,
+            0.0..1.0f64,
+        ];
+        let leaf = prop_oneof![
+            float.prop_map(toml::Value::Float),
+            any::<i64>().prop_map(toml::Value::Integer),
+            (-100i64..100_000).prop_map(toml::Value::Integer),
+            any::<bool>().prop_map(toml::Value::Boolean),
+            "[a-z -]{0,12}".prop_map(toml::Value::String),
+            Just(toml::Value::String("rfb".into())),
+            Just(toml::Value::String("two-step".into())),
+        ];
+        leaf.prop_recursive(2, 12, 4, |inner| {
+            prop_oneof![
+                proptest::collection::vec(inner.clone(), 0..4).prop_map(toml::Value::Array),
+                proptest::collection::btree_map("[a-z_]{1,8}", inner, 0..3)
+                    .prop_map(|m| toml::Value::Table(m.into_iter().collect())),
+            ]
+        })
+    }
+
+    use proptest::prelude::*;
+
+    proptest! {
+        // 512 cases of any text, 512 of TOML-shaped lines: about a second each.
+        #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+
+        /// Any text as `foxhunt.toml` is read or refused, never a panic.
+        #[test]
+        fn any_text_never_panics(text in "(?s).{0,300}") {
+            let path = Path::new("any.toml");
+            if let Ok(file) = SettingsFile::parse(&text, path) {
+                let _ = file.hunt_config(&HuntFlags::default(), Preset::Product, path);
+            }
+        }
+
+        /// Lines that look like the file's (known tables and keys, any values) never panic either.
+        #[test]
+        fn toml_shaped_text_never_panics(
+            lines in proptest::collection::vec(
+                (
+                    prop_oneof![Just("[hunt]"), Just("[fly]"), Just(""), Just("[hunt.x]")],
+                    prop_oneof![
+                        Just("preset".to_string()),
+                        Just("antenna_model_file".to_string()),
+                        proptest::sample::select(hunt_keys()),
+                    ],
+                    toml_value(),
+                ),
+                0..6,
+            ),
+        ) {
+            let mut text = String::new();
+            for (table, key, value) in &lines {
+                text.push_str(&format!("{table}\n{key} = {value}\n"));
+            }
+            let path = Path::new("shaped.toml");
+            if let Ok(file) = SettingsFile::parse(&text, path) {
+                let _ = file.hunt_config(&HuntFlags::default(), Preset::Product, path);
+            }
+        }
+
+        /// Any value for one `[hunt]` key over either preset: accepted, or an error that names the
+        /// file and the key (or a setting checked together with it), never a panic.
+        #[test]
+        fn any_hunt_value_is_taken_or_named(
+            key in proptest::sample::select(hunt_keys()),
+            value in toml_value(),
+            product in any::<bool>(),
+        ) {
+            let preset = if product { Preset::Product } else { Preset::Paper };
+            let mut hunt = toml::Table::new();
+            hunt.insert(key.clone(), value.clone());
+            let mut file = toml::Table::new();
+            file.insert("hunt".into(), toml::Value::Table(hunt));
+            let text = toml::to_string(&file).unwrap();
+            let path = Path::new("values.toml");
+            let result = SettingsFile::parse(&text, path)
+                .and_then(|f| f.hunt_config(&HuntFlags::default(), preset, path));
+            if let Err(e) = result {
+                let message = format!("{e:#}");
+                let dashed = key.replace('_', "-");
+                let named = message.contains(&key)
+                    || message.contains(&dashed)
+                    || partners(&key).iter().any(|p| message.contains(p));
+                prop_assert!(message.contains("values.toml"), "{key} = {value}: {message}");
+                prop_assert!(named, "{key} = {value} over {preset:?}: {message}");
+            }
         }
     }
 }

@@ -280,25 +280,31 @@ impl HuntConfig {
             Grid::new(Ne::new(-margin, -margin), side, side, self.cell_m).map_err(|e| {
                 ConfigError::new(
                     "outside-margin-m",
-                    format!("a ring that keeps the grid whole ({})", e.expected),
+                    format!("a ring that keeps the grid whole ({}: {})", e.name, e.expected),
                     margin,
                 )
             })?
         } else {
             area.clone()
         };
-        let filter_cells = grid.len() as f64 * (self.subcells as f64).powi(2);
-        if grid.len() > MAX_FILTER_CELLS {
+        // The filter's size, named by the setting that made it too big: the area, its ring, or the
+        // sub-cells.
+        let too_many = |what: &str, cells: f64| format!("at most {MAX_FILTER_CELLS} {what}, not {cells}");
+        if area.len() > MAX_FILTER_CELLS {
             return Err(ConfigError::new(
                 "area-m",
-                format!(
-                    "an area of at most {MAX_FILTER_CELLS} cells with its outside ring ({} cells of {} m)",
-                    grid.len(),
-                    self.cell_m
-                ),
+                too_many(&format!("cells of cell-m {} m in the area", self.cell_m), area.len() as f64),
                 self.area_m,
             ));
         }
+        if grid.len() > MAX_FILTER_CELLS {
+            return Err(ConfigError::new(
+                "outside-margin-m",
+                too_many("cells with the outside ring", grid.len() as f64),
+                margin,
+            ));
+        }
+        let filter_cells = grid.len() as f64 * (self.subcells as f64).powi(2);
         if !(0.0..1.0).contains(&self.outside_prior) || (margin > 0.0) != (self.outside_prior > 0.0) {
             return Err(ConfigError::new(
                 "outside-prior",
@@ -312,7 +318,7 @@ impl HuntConfig {
         if filter_cells > MAX_FILTER_CELLS as f64 {
             return Err(ConfigError::new(
                 "subcells",
-                format!("at most {MAX_FILTER_CELLS} fine cells in all ({} cells × subcells²)", grid.len()),
+                too_many(&format!("fine cells ({} cells × subcells²)", grid.len()), filter_cells),
                 self.subcells,
             ));
         }
@@ -392,12 +398,19 @@ pub(crate) struct Built {
 /// Why a configuration file was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigFileError {
+    /// The parser's message names the key; it is said once (no error source under it).
     #[error("not valid TOML, or a field has the wrong type or an unknown name: {0}")]
-    Parse(#[from] toml::de::Error),
+    Parse(toml::de::Error),
     #[error(transparent)]
     Invalid(#[from] ConfigError),
     #[error("cannot write the configuration as TOML: {0}")]
     Write(String),
+}
+
+impl From<toml::de::Error> for ConfigFileError {
+    fn from(e: toml::de::Error) -> Self {
+        Self::Parse(e)
+    }
 }
 
 #[cfg(test)]
@@ -446,6 +459,13 @@ mod tests {
             name(HuntConfig { outside_margin_m: 1e30, outside_prior: 0.1, ..paper.clone() }),
             "outside-margin-m"
         );
+        assert_eq!(
+            name(HuntConfig { outside_margin_m: 30e3, outside_prior: 0.1, ..paper.clone() }),
+            "outside-margin-m"
+        );
+        // A ring the cells do not divide names the ring, and says what the cells must do.
+        let ring = HuntConfig { cell_m: 40.0, ..HuntConfig::preset(Preset::Product) }.validate().unwrap_err();
+        assert!(ring.name == "outside-margin-m" && ring.expected.contains("cell-m"), "{ring}");
         // A cap under one period: the first observation would already end past it.
         assert_eq!(name(HuntConfig { rate_hz: 1e-9, max_time_s: 0.5, ..paper.clone() }), "max-time-s");
         let rfb = HuntConfig { sensor: SensorKind::Rfb, max_time_s: 20.0, ..paper.clone() };
