@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use foxhunt_core::antenna::{AntennaModel, default_model};
-use foxhunt_dsp::{BandSpec, PairConfig, WelchConfig, Window};
+use foxhunt_dsp::{BandSpec, DC_GUARD_BINS, PairConfig, WelchConfig, Window};
 use foxhunt_sdr::{
     CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
@@ -54,8 +54,8 @@ pub struct ObserveArgs {
     freq_mhz: Option<f64>,
     #[arg(long, default_value_t = 250.0)]
     tune_offset_khz: f64,
-    /// Only look for the carrier within this bandwidth around `--freq-mhz` (default: the whole band
-    /// minus the bins around DC).
+    /// Only look for the carrier within this bandwidth around `--freq-mhz` (default with
+    /// `--freq-mhz`: 50 kHz, the channel ±25 kHz; without it: the whole band minus the bins around DC).
     #[arg(long)]
     band_khz: Option<f64>,
     /// Measurement window (one record each).
@@ -79,13 +79,28 @@ pub struct ObserveArgs {
     /// Use this front-minus-rear channel offset instead of the antenna model's.
     #[arg(long, value_name = "DB", allow_hyphen_values = true)]
     channel_offset_db: Option<f64>,
-    /// Stop after this many windows (default: until a source ends).
-    #[arg(long)]
+    /// Stop after this many windows, at least 1 (default: until a source ends).
+    #[arg(long, value_parser = at_least_one_window)]
     max_windows: Option<usize>,
     /// Report a channel stalled after this long without samples.
     #[arg(long, default_value_t = 1.0)]
     stall_s: f64,
 }
+
+/// `--max-windows 0` is refused rather than printing nothing: an empty run that exits 0 is what an
+/// empty recording used to look like, and asking for no windows is a slip, not a request.
+fn at_least_one_window(raw: &str) -> Result<usize, String> {
+    match raw.parse::<usize>() {
+        Ok(0) => Err("expected at least 1 window (0 would observe nothing)".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("expected a whole number of windows: {e}")),
+    }
+}
+
+/// The band looked for around a named frequency without `--band-khz`: ±25 kHz, a narrowband FM channel
+/// (±12.5 kHz) plus the dongles' frequency error at UHF (25 ppm is ±11 kHz at 433 MHz). A transmitter
+/// elsewhere in the captured band then cannot decide z.
+pub(crate) const DEFAULT_CHANNEL_KHZ: f64 = 50.0;
 
 /// Opens a source and tunes it `offset_hz` above `freq_hz` when it can be tuned.
 pub(crate) fn open_tuned(
@@ -110,7 +125,8 @@ pub(crate) fn open_tuned(
 pub(crate) type SourcePair = (Box<dyn IqSource>, Box<dyn IqSource>, BandSpec);
 
 /// Opens the front and rear sources of a pair, tuned alike (`open_tuned`), and the band to look for
-/// the carrier in: `band_khz` around `freq_mhz`, or the whole band minus the bins around DC.
+/// the carrier in: with `freq_mhz`, `band_khz` (default [`DEFAULT_CHANNEL_KHZ`]) around it; without,
+/// the whole band minus the bins around DC. Two `sim:` antennas must share their scenario.
 pub(crate) fn open_pair(
     front: &str,
     rear: &str,
@@ -118,25 +134,52 @@ pub(crate) fn open_pair(
     tune_offset_khz: f64,
     band_khz: Option<f64>,
 ) -> anyhow::Result<SourcePair> {
+    if let Some(mhz) = freq_mhz
+        && !(mhz > 0.0 && mhz <= 6000.0)
+    {
+        bail!("--freq-mhz {mhz}: expected a frequency in (0, 6000] MHz");
+    }
+    if !(-50_000.0..=50_000.0).contains(&tune_offset_khz) {
+        bail!("--tune-offset-khz {tune_offset_khz}: expected an offset within ±50000 kHz");
+    }
+    if let Some(khz) = band_khz
+        && !(khz > 0.0 && khz <= 100_000.0)
+    {
+        bail!("--band-khz {khz}: expected a bandwidth in (0, 100000] kHz");
+    }
+    if band_khz.is_some() && freq_mhz.is_none() {
+        bail!("--band-khz needs --freq-mhz: the band is centred on the transmitter's frequency");
+    }
+    foxhunt_sdr::sim::check_pair(front, rear).context("--front and --rear")?;
     let freq_hz = freq_mhz.map(|f| f * 1e6);
     let offset_hz = tune_offset_khz * 1e3;
     let front = open_tuned(front, freq_hz, offset_hz)?;
     let rear = open_tuned(rear, freq_hz, offset_hz)?;
-    if (front.center_freq_hz() - rear.center_freq_hz()).abs() > 1.0 {
+    let center_hz = front.center_freq_hz();
+    if (center_hz - rear.center_freq_hz()).abs() > 1.0 {
         bail!(
             "front is tuned to {:.6} MHz but rear to {:.6} MHz; they must watch the same band",
-            front.center_freq_hz() / 1e6,
+            center_hz / 1e6,
             rear.center_freq_hz() / 1e6
         );
     }
-    let band = match band_khz {
+    let band = match freq_hz {
         None => BandSpec::default(),
-        Some(khz) => {
-            let target_hz = freq_hz.context("--band-khz needs --freq-mhz")?;
+        Some(target_hz) => {
+            let half_rate_hz = front.sample_rate_hz() / 2.0;
+            let inside = (target_hz - center_hz).abs() < half_rate_hz; // false for NaN
+            if !inside {
+                bail!(
+                    "--freq-mhz {:.6} lies outside the band the sources capture, {:.6} ± {:.6} MHz",
+                    target_hz / 1e6,
+                    center_hz / 1e6,
+                    half_rate_hz / 1e6
+                );
+            }
             BandSpec::AroundOffset {
-                offset_hz: target_hz - front.center_freq_hz(),
-                half_width_hz: khz * 1e3 / 2.0,
-                dc_guard_bins: 3,
+                offset_hz: target_hz - center_hz,
+                half_width_hz: band_khz.unwrap_or(DEFAULT_CHANNEL_KHZ) * 1e3 / 2.0,
+                dc_guard_bins: DC_GUARD_BINS,
             }
         }
     };
@@ -153,9 +196,22 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     if !(args.stall_s > 0.0 && args.stall_s <= 60.0) {
         bail!("--stall-s {}: expected a duration in (0, 60] s", args.stall_s);
     }
+    if !(args.snr_margin_db >= 0.0 && args.snr_margin_db <= 100.0) {
+        bail!("--snr-margin-db {}: expected a margin in [0, 100] dB", args.snr_margin_db);
+    }
     let (front, rear, band) =
         open_pair(&args.front, &args.rear, args.freq_mhz, args.tune_offset_khz, args.band_khz)?;
     let sample_rate_hz = front.sample_rate_hz();
+    let center_hz = front.center_freq_hz();
+    let window_samples = (args.window_s * sample_rate_hz).round();
+    if window_samples < args.fft_size as f64 {
+        bail!(
+            "--window-s {} holds {window_samples} samples at {sample_rate_hz} samples/s, fewer than one \
+             --fft-size {} segment",
+            args.window_s,
+            args.fft_size
+        );
+    }
     let welch = WelchConfig { fft_size: args.fft_size, window, ..WelchConfig::default() };
     let channel_offset_db = channel_offset_db(args.antenna_model.as_deref(), args.channel_offset_db)?;
     let config = ObserverConfig {
@@ -173,11 +229,28 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if args.format == RecordFormat::Csv {
-        writeln!(out, "t_s,front_db,rear_db,diff_db,snr_db,z,reason")?;
+        writeln!(out, "t_s,front_db,rear_db,diff_db,snr_db,z,reason,out_of_band_db,out_of_band_mhz")?;
     }
+    let mut windows = 0usize;
+    let mut warned_out_of_band = false;
     for (index, event) in capture.enumerate() {
         let record = match event {
-            CaptureEvent::Window { t_s, front, rear } => observer.observe(t_s, &front, &rear)?,
+            CaptureEvent::Window { t_s, front, rear } => {
+                windows += 1;
+                let record = observer.observe(t_s, &front, &rear)?;
+                if let (Some(o), false) = (record.out_of_band, warned_out_of_band) {
+                    warned_out_of_band = true;
+                    tracing::warn!(
+                        "{} channel: a signal {:.1} dB louder than the channel at {:.6} MHz, outside it; \
+                         it is not taken as the strength (out_of_band_db in the records; --band-khz widens \
+                         the channel)",
+                        o.channel,
+                        o.above_channel_db,
+                        (center_hz + o.offset_hz) / 1e6
+                    );
+                }
+                record
+            }
             CaptureEvent::Stalled { t_s, channel, silent_s } => {
                 RadioRecord::none(t_s, NoObservation::Stalled { channel, silent_s })
             }
@@ -186,15 +259,22 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
                     t_s,
                     NoObservation::ChannelFailed { channel, message: error.to_string() },
                 );
-                write_record(&mut out, args.format, &record)?;
+                write_record(&mut out, args.format, center_hz, &record)?;
                 return Err(error).with_context(|| format!("{channel} channel"));
+            }
+            CaptureEvent::Ended { channel, error: None, .. } if windows == 0 => {
+                bail!(
+                    "{channel} source ended before the first window: recording shorter than one window \
+                     (--window-s {} is {window_samples} samples at {sample_rate_hz} samples/s)",
+                    args.window_s
+                );
             }
             CaptureEvent::Ended { channel, error: None, .. } => {
                 tracing::info!("{channel} source ended");
                 break;
             }
         };
-        write_record(&mut out, args.format, &record)?;
+        write_record(&mut out, args.format, center_hz, &record)?;
         if args.max_windows.is_some_and(|max| index + 1 >= max) {
             break;
         }
@@ -237,10 +317,19 @@ struct Printed {
     snr_db: Option<f64>,
     z: Option<u8>,
     reason: Option<String>,
+    /// A louder signal outside the channel: how much louder, dB, and where, MHz.
+    out_of_band_db: Option<f64>,
+    out_of_band_mhz: Option<f64>,
 }
 
-fn write_record(out: &mut impl Write, format: RecordFormat, record: &RadioRecord) -> anyhow::Result<()> {
-    let round = |v: Option<f64>| v.map(|v| (v * 100.0).round() / 100.0);
+fn write_record(
+    out: &mut impl Write,
+    format: RecordFormat,
+    center_hz: f64,
+    record: &RadioRecord,
+) -> anyhow::Result<()> {
+    // A number that is not finite is printed as no number (null, an empty CSV field), never "inf".
+    let round = |v: Option<f64>| v.filter(|v| v.is_finite()).map(|v| (v * 100.0).round() / 100.0);
     let printed = Printed {
         t_s: record.t_s,
         front_db: round(record.front_db.map(f64::from)),
@@ -249,6 +338,8 @@ fn write_record(out: &mut impl Write, format: RecordFormat, record: &RadioRecord
         snr_db: round(record.snr_db.map(f64::from)),
         z: record.z.map(u8::from),
         reason: record.reason.as_ref().map(|r| r.to_string()),
+        out_of_band_db: round(record.out_of_band.map(|o| f64::from(o.above_channel_db))),
+        out_of_band_mhz: record.out_of_band.map(|o| ((center_hz + o.offset_hz) / 1e3).round() / 1e3),
     };
     match format {
         RecordFormat::Json => writeln!(out, "{}", serde_json::to_string(&printed)?)?,
@@ -257,14 +348,16 @@ fn write_record(out: &mut impl Write, format: RecordFormat, record: &RadioRecord
             // Reasons contain no commas or quotes except from device errors; quote to be safe.
             let reason = printed.reason.map(|r| format!("\"{}\"", r.replace('"', "'"))).unwrap_or_default();
             let z = printed.z.map(|z| z.to_string()).unwrap_or_default();
+            let mhz = printed.out_of_band_mhz.map(|v| format!("{v:.3}")).unwrap_or_default();
             writeln!(
                 out,
-                "{},{},{},{},{},{z},{reason}",
+                "{},{},{},{},{},{z},{reason},{},{mhz}",
                 printed.t_s,
                 num(printed.front_db),
                 num(printed.rear_db),
                 num(printed.diff_db),
-                num(printed.snr_db)
+                num(printed.snr_db),
+                num(printed.out_of_band_db)
             )?;
         }
     }

@@ -285,6 +285,10 @@ pub fn check_pair(front: &str, rear: &str) -> Result<(), SdrError> {
         return Ok(());
     }
     let mismatch = |reason: String| SdrError::BadAddress { address: rear.original.clone(), reason };
+    let antennas = ["front", "rear"];
+    if !(antennas.contains(&front.body.as_str()) && antennas.contains(&rear.body.as_str())) {
+        return Ok(()); // opening it names the antennas there are
+    }
     if (front.body.as_str(), rear.body.as_str()) != ("front", "rear") {
         return Err(mismatch(format!(
             "the front antenna must be sim:front and the rear sim:rear (got sim:{} and sim:{})",

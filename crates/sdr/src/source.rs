@@ -93,7 +93,12 @@ pub enum SdrError {
 }
 
 impl SdrError {
-    pub(crate) fn out_of_range(name: &str, expected: &str, value: impl ToString) -> Self {
-        Self::OutOfRange { name: name.to_string(), expected: expected.to_string(), value: value.to_string() }
+    /// `value` as Debug prints it: `1e300` rather than 301 digits, and a raw option quoted (`"ten"`).
+    pub(crate) fn out_of_range(name: &str, expected: &str, value: impl std::fmt::Debug) -> Self {
+        Self::OutOfRange {
+            name: name.to_string(),
+            expected: expected.to_string(),
+            value: format!("{value:?}"),
+        }
     }
 }

@@ -3,13 +3,16 @@
 //! emitters.
 
 use std::io::Write;
-use std::path::PathBuf;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use foxhunt_dsp::{Welch, WelchConfig, median_in_place, power_db, waterfall_row};
+use foxhunt_dsp::{
+    Welch, WelchConfig, largest_bin, median_in_place, patch_dc, power_db, strongest, waterfall_row,
+};
 use foxhunt_sdr::Complex32;
+use foxhunt_sdr::observer::MAX_POWER_DB;
 use foxhunt_sdr::{IqSource, SdrError};
 use plotters::prelude::*;
 
@@ -46,26 +49,46 @@ pub struct SpectrumArgs {
     min_snr_db: f32,
 }
 
-/// Bins on each side of DC replaced by their neighbours, so the RTL-SDR's DC spike is not an emitter.
-const DC_GUARD_BINS: usize = 3;
 /// Samples dropped after each retune while the tuner's PLL settles (rtl_power drops a buffer too).
 const SETTLE_S: f64 = 0.005;
+/// Most hops in one sweep: 6 GHz in 0.2 MHz steps. More is a sample rate or a range that is a slip.
+const MAX_HOPS: usize = 30_000;
+/// Most samples analysed per hop (256 MiB): 10 s at 3.2 MS/s.
+const MAX_DWELL_SAMPLES: usize = 1 << 25;
 
 pub fn run(args: SpectrumArgs) -> anyhow::Result<()> {
-    if !(args.from_mhz > 0.0 && args.to_mhz > args.from_mhz) {
-        bail!("--from-mhz {} --to-mhz {}: expected 0 < from < to", args.from_mhz, args.to_mhz);
+    if !(args.from_mhz > 0.0 && args.to_mhz > args.from_mhz && args.to_mhz <= 6000.0) {
+        bail!("--from-mhz {} --to-mhz {}: expected 0 < from < to <= 6000", args.from_mhz, args.to_mhz);
     }
     if !(args.crop > 0.1 && args.crop <= 1.0) {
         bail!("--crop {}: expected a fraction in (0.1, 1]", args.crop);
     }
-    if !(args.dwell_s > 0.0 && args.dwell_s <= 10.0) || args.sweeps == 0 {
-        bail!("--dwell-s must be in (0, 10] s and --sweeps at least 1");
+    if !(args.dwell_s > 0.0 && args.dwell_s <= 10.0) {
+        bail!("--dwell-s {}: expected a duration in (0, 10] s", args.dwell_s);
     }
+    if args.sweeps == 0 {
+        bail!("--sweeps 0: expected at least 1 sweep");
+    }
+    if !(0.0..=200.0).contains(&args.min_snr_db) {
+        bail!("--min-snr-db {}: expected a margin in [0, 200] dB", args.min_snr_db);
+    }
+    // Before any work: a survey of minutes must not end on a name the PNG encoder refuses.
+    check_png("--png", &args.png)?;
     let mut source = foxhunt_sdr::open(&args.source).with_context(|| format!("opening {}", args.source))?;
     let rate_hz = source.sample_rate_hz();
     let (from_hz, to_hz) = (args.from_mhz * 1e6, args.to_mhz * 1e6);
     let usable_hz = rate_hz * args.crop;
-    let hops = ((to_hz - from_hz) / usable_hz).ceil() as usize;
+    let hops = ((to_hz - from_hz) / usable_hz).ceil();
+    if hops > MAX_HOPS as f64 {
+        bail!(
+            "--from-mhz {} --to-mhz {} needs {hops} hops of {usable_hz} Hz ({} at {rate_hz} samples/s); at \
+             most {MAX_HOPS}",
+            args.from_mhz,
+            args.to_mhz,
+            args.source
+        );
+    }
+    let hops = hops as usize;
     let centers: Vec<f64> = (0..hops).map(|k| from_hz + usable_hz * (k as f64 + 0.5)).collect();
     let tunable = match source.set_center_freq_hz(centers[0]) {
         Ok(()) => true,
@@ -91,6 +114,12 @@ pub fn run(args: SpectrumArgs) -> anyhow::Result<()> {
     let n = welch.fft_size();
     let bin_hz = rate_hz / n as f64;
     let dwell = ((args.dwell_s * rate_hz) as usize).max(n);
+    if dwell > MAX_DWELL_SAMPLES {
+        bail!(
+            "--dwell-s {} is {dwell} samples at {rate_hz} samples/s; at most {MAX_DWELL_SAMPLES}",
+            args.dwell_s
+        );
+    }
     let settle = if tunable && source.is_live() { (SETTLE_S * rate_hz) as usize } else { 0 };
     let mut csv = std::io::BufWriter::new(
         std::fs::File::create(&args.csv).with_context(|| format!("creating {}", args.csv.display()))?,
@@ -111,6 +140,22 @@ pub fn run(args: SpectrumArgs) -> anyhow::Result<()> {
                 break 'sweeps;
             }
             welch.psd(&samples, &mut psd)?;
+            let max_db = power_db(largest_bin(&psd));
+            if max_db.is_nan() || max_db > MAX_POWER_DB {
+                let what = if max_db.is_finite() {
+                    format!(
+                        "a bin at {max_db:+.0} dB full scale, a receiver's stay under {MAX_POWER_DB:+.0} dB"
+                    )
+                } else {
+                    "non-finite power".to_string()
+                };
+                bail!(
+                    "{}: samples out of range in the hop at {:.6} MHz ({what}): not a receiver's spectrum; \
+                     is the sample format right?",
+                    args.source,
+                    center_hz / 1e6
+                );
+            }
             patch_dc(&mut psd);
             let (lo_hz, hi_hz) = if tunable {
                 (center_hz - usable_hz / 2.0, center_hz + usable_hz / 2.0)
@@ -146,7 +191,7 @@ pub fn run(args: SpectrumArgs) -> anyhow::Result<()> {
     if rows.is_empty() {
         bail!("{} gave no complete sweep", args.source);
     }
-    let emitters = strongest(&rows, &freqs_hz, args.top, args.min_snr_db);
+    let emitters = strongest(&rows, &freqs_hz, args.top, args.min_snr_db)?;
     println!(
         "{} sweeps of {:.3}-{:.3} MHz in {} hops, {:.0} Hz bins",
         rows.len(),
@@ -184,13 +229,6 @@ fn read_exact(source: &mut Box<dyn IqSource>, n: usize) -> anyhow::Result<bool> 
     fill(source, &mut buf)
 }
 
-fn patch_dc(psd: &mut [f32]) {
-    let dc = psd.len() / 2;
-    let (lo, hi) = (dc.saturating_sub(DC_GUARD_BINS + 1), (dc + DC_GUARD_BINS + 1).min(psd.len() - 1));
-    let fill = 0.5 * (psd[lo] + psd[hi]);
-    psd[lo + 1..hi].iter_mut().for_each(|p| *p = fill);
-}
-
 fn write_csv_line(
     out: &mut impl Write,
     low_hz: f64,
@@ -199,7 +237,7 @@ fn write_csv_line(
     samples: usize,
     powers: impl Iterator<Item = f32>,
 ) -> anyhow::Result<()> {
-    let (date, time) = utc_now();
+    let (date, time) = utc_now()?;
     write!(out, "{date}, {time}, {low_hz:.0}, {high_hz:.0}, {step_hz:.2}, {samples}")?;
     for p in powers {
         write!(out, ", {:.2}", power_db(p))?;
@@ -208,54 +246,40 @@ fn write_csv_line(
     Ok(())
 }
 
-/// UTC date and time as rtl_power prints them. Hand-written (days-to-civil, H. Hinnant) to avoid a
-/// date-time dependency for one timestamp.
-fn utc_now() -> (String, String) {
-    let secs = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    (
-        format!("{year:04}-{month:02}-{day:02}"),
-        format!("{:02}:{:02}:{:02}", rem / 3600, rem % 3600 / 60, rem % 60),
-    )
+/// UTC date and time as rtl_power prints them (`2024-05-01`, `12:00:00`).
+fn utc_now() -> anyhow::Result<(String, String)> {
+    let now = time::OffsetDateTime::now_utc();
+    let date = now.format(time::macros::format_description!("[year]-[month]-[day]"))?;
+    let time = now.format(time::macros::format_description!("[hour]:[minute]:[second]"))?;
+    Ok((date, time))
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Emitter {
-    pub freq_hz: f64,
-    pub power_db: f32,
-    pub snr_db: f32,
-}
-
-/// Local maxima (within ±5 bins) of the sweep-averaged spectrum at least `min_snr_db` above its median.
-pub fn strongest(rows: &[Vec<f32>], freqs_hz: &[f64], top: usize, min_snr_db: f32) -> Vec<Emitter> {
-    let width = freqs_hz.len();
-    let mean: Vec<f32> =
-        (0..width).map(|i| rows.iter().map(|r| r[i]).sum::<f32>() / rows.len() as f32).collect();
-    let floor = median_in_place(&mut mean.clone());
-    let threshold = floor * 10f32.powf(min_snr_db / 10.0);
-    let mut found: Vec<Emitter> = (0..width)
-        .filter(|&i| {
-            let (lo, hi) = (i.saturating_sub(5), (i + 6).min(width));
-            mean[i] > threshold && mean[lo..hi].iter().all(|&p| p <= mean[i])
-        })
-        .map(|i| Emitter {
-            freq_hz: freqs_hz[i],
-            power_db: power_db(mean[i]),
-            snr_db: power_db(mean[i] / floor),
-        })
-        .collect();
-    found.sort_by(|a, b| b.power_db.total_cmp(&a.power_db));
-    found.truncate(top);
-    found
+/// Checks before the survey that `path` can take the waterfall: a name ending in `.png`, not a folder,
+/// in a folder that exists and that this process can write in (tried, with a probe file removed again:
+/// permissions alone do not tell for root, read-only mounts or /proc).
+fn check_png(option: &str, path: &Path) -> anyhow::Result<()> {
+    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        bail!("{option} {}: expected a file name ending in .png (the waterfall is a PNG)", path.display());
+    }
+    if path.is_dir() {
+        bail!("{option} {}: is a folder; expected a file name ending in .png", path.display());
+    }
+    let folder = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !folder.is_dir() {
+        bail!("{option} {}: folder {} does not exist", path.display(), folder.display());
+    }
+    let existed = path.exists();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .with_context(|| format!("{option} {}: cannot write this file", path.display()))?;
+    if !existed {
+        std::fs::remove_file(path)
+            .with_context(|| format!("{option} {}: removing the probe", path.display()))?;
+    }
+    Ok(())
 }
 
 fn colour(t: f32) -> RGBColor {
