@@ -326,9 +326,14 @@ mod tests {
 
     use proptest::prelude::*;
 
+    /// `default` cases, or `PROPTEST_CASES` for a longer search by hand.
+    fn cases(default: u32) -> u32 {
+        std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    }
+
     proptest! {
         // 512 cases of any text, 512 of TOML-shaped lines: about a second each.
-        #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: cases(512), ..ProptestConfig::default() })]
 
         /// Any text as `foxhunt.toml` is read or refused, never a panic.
         #[test]
