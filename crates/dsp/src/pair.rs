@@ -122,6 +122,7 @@ impl PairAnalyzer {
                 value: config.frame_s.to_string(),
             });
         }
+        config.pulse.validate()?;
         if let PulseGating::Auto { max_active_fraction } = config.gating
             && !(max_active_fraction > 0.0 && max_active_fraction <= 1.0)
         {
@@ -398,6 +399,12 @@ mod tests {
         assert!(matches!(analyzer.analyze(&a[..100], &a[..100]), Err(DspError::TooFewSamples { .. })));
         let bad = PairConfig { frame_s: 0.0, ..PairConfig::default() };
         assert!(PairAnalyzer::new(bad, RATE_HZ).is_err());
+        for pulse in [
+            PulseConfig { min_margin_db: f32::NAN, ..PulseConfig::default() },
+            PulseConfig { mad_k: f32::INFINITY, ..PulseConfig::default() },
+        ] {
+            assert!(PairAnalyzer::new(PairConfig { pulse, ..PairConfig::default() }, RATE_HZ).is_err());
+        }
     }
 
     proptest::proptest! {

@@ -21,6 +21,21 @@ impl Default for PulseConfig {
     }
 }
 
+impl PulseConfig {
+    /// Finite, non-negative thresholds: a NaN one would find no pulse, silently.
+    pub fn validate(&self) -> Result<(), DspError> {
+        let check = |name, value: f32| {
+            if value.is_finite() && value >= 0.0 {
+                Ok(())
+            } else {
+                Err(DspError::OutOfRange { name, expected: "a finite number >= 0", value: value.to_string() })
+            }
+        };
+        check("pulse min_margin_db", self.min_margin_db)?;
+        check("pulse mad_k", self.mad_k)
+    }
+}
+
 /// Which frames are on a pulse.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PulseDetection {
@@ -41,6 +56,7 @@ impl PulseDetection {
 /// robust noise floor. The floor is the median, so pulses must cover under half the frames to be found;
 /// a transmitter that is on most of the time simply gives no (or almost all) active frames.
 pub fn detect_pulses(frame_power: &[f32], config: &PulseConfig) -> Result<PulseDetection, DspError> {
+    config.validate()?;
     if frame_power.is_empty() {
         return Err(DspError::TooFewSamples { needed: 1, got: 0 });
     }
@@ -97,5 +113,7 @@ mod tests {
         assert!(detect_pulses(&[], &PulseConfig::default()).is_err());
         assert!(detect_pulses(&[1.0, f32::NAN], &PulseConfig::default()).is_err());
         assert!(detect_pulses(&[1.0, -1.0], &PulseConfig::default()).is_err());
+        let nan = PulseConfig { mad_k: f32::NAN, ..PulseConfig::default() };
+        assert!(detect_pulses(&[1.0, 1.0], &nan).is_err());
     }
 }

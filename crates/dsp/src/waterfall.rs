@@ -1,9 +1,10 @@
 //! Waterfall rows: a PSD squeezed to a display width, in dB.
 
-use crate::strength::power_db;
+use crate::strength::{largest_bin, power_db};
 
 /// Reduces a PSD (linear power) to `width` columns in dB. Each column keeps the largest bin it covers
-/// (peak hold) so a narrow emitter stays visible however far the row is squeezed.
+/// (peak hold) so a narrow emitter stays visible however far the row is squeezed; a NaN bin makes its
+/// column NaN rather than vanish.
 pub fn waterfall_row(psd: &[f32], width: usize) -> Vec<f32> {
     if psd.is_empty() || width == 0 {
         return Vec::new();
@@ -12,7 +13,7 @@ pub fn waterfall_row(psd: &[f32], width: usize) -> Vec<f32> {
         .map(|col| {
             let lo = col * psd.len() / width;
             let hi = ((col + 1) * psd.len() / width).max(lo + 1).min(psd.len());
-            power_db(psd[lo..hi].iter().copied().fold(0.0, f32::max))
+            power_db(largest_bin(&psd[lo..hi]))
         })
         .collect()
 }
@@ -36,5 +37,11 @@ mod tests {
         let row = waterfall_row(&[1.0, 10.0], 4);
         assert_eq!(row, vec![0.0, 0.0, 10.0, 10.0]);
         assert!(waterfall_row(&[], 4).is_empty());
+    }
+
+    #[test]
+    fn a_nan_bin_shows_in_its_column() {
+        let row = waterfall_row(&[1.0, f32::NAN, 1.0, 1.0], 2);
+        assert!(row[0].is_nan() && row[1] == 0.0, "{row:?}");
     }
 }
