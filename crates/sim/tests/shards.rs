@@ -60,7 +60,7 @@ fn shards_of_zero_and_one_trial_read_back_and_merge() {
     assert_eq!(StudyResult::merge(&parts).unwrap(), run(&s, None));
     // A merged result is a whole result: it reads back and merges alone.
     let merged = round_trip(&StudyResult::merge(&parts).unwrap());
-    assert_eq!(StudyResult::merge(&[merged.clone()]).unwrap(), merged);
+    assert_eq!(StudyResult::merge(std::slice::from_ref(&merged)).unwrap(), merged);
 }
 
 fn mangled(f: impl FnOnce(&mut Value)) -> Result<(), String> {
@@ -258,4 +258,23 @@ proptest! {
             }
         }
     }
+}
+
+#[test]
+fn csv_keeps_labels_with_commas_and_quotes_in_one_field() {
+    let mut s = study(2);
+    s.cases[0].label = "say \"fov\"".into();
+    let result = run(&s, None);
+    let text = foxhunt_sim::export::result_csv(&result).unwrap();
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    assert_eq!(reader.headers().unwrap().len(), foxhunt_sim::export::RESULT_COLUMNS.len());
+    let labels: Vec<String> = reader
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            assert_eq!(r.len(), foxhunt_sim::export::RESULT_COLUMNS.len(), "{r:?}");
+            r[0].to_string()
+        })
+        .collect();
+    assert_eq!(labels, ["say \"fov\"", "ib, with a comma"]);
 }
