@@ -70,7 +70,7 @@ pub struct FlyConfig {
     pub freq_mhz: Option<f64>,
     /// Tune this far above the transmitter, kHz, to keep its carrier off the RTL-SDR's DC spike [250].
     pub tune_offset_khz: f64,
-    /// Look for the carrier only within this bandwidth around `freq_mhz`, kHz [the whole band].
+    /// Look for the carrier only within this bandwidth around `freq_mhz`, kHz [50: the channel ±25 kHz].
     pub band_khz: Option<f64>,
     /// The louder channel must stand this far above its noise floor to count as an observation, dB [6].
     pub snr_margin_db: f32,

@@ -75,7 +75,7 @@ pub struct FlyFlags {
     /// Tune the dongles this far above --freq-mhz, kHz [250].
     #[arg(long)]
     tune_offset_khz: Option<f64>,
-    /// Look for the carrier only within this bandwidth around --freq-mhz, kHz [the whole band].
+    /// Look for the carrier only within this bandwidth around --freq-mhz, kHz [50: the channel ±25 kHz].
     #[arg(long)]
     band_khz: Option<f64>,
     /// SNR the louder channel needs for an observation, dB [6].
