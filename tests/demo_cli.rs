@@ -29,25 +29,42 @@ fn line<'a>(stdout: &'a str, prefix: &str) -> &'a str {
         .unwrap_or_else(|| panic!("no line {prefix:?} in\n{stdout}"))
 }
 
+/// `--format json`'s summary: stdout is that one object and nothing else.
+fn summary(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout).unwrap_or_else(|e| panic!("stdout is not one JSON object ({e}):\n{stdout}"))
+}
+
 #[test]
 fn product_demo_flies_the_whole_stack_and_localizes() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("nested/demo.png");
-    let (code, stdout, stderr) = demo(&[], &out);
+    let (code, stdout, stderr) = demo(&["--format", "json"], &out);
     assert_eq!(code, Some(0), "{stdout}\n{stderr}");
-    assert!(stdout.contains("product preset: soft sensor") && stdout.contains(" dB "), "{stdout}");
+    // The hunt's lines go to stderr in JSON mode.
+    assert!(stderr.contains("product preset: soft sensor") && stderr.contains(" dB "), "{stderr}");
     // Over MAVLink to the simulated copter, commanding in GUIDED.
     assert!(
-        stdout.contains("vehicle: ArduPilot") && stdout.contains("GUIDED: foxhunt is commanding"),
-        "{stdout}"
+        stderr.contains("vehicle: ArduPilot") && stderr.contains("GUIDED: foxhunt is commanding"),
+        "{stderr}"
     );
-    assert!(line(&stdout, "located after").contains("± "), "{stdout}");
-    // The default seed's transmitter is found within two cells of the truth.
-    let error = line(&stdout, "error ");
-    let error_m: f64 = error.split(' ').nth(1).unwrap().parse().unwrap();
-    assert!(error_m < 10.0, "{error}");
+    let s = summary(&stdout);
+    assert_eq!(s["verdict"], "located", "{s}");
+    assert_eq!((s["seed"].as_u64(), s["preset"].as_str()), (Some(3), Some("product")), "{s}");
+    let time_s = s["time_s"].as_f64().unwrap();
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert!(time_s > 1.0 && time_s < 2000.0 && ticks > 0, "{s}");
+    // The default seed's transmitter is found within two cells of the truth, and the error is the
+    // distance between the estimate and the target it reports.
+    let error_m = s["error_m"].as_f64().unwrap();
+    assert!(error_m < 10.0, "{s}");
+    let (e, t) = (&s["estimate"], &s["target"]);
+    let dn = e["north_m"].as_f64().unwrap() - t["north_m"].as_f64().unwrap();
+    let de = e["east_m"].as_f64().unwrap() - t["east_m"].as_f64().unwrap();
+    assert!((dn.hypot(de) - error_m).abs() < 1e-9, "{s}");
+    assert!(e["radius95_m"].as_f64().unwrap() > 0.0 && e["max_norm"].as_f64().unwrap() >= 0.5, "{s}");
+    assert_eq!(s["picture"].as_str().map(std::path::PathBuf::from), Some(out.clone()));
     assert_png(&out);
-    let geojson = std::fs::read_to_string(dir.path().join("nested/estimate.geojson")).unwrap();
+    let geojson = std::fs::read_to_string(s["estimate_geojson"].as_str().unwrap()).unwrap();
     assert!(geojson.contains("\"verdict\": \"located\""), "{geojson}");
 }
 
@@ -57,6 +74,7 @@ fn paper_demo_runs_the_fov_bit() {
     let out = dir.path().join("demo.png");
     let (code, stdout, stderr) = demo(&["--preset", "paper", "--seed", "5"], &out);
     assert_eq!(code, Some(0), "{stdout}\n{stderr}");
+    // Text mode: the hunt as it goes, on stdout.
     assert!(stdout.contains("paper preset: fov sensor") && stdout.contains("z=1"), "{stdout}");
     line(&stdout, "located after");
     assert_png(&out);
@@ -66,23 +84,64 @@ fn paper_demo_runs_the_fov_bit() {
 fn a_transmitter_outside_the_area_is_not_found() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo.png");
-    let (code, stdout, stderr) = demo(&["--target-ne-m", "100,240"], &out);
+    let (code, stdout, stderr) = demo(&["--target-ne-m", "100,240", "--format", "json"], &out);
     // Exit code 3: not found, and no location claimed.
     assert_eq!(code, Some(3), "{stdout}\n{stderr}");
-    assert!(line(&stdout, "not found after").contains("no location claimed"), "{stdout}");
+    let s = summary(&stdout);
+    assert_eq!(s["verdict"], "outside", "{s}");
+    assert_eq!((s["target"]["north_m"].as_f64(), s["target"]["east_m"].as_f64()), (Some(100.0), Some(240.0)));
+    assert!(line(&stderr, "not found after").contains("no location claimed"), "{stderr}");
     assert_png(&out);
 }
 
+/// Issue 10's demo items and the targets a demo cannot hunt: exit code 1 (2 for the argument
+/// parser), a message naming the problem, no panic, and nothing flown or drawn.
 #[test]
-fn bad_targets_are_clear_errors() {
+fn bad_inputs_are_clear_errors_before_the_flight() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo.png");
-    for args in [vec!["--target-ne-m", "100"], vec!["--preset", "paper", "--target-ne-m", "100,260"]] {
-        let (code, _, stderr) = demo(&args, &out);
-        assert!(
-            code == Some(1) && stderr.contains("--target-ne-m") && !stderr.contains("panicked"),
-            "{args:?}: {stderr}"
-        );
+    let folder = dir.path().join("a-folder");
+    std::fs::create_dir(&folder).unwrap();
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let under_file = file.join("demo.png");
+    let p = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let table: Vec<(&str, Vec<String>, i32, &str)> = vec![
+        ("-", vec!["--target-ne-m".into(), "100".into()], 1, "--target-ne-m"),
+        (
+            "-",
+            vec!["--preset".into(), "paper".into(), "--target-ne-m".into(), "100,260".into()],
+            1,
+            "--target-ne-m",
+        ),
+        // 16: not a number is not a place.
+        ("16", vec!["--target-ne-m".into(), "NaN,5".into()], 1, "N,E must be finite"),
+        ("16", vec!["--target-ne-m".into(), "5,inf".into()], 1, "N,E must be finite"),
+        // 17: a picture path that cannot be written, refused before the flight.
+        ("17", vec!["--out".into(), p(&folder)], 1, "is a folder"),
+        ("17", vec!["--out".into(), p(&dir.path().join("demo.jpg"))], 1, "ending in .png"),
+        ("17", vec!["--out".into(), p(&dir.path().join("demo"))], 1, "ending in .png"),
+        ("17", vec!["--out".into(), "/proc/x/demo.png".into()], 1, "--out /proc/x"),
+        ("17", vec!["--out".into(), p(&under_file)], 1, "exists and is not a folder"),
+        // 18 and 10 through the demo's own settings.
+        ("18", vec!["--area-m".into(), "1e30".into()], 1, "area-m"),
+        ("10", vec!["--rate-hz".into(), "1e-9".into(), "--max-time-s".into(), "0.5".into()], 1, "max-time-s"),
+        ("-", vec!["--format".into(), "xml".into()], 2, "--format"),
+    ];
+    for (item, args, expected, problem) in &table {
+        let started = std::time::Instant::now();
+        let mut all: Vec<&str> = args.iter().map(String::as_str).collect();
+        if !args.iter().any(|a| a == "--out") {
+            all.extend(["--out", out.to_str().unwrap()]);
+        }
+        let output = Command::new(env!("CARGO_BIN_EXE_foxhunt")).arg("demo").args(&all).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(*expected), "item {item} {args:?}: {stderr}");
+        assert!(stderr.contains(problem), "item {item} {args:?}: should name {problem:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "item {item} {args:?}: {stderr}");
+        assert!(!stderr.contains("ImageError"), "item {item} {args:?}: {stderr}");
+        // Refused before the simulated copter starts (a flight takes half a minute).
+        assert!(started.elapsed().as_secs() < 10, "item {item} {args:?} took {:?}", started.elapsed());
     }
     assert!(!out.exists(), "a refused demo draws nothing");
 }
