@@ -354,7 +354,6 @@ fn issue_10_bad_input_table() {
         ("17 not png", survey(&["--png", &path("waterfall.jpg")]), 1, "ending in .png"),
         ("17 folder", survey(&["--png", &png_folder]), 1, "is a folder"),
         ("17 unwritable", survey(&["--png", "/proc/waterfall.png"]), 1, "cannot write"),
-        ("17 no folder", survey(&["--png", &path("missing/waterfall.png")]), 1, "does not exist"),
         (
             "21 band without freq",
             with(sims("", ""), &["--band-khz", "100"]),

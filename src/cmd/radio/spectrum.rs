@@ -3,7 +3,7 @@
 //! emitters.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
@@ -73,7 +73,7 @@ pub fn run(args: SpectrumArgs) -> anyhow::Result<()> {
         bail!("--min-snr-db {}: expected a margin in [0, 200] dB", args.min_snr_db);
     }
     // Before any work: a survey of minutes must not end on a name the PNG encoder refuses.
-    check_png("--png", &args.png)?;
+    crate::cmd::sim::out::prepare_png("--png", &args.png)?;
     let mut source = foxhunt_sdr::open(&args.source).with_context(|| format!("opening {}", args.source))?;
     let rate_hz = source.sample_rate_hz();
     let (from_hz, to_hz) = (args.from_mhz * 1e6, args.to_mhz * 1e6);
@@ -252,34 +252,6 @@ fn utc_now() -> anyhow::Result<(String, String)> {
     let date = now.format(time::macros::format_description!("[year]-[month]-[day]"))?;
     let time = now.format(time::macros::format_description!("[hour]:[minute]:[second]"))?;
     Ok((date, time))
-}
-
-/// Checks before the survey that `path` can take the waterfall: a name ending in `.png`, not a folder,
-/// in a folder that exists and that this process can write in (tried, with a probe file removed again:
-/// permissions alone do not tell for root, read-only mounts or /proc).
-fn check_png(option: &str, path: &Path) -> anyhow::Result<()> {
-    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
-        bail!("{option} {}: expected a file name ending in .png (the waterfall is a PNG)", path.display());
-    }
-    if path.is_dir() {
-        bail!("{option} {}: is a folder; expected a file name ending in .png", path.display());
-    }
-    let folder = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    if !folder.is_dir() {
-        bail!("{option} {}: folder {} does not exist", path.display(), folder.display());
-    }
-    let existed = path.exists();
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(path)
-        .with_context(|| format!("{option} {}: cannot write this file", path.display()))?;
-    if !existed {
-        std::fs::remove_file(path)
-            .with_context(|| format!("{option} {}: removing the probe", path.display()))?;
-    }
-    Ok(())
 }
 
 fn colour(t: f32) -> RGBColor {
