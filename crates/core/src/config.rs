@@ -76,6 +76,8 @@ pub enum Preset {
 }
 
 impl Preset {
+    pub const ALL: [Preset; 2] = [Preset::Paper, Preset::Product];
+
     pub fn name(&self) -> &'static str {
         match self {
             Preset::Paper => "paper",
@@ -87,16 +89,27 @@ impl Preset {
 impl std::str::FromStr for Preset {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Self, ConfigError> {
-        match s {
-            "paper" => Ok(Preset::Paper),
-            "product" => Ok(Preset::Product),
-            other => Err(ConfigError::new("preset", "paper or product", other)),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| ConfigError::new("preset", "paper or product", s))
     }
 }
 
 /// The product preset's approach weight, chosen by a paired sweep (README, "Beyond the paper").
 pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
+
+/// The most channel-offset hypotheses the soft sensor's filter may weigh (`offset_prior_sd_db`).
+pub const MAX_OFFSET_HYPOTHESES: i64 = 121;
+
+/// Half the number of offset hypotheses (`Hunt`'s mixture over the soft sensor's unknown channel
+/// offset) for a prior deviation `sd_db` with noise σ `sigma_db`: they are spaced
+/// `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·`sd_db`. `None` for a known offset (`sd_db` 0).
+pub(crate) fn offset_half_span(sd_db: f64, sigma_db: f64) -> Option<i64> {
+    use crate::hunt::{OFFSET_SPAN_SD, OFFSET_STEP_SD};
+    let half = (OFFSET_SPAN_SD * sd_db / (OFFSET_STEP_SD * sigma_db)).ceil();
+    (sd_db.is_finite() && sd_db > 0.0 && half.is_finite()).then(|| half.min(i64::MAX as f64 / 4.0) as i64)
+}
 
 /// The most cells the filter may hold (the outside ring and the sub-cells included): 2048², 32 MiB
 /// per buffer of the belief, far more than any search area needs at metre resolution.
@@ -263,6 +276,15 @@ impl HuntConfig {
         Some(crate::Geofence::new(Ne::new(-m, -m), Ne::new(self.area_m + m, self.area_m + m)))
     }
 
+    /// The largest offset prior deviation whose hypotheses fit the bounds, dB (for the error that
+    /// refuses a larger one).
+    fn max_offset_prior_sd_db(&self, sigma_db: f64, filter_cells: f64) -> f64 {
+        use crate::hunt::{OFFSET_SPAN_SD, OFFSET_STEP_SD};
+        let by_cells = ((MAX_FILTER_CELLS as f64 * 16.0 / filter_cells).floor() as i64 - 1) / 2;
+        let half = ((MAX_OFFSET_HYPOTHESES - 1) / 2).min(by_cells).max(0);
+        half as f64 * OFFSET_STEP_SD * sigma_db / OFFSET_SPAN_SD
+    }
+
     /// Checks every field, naming the option of the first one out of range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.build().map(|_| ())
@@ -323,6 +345,26 @@ impl HuntConfig {
             ));
         }
         let pattern = self.pattern()?;
+        if self.sensor == SensorKind::Soft
+            && let Some(half) = offset_half_span(self.offset_prior_sd_db, pattern.sd_db())
+        {
+            let hypotheses = 2 * half + 1;
+            if hypotheses > MAX_OFFSET_HYPOTHESES
+                || hypotheses as f64 * filter_cells > MAX_FILTER_CELLS as f64 * 16.0
+            {
+                return Err(ConfigError::new(
+                    "offset-prior-sd-db",
+                    format!(
+                        "a deviation of at most {} dB with soft-sd-db {} dB ({MAX_OFFSET_HYPOTHESES} offset hypotheses, \
+                         {} fine cells each)",
+                        self.max_offset_prior_sd_db(pattern.sd_db(), filter_cells),
+                        pattern.sd_db(),
+                        filter_cells
+                    ),
+                    self.offset_prior_sd_db,
+                ));
+            }
+        }
         let fov = self.fov_sensor()?;
         let mode = if self.bearing_density { BearingLikelihood::Density } else { BearingLikelihood::Binned };
         let bearing = BearingSensor::new(self.bearing_sd_deg, mode)?;
@@ -428,7 +470,12 @@ mod tests {
 
     #[test]
     fn every_preset_round_trips_through_toml() {
-        for p in [Preset::Paper, Preset::Product] {
+        for p in Preset::ALL {
+            assert_eq!(p.name().parse::<Preset>(), Ok(p));
+            // serde spells it as `name` does.
+            assert_eq!(toml::Value::try_from(p).unwrap().as_str(), Some(p.name()));
+        }
+        for p in Preset::ALL {
             let c = HuntConfig::preset(p);
             let text = c.to_toml_string().unwrap();
             assert_eq!(HuntConfig::from_toml_over(&HuntConfig::default(), &text).unwrap(), c, "{text}");
@@ -472,5 +519,16 @@ mod tests {
         assert_eq!(name(rfb.clone()), "max-time-s");
         assert!(HuntConfig { max_time_s: 24.0, ..rfb }.validate().is_ok());
         assert!(HuntConfig { rate_hz: 2.0, max_time_s: 0.5, ..paper }.validate().is_ok());
+        // Offset hypotheses are bounded: a prior wide against the noise would mean millions of beliefs.
+        let product = HuntConfig::preset(Preset::Product);
+        assert!(HuntConfig { offset_prior_sd_db: 3.0, ..product.clone() }.validate().is_ok());
+        let wide = HuntConfig { offset_prior_sd_db: 1e6, ..product.clone() }.validate().unwrap_err();
+        assert_eq!(wide.name, "offset-prior-sd-db", "{wide}");
+        let quiet = HuntConfig { offset_prior_sd_db: 3.0, soft_sd_db: 1e-6, ..product.clone() };
+        assert_eq!(name(quiet), "offset-prior-sd-db");
+        // Only the soft sensor weighs offsets.
+        assert!(
+            HuntConfig { offset_prior_sd_db: 1e6, sensor: SensorKind::Fov, ..product }.validate().is_ok()
+        );
     }
 }

@@ -112,6 +112,50 @@ struct OffsetHypothesis {
 }
 
 impl FineBelief {
+    /// The filter layer a hunt needs, built once from its prior, or `None` when the reported cells
+    /// are the filter (one sample per cell, a known offset).
+    ///
+    /// Sub-cells (`subcells` = n > 1): the transmitter's position within each cell is tracked on an
+    /// n × n finer grid, and the belief the hunt reports (and plans on) is that one summed back into
+    /// its cells. The paper evaluates the likelihood at cell centres only (n = 1), which makes the
+    /// belief overconfident: the transmitter can be anywhere in its cell, and near a cone edge half of
+    /// the cell says one thing and half the other. Averaging each observation's likelihood over the
+    /// cell is not enough either, because it forgets between observations which part of the cell the
+    /// evidence pointed to; a finer filter grid keeps that, and is exact as n grows. Planning stays on
+    /// the coarse cells, which is all a heuristic needs.
+    ///
+    /// Offset hypotheses (`offset_prior_sd_db` > 0, soft sensor only): the soft sensor's channel
+    /// offset is unknown, with a Gaussian prior of that deviation about the calibrated value, and is
+    /// marginalised: one belief per hypothesis (`offset_hypotheses_db`), weighted by how well each
+    /// explains the observations. A dongle whose gain has drifted since `foxhunt calibrate` then makes
+    /// the hunt slower instead of confidently wrong.
+    fn new(
+        prior: &Belief,
+        sensor: &SensorModel,
+        subcells: usize,
+        offset_prior_sd_db: f64,
+    ) -> Result<Option<Self>, ConfigError> {
+        let offsets = offset_hypotheses_db(sensor, offset_prior_sd_db);
+        if subcells <= 1 && offsets.len() <= 1 {
+            return Ok(None);
+        }
+        let n = subcells.max(1);
+        let belief = if n == 1 { prior.clone() } else { finer(prior, n)? };
+        let hypotheses = if offsets.is_empty() {
+            vec![OffsetHypothesis { offset_db: 0.0, belief, log_weight: 0.0 }]
+        } else {
+            offsets
+                .into_iter()
+                .map(|(offset_db, log_weight)| OffsetHypothesis {
+                    offset_db,
+                    belief: belief.clone(),
+                    log_weight,
+                })
+                .collect()
+        };
+        Ok(Some(Self { n, hypotheses }))
+    }
+
     /// Posterior weights of the hypotheses, summing to 1.
     fn weights(&self) -> Vec<f64> {
         let top = self.hypotheses.iter().map(|h| h.log_weight).fold(f64::NEG_INFINITY, f64::max);
@@ -126,6 +170,47 @@ impl FineBelief {
 pub const OFFSET_STEP_SD: f64 = 0.1;
 /// The hypotheses span ± this many prior standard deviations.
 pub const OFFSET_SPAN_SD: f64 = 3.0;
+
+/// `prior` on cells `n` times finer, each fine cell holding its coarse cell's mass spread evenly.
+fn finer(prior: &Belief, n: usize) -> Result<Belief, ConfigError> {
+    let g = prior.grid();
+    let fine_grid = Grid::new(
+        g.origin(),
+        g.n_north() as f64 * g.cell_m(),
+        g.n_east() as f64 * g.cell_m(),
+        g.cell_m() / n as f64,
+    )
+    .map_err(|e| ConfigError::new("subcells", format!("a finer grid that fits ({})", e.expected), n))?;
+    let (fine_east, coarse_east) = (fine_grid.n_east(), g.n_east());
+    let weights = (0..fine_grid.len())
+        .map(|i| {
+            let (r, c) = (i / fine_east / n, (i % fine_east) / n);
+            prior.mass()[r * coarse_east + c]
+        })
+        .collect();
+    Belief::from_weights(fine_grid, weights)
+        .map_err(|_| ConfigError::new("subcells", "a prior with mass in some cell", n))
+}
+
+/// The channel-offset hypotheses of the soft sensor, (offset dB, log prior weight), spaced
+/// `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·`sd_db`; none for a known offset or another sensor.
+/// `HuntConfig` bounds how many there are (`offset_hypotheses`).
+fn offset_hypotheses_db(sensor: &SensorModel, sd_db: f64) -> Vec<(f64, f64)> {
+    let SensorModel::Soft(soft) = sensor else {
+        return Vec::new();
+    };
+    let Some(half) = crate::config::offset_half_span(sd_db, soft.pattern().sd_db()) else {
+        return Vec::new();
+    };
+    let step_db = OFFSET_STEP_SD * soft.pattern().sd_db();
+    (-half..=half)
+        .map(|k| {
+            let offset_db = k as f64 * step_db;
+            let z = offset_db / sd_db;
+            (offset_db, -0.5 * z * z)
+        })
+        .collect()
+}
 
 impl Hunt {
     /// The hunt `config` describes, from its prior: uniform over the search area, with
@@ -149,8 +234,9 @@ impl Hunt {
             (SensorModel::Bearing(bearing), SensorKind::Rfb) => Some(RfbPlanner::new(&built.grid, bearing)),
             _ => None,
         };
-        let n = prior.grid().len();
-        let hunt = Self {
+        let fine = FineBelief::new(&prior, &built.sensor, config.subcells, config.offset_prior_sd_db)?;
+        let n = fine.as_ref().map_or(prior.grid().len(), |f| f.hypotheses[0].belief.grid().len());
+        Ok(Self {
             config: config.clone(),
             area: built.area,
             in_area,
@@ -162,90 +248,10 @@ impl Hunt {
             geofence: config.geofence(),
             rfb,
             two_step: TwoStep::default(),
-            fine: None,
+            fine,
             likelihood: vec![0.0; n],
             means: Vec::new(),
-        };
-        Ok(hunt.with_subcells(config.subcells)?.with_offset_prior(config.offset_prior_sd_db))
-    }
-
-    /// Track the transmitter's position within each cell on an `n × n` finer grid, and report (and
-    /// plan on) that belief summed back into the hunt's cells. The paper evaluates the likelihood at
-    /// cell centres only (`n = 1`), which makes the belief overconfident: the transmitter can be
-    /// anywhere in its cell, and near a cone edge half of the cell says one thing and half the other.
-    /// Averaging each observation's likelihood over the cell is not enough either, because it forgets
-    /// between observations which part of the cell the evidence pointed to; a finer filter grid keeps
-    /// that, and is exact as `n` grows. Planning stays on the coarse cells, which is all a heuristic needs.
-    fn with_subcells(mut self, n: usize) -> Result<Self, ConfigError> {
-        if n <= 1 {
-            return Ok(self);
-        }
-        let g = self.belief.grid();
-        let fine_grid = Grid::new(
-            g.origin(),
-            g.n_north() as f64 * g.cell_m(),
-            g.n_east() as f64 * g.cell_m(),
-            g.cell_m() / n as f64,
-        )
-        .map_err(|e| ConfigError::new("subcells", format!("a finer grid that fits ({})", e.expected), n))?;
-        let fine_east = fine_grid.n_east();
-        let coarse_east = g.n_east();
-        let weights = (0..fine_grid.len())
-            .map(|i| {
-                let (r, c) = (i / fine_east / n, (i % fine_east) / n);
-                self.belief.mass()[r * coarse_east + c]
-            })
-            .collect();
-        let belief = Belief::from_weights(fine_grid, weights)
-            .map_err(|_| ConfigError::new("subcells", "a prior with mass in some cell", n))?;
-        self.likelihood = vec![0.0; belief.grid().len()];
-        // One hypothesis, a known offset; `with_offset_prior` (called next) may replace it by several.
-        let hypotheses = vec![OffsetHypothesis { offset_db: 0.0, belief, log_weight: 0.0 }];
-        self.fine = Some(FineBelief { n, hypotheses });
-        Ok(self)
-    }
-
-    /// Treat the soft sensor's channel offset as unknown, with a Gaussian prior of `sd_db` around the
-    /// calibrated value, and marginalise it: one belief per offset hypothesis (spaced
-    /// `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·sd), weighted by how well each explains the
-    /// observations. A dongle whose gain has drifted since `foxhunt calibrate` then makes the hunt
-    /// slower instead of confidently wrong. `sd_db = 0` (or a sensor other than `soft`) keeps the
-    /// offset known. Called after `with_subcells`.
-    fn with_offset_prior(mut self, sd_db: f64) -> Self {
-        let SensorModel::Soft(soft) = &self.sensor else {
-            return self;
-        };
-        if !(sd_db.is_finite() && sd_db > 0.0) {
-            return self;
-        }
-        let step_db = OFFSET_STEP_SD * soft.pattern().sd_db();
-        let half = (OFFSET_SPAN_SD * sd_db / step_db).ceil() as i64;
-        if self.fine.is_none() {
-            self = self.with_subcells_one();
-        }
-        let Some(fine) = &mut self.fine else {
-            return self;
-        };
-        let base = fine.hypotheses[0].belief.clone();
-        fine.hypotheses = (-half..=half)
-            .map(|k| {
-                let offset_db = k as f64 * step_db;
-                let z = offset_db / sd_db;
-                OffsetHypothesis { offset_db, belief: base.clone(), log_weight: -0.5 * z * z }
-            })
-            .collect();
-        self
-    }
-
-    /// A filter layer at the hunt's own resolution (for offset hypotheses without sub-cells).
-    fn with_subcells_one(mut self) -> Self {
-        let belief = self.belief.clone();
-        self.likelihood = vec![0.0; belief.grid().len()];
-        self.fine = Some(FineBelief {
-            n: 1,
-            hypotheses: vec![OffsetHypothesis { offset_db: 0.0, belief, log_weight: 0.0 }],
-        });
-        self
+        })
     }
 
     /// Posterior mean and standard deviation of the channel offset, dB, when it is being estimated.
