@@ -12,7 +12,7 @@ pub mod writer;
 pub use reader::{Journal, ReadError};
 pub use replay::{Replay, ReplayedTick, first_difference, replay};
 pub use schema::{
-    BeliefStats, DEFAULT_SNAPSHOT_EVERY, End, Event, Header, Origin, Radio, Record, SCHEMA, Schema, Snapshot,
+    BeliefStats, DEFAULT_SNAPSHOT_EVERY, End, Event, Header, Origin, OutOfBand, Radio, Record, SCHEMA, Schema, Snapshot,
     Source, Tick, Truth,
 };
 pub use writer::{JOURNAL_FILE, JournalWriter, WriteError};

@@ -9,8 +9,9 @@ use foxhunt_core::{Belief, Command, Grid, HuntConfig, Ne, Observation, Pose, Ver
 use serde::{Deserialize, Serialize};
 
 /// The schema this build writes. A reader takes any minor version of its major and refuses a newer
-/// major (whose records it may misread).
-pub const SCHEMA: Schema = Schema { major: 1, minor: 0 };
+/// major (whose records it may misread). A minor only adds fields, which an older reader ignores (so
+/// the records do not deny unknown fields); 1.1 added `radio.out_of_band`.
+pub const SCHEMA: Schema = Schema { major: 1, minor: 1 };
 
 /// `major.minor`, written as the string "1.0".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -56,7 +57,6 @@ pub enum Source {
 /// Where the local frame sits on the Earth: `lat_deg, lon_deg` is the local point `centre_ne` (the
 /// search area's centre).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Origin {
     pub lat_deg: f64,
     pub lon_deg: f64,
@@ -66,7 +66,6 @@ pub struct Origin {
 /// What is known of the world in a simulated hunt (never in a real flight): where the transmitter
 /// was, and how the world differed from the model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Truth {
     pub tx_ne: Ne,
     /// The world's mistake rate, if not the model's (the FOV cone model).
@@ -77,7 +76,6 @@ pub struct Truth {
 
 /// The first record: everything needed to replay and to interpret the rest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Header {
     pub schema: Schema,
     pub source: Source,
@@ -105,7 +103,6 @@ pub struct Header {
 
 /// One measurement window's radio record, as measured (before any conversion).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Radio {
     pub front_db: Option<f32>,
     pub rear_db: Option<f32>,
@@ -116,11 +113,24 @@ pub struct Radio {
     pub pulse_frames: Option<u32>,
     /// Why the window gave no observation.
     pub reason: Option<String>,
+    /// A louder signal outside the channel, which did not count (schema 1.1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub out_of_band: Option<OutOfBand>,
+}
+
+/// A signal louder than the channel's own, outside it: a warning, not an observation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutOfBand {
+    /// `front` or `rear`.
+    pub antenna: String,
+    /// How far it stood above that antenna's in-channel peak, dB.
+    pub above_channel_db: f32,
+    /// Its offset from the tuned centre, Hz.
+    pub offset_hz: f64,
 }
 
 /// What the belief looked like after a tick.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct BeliefStats {
     pub max_norm: f64,
     pub entropy_nats: f64,
@@ -146,7 +156,6 @@ impl BeliefStats {
 
 /// One call of `Hunt::step`: what went in and what came out.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Tick {
     /// Its number, from 0.
     pub tick: u64,
@@ -170,7 +179,6 @@ pub struct Tick {
 
 /// Something that happened: a failsafe, a mode change, a fence correction, the verdict.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Event {
     pub t_s: f64,
     /// snake_case, e.g. `pilot_took_over`, `telemetry_lost`, `verdict`.
@@ -184,7 +192,6 @@ pub struct Event {
 /// The belief after tick `tick`, compactly: the cells holding more than `SNAPSHOT_MIN_MASS`, masses
 /// as f32 (a picture and an analysis need no more; a replay re-runs the filter instead).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct Snapshot {
     pub tick: u64,
     pub t_s: f64,
@@ -225,7 +232,6 @@ impl Snapshot {
 
 /// How the hunt ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct End {
     pub t_s: f64,
     /// `located`, `outside`, `capped`, `interrupted` or `radio-failed`.

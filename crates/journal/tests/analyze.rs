@@ -55,6 +55,7 @@ fn tick(n: u64, pose: Pose, observation: Option<Observation>, radio_diff_db: Opt
             snr_db: None,
             pulse_frames: None,
             reason: None,
+            out_of_band: None,
         }),
         observation,
         refused: None,

@@ -69,6 +69,7 @@ fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
             snr_db: Some(20.0),
             pulse_frames: None,
             reason: observation.is_none().then(|| "below the noise floor".to_string()),
+            out_of_band: None,
         };
         let step = hunt.step(t_s, &pose, observation.as_ref(), &mut rng);
         writer

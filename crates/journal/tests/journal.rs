@@ -119,10 +119,12 @@ fn bad_journals_are_errors_naming_the_line() {
     assert!(error(&join(&lines[1..])).contains("expected the journal's header"));
     assert!(matches!(Journal::parse("x".as_ref(), ""), Err(ReadError::Empty { .. })));
     // A newer major schema: refused before its fields are read; a newer minor is read.
-    let newer = lines[0].replace("\"schema\":\"1.0\"", "\"schema\":\"2.0\"");
+    let newer = lines[0].replace("\"schema\":\"1.1\"", "\"schema\":\"2.0\"");
     assert!(error(&join(&[&newer, lines[1]])).contains("newer than this foxhunt"));
-    let minor = lines[0].replace("\"schema\":\"1.0\"", "\"schema\":\"1.7\"");
-    assert!(Journal::parse("x".as_ref(), &join(&[&minor, lines[1]])).is_ok());
+    let minor = lines[0].replace("\"schema\":\"1.1\"", "\"schema\":\"1.7\"");
+    // A newer minor's added fields are ignored.
+    let added = lines[1].replacen("{\"record\":\"tick\",", "{\"record\":\"tick\",\"added_in_1_7\":3,", 1);
+    assert!(Journal::parse("x".as_ref(), &join(&[&minor, &added])).is_ok());
     // NaN is written by serde as null, which no number field accepts.
     let nan = lines[1].replacen("\"max_norm\":", "\"max_norm\":null,\"x\":", 1);
     assert!(error(&join(&[lines[0], &nan])).contains("j.jsonl:2:"));

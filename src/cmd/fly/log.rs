@@ -86,6 +86,11 @@ impl<'a, W: Write> FlightLog<'a, W> {
             snr_db: radio.snr_db,
             pulse_frames: radio.strength.as_ref().and_then(|s| s.pulse_frames).map(|f| f as u32),
             reason: radio.reason.as_ref().map(|r| r.to_string()),
+            out_of_band: radio.out_of_band.as_ref().map(|o| foxhunt_journal::OutOfBand {
+                antenna: o.channel.to_string(),
+                above_channel_db: o.above_channel_db,
+                offset_hz: o.offset_hz,
+            }),
         });
         let t_s = tick.t_s;
         self.journal.write(Record::Tick(Box::new(tick)))?;
