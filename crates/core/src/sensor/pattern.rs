@@ -162,23 +162,32 @@ pub struct SoftSensor {
 /// most half of this changes a cell's outcome distribution by < 0.5% of σ in its mean.
 const SLOT_SD: f64 = 0.01;
 
+/// At most this many outcome bins and m(b) slots: the tables are slots × bins numbers, and a model
+/// whose σ is tiny against its range (a noise-free rotation: σ 0.05 dB over 24 dB) would otherwise ask
+/// for gigabytes. For any σ above about a tenth of the range (every model flown so far; σ 5 dB gives
+/// 48 bins and 401 slots) the caps do not bind and nothing changes.
+const MAX_BINS: usize = 256;
+const MAX_SLOTS: usize = 4096;
+
 impl SoftSensor {
     pub fn new(pattern: Pattern) -> Self {
         let (lo, hi) = pattern.mean_range_db();
         let sd = pattern.sd_db;
-        let bin_db = SOFT_BIN_SD * sd;
         let lo_db = lo - 4.0 * sd;
-        let bins = ((((hi + 4.0 * sd) - lo_db) / bin_db).ceil() as usize).max(2);
+        let width_db = (hi + 4.0 * sd) - lo_db;
+        let bin_db = (SOFT_BIN_SD * sd).max(width_db / MAX_BINS as f64);
+        let bins = ((width_db / bin_db).ceil() as usize).clamp(2, MAX_BINS);
+        let slot_db = (SLOT_SD * sd).max((hi - lo) / (MAX_SLOTS - 1) as f64);
         let mut sensor = Self {
             pattern,
             lo_db,
             bin_db,
             bins,
-            slot_db: SLOT_SD * sd,
+            slot_db,
             slot_masses: Vec::new(),
             slot_entropy_nats: Vec::new(),
         };
-        let slots = ((hi - lo) / sensor.slot_db).ceil() as usize + 1;
+        let slots = (((hi - lo) / slot_db).ceil() as usize + 1).min(MAX_SLOTS);
         let mut row = vec![0.0; bins];
         for k in 0..slots {
             sensor.bin_masses(lo + k as f64 * sensor.slot_db, &mut row);
@@ -317,6 +326,19 @@ mod tests {
             s.bin_masses(m, &mut row);
             assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn a_tiny_sigma_keeps_the_planner_tables_small() {
+        // σ 0.01 dB over a 20 dB range: uncapped, 8000 bins × 200,000 slots.
+        let s = SoftSensor::new(Pattern::new(&cardioid(), Some(0.01)).unwrap());
+        assert!(s.outcome_count() <= MAX_BINS && s.slot_entropy_nats.len() <= MAX_SLOTS);
+        let mut row = vec![0.0; s.outcome_count()];
+        s.bin_masses(3.0, &mut row);
+        assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        // σ 5 dB: the caps do not bind.
+        let s = SoftSensor::new(Pattern::new(&cardioid(), Some(5.0)).unwrap());
+        assert!((s.bin_db - SOFT_BIN_SD * 5.0).abs() < 1e-12 && (s.slot_db - SLOT_SD * 5.0).abs() < 1e-12);
     }
 
     #[test]
