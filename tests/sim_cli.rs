@@ -101,6 +101,15 @@ fn issue_10_bad_inputs_are_refused_by_name() {
         ("-", vec!["sim", "table", "--offset-error-db", "1e308"], "offset-error-db"),
     ];
     table.push(("-", vec!["sim", "sweep", "--cone-width-deg", "120,120"], "two cases are named"));
+    // Found by running every numeric option at the ends of f64: these panicked (capacity overflow,
+    // an overflowing add) building the soft sensor's tables.
+    table.push(("-", vec!["sim", "compare", "--variant", "a=", "--soft-sd-db", "1e308"], "soft-sd-db"));
+    table.push(("-", vec!["sim", "compare", "--variant", "a=", "--soft-sd-db", "1e-308"], "soft-sd-db"));
+    table.push((
+        "-",
+        vec!["sim", "compare", "--variant", "a=", "--offset-prior-sd-db", "1e6"],
+        "offset-prior-sd-db",
+    ));
     for (item, args, problem) in &table {
         eprintln!("item {item}: {args:?}");
         refused(args, problem);

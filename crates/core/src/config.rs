@@ -344,6 +344,16 @@ impl HuntConfig {
                 self.subcells,
             ));
         }
+        // The antenna model's own bounds on σ: outside them the soft likelihood's 1/σ² and its
+        // planner's tables leave the range where they are finite and small.
+        let (sd_min, sd_max) = crate::antenna::SIGMA_RANGE_DB;
+        if !(sd_min..=sd_max).contains(&self.soft_sd_db) {
+            return Err(ConfigError::new(
+                "soft-sd-db",
+                format!("a deviation from {sd_min} to {sd_max} dB"),
+                self.soft_sd_db,
+            ));
+        }
         let pattern = self.pattern()?;
         if self.sensor == SensorKind::Soft
             && let Some(half) = offset_half_span(self.offset_prior_sd_db, pattern.sd_db())
@@ -524,8 +534,10 @@ mod tests {
         assert!(HuntConfig { offset_prior_sd_db: 3.0, ..product.clone() }.validate().is_ok());
         let wide = HuntConfig { offset_prior_sd_db: 1e6, ..product.clone() }.validate().unwrap_err();
         assert_eq!(wide.name, "offset-prior-sd-db", "{wide}");
-        let quiet = HuntConfig { offset_prior_sd_db: 3.0, soft_sd_db: 1e-6, ..product.clone() };
+        let quiet = HuntConfig { offset_prior_sd_db: 3.0, soft_sd_db: 0.01, ..product.clone() };
         assert_eq!(name(quiet), "offset-prior-sd-db");
+        assert_eq!(name(HuntConfig { soft_sd_db: 1e308, ..product.clone() }), "soft-sd-db");
+        assert_eq!(name(HuntConfig { soft_sd_db: 1e-308, ..product.clone() }), "soft-sd-db");
         // Only the soft sensor weighs offsets.
         assert!(
             HuntConfig { offset_prior_sd_db: 1e6, sensor: SensorKind::Fov, ..product }.validate().is_ok()

@@ -180,7 +180,7 @@ pub fn expected_distance_m(belief: &Belief, pos: Ne) -> f64 {
 /// Below this, no action's next observation tells the planner anything (every candidate sees the
 /// whole belief in one region). Greedy would then pick the first action forever and fly away;
 /// instead it heads for the most probable cell. This happens when the planner's cell-centre view is
-/// coarser than the filter's (`Hunt::with_subcells`), and never changes a decision otherwise.
+/// coarser than the filter's (`HuntConfig::subcells`), and never changes a decision otherwise.
 pub const NO_INFORMATION_NATS: f64 = 1e-9;
 
 /// The action whose velocity points most nearly at the most probable cell (no yaw if there is one).
