@@ -303,6 +303,11 @@ mod tests {
             Just(f64::INFINITY),
             Just(-0.0),
             Just(1e30),
+            // The ends of f64, where capacities and sums overflow.
+            Just(f64::MAX),
+            Just(-f64::MAX),
+            Just(1e-308),
+            Just(f64::MIN_POSITIVE),
             -1e4..1e4f64,
             0.0..1.0f64,
         ];
