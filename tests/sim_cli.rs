@@ -120,6 +120,9 @@ fn issue_10_bad_inputs_are_refused_by_name() {
     assert!(!Path::new(&under_file).exists());
 }
 
+/// An edit of a shard's JSON.
+type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+
 /// A study's JSON written to `dir` by `args` plus `--out dir`, read as a value.
 fn shard(args: &[&str], dir: &Path, stem: &str) -> serde_json::Value {
     let mut all = args.to_vec();
@@ -179,7 +182,7 @@ fn merge_refuses_impossible_shards_by_file() {
     let other = d.join("sweep-cone-shard2of2.json");
     let value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&good).unwrap()).unwrap();
     let bad = d.join("edited.json");
-    let edits: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    let edits: Vec<(&str, Edit, &str)> = vec![
         ("trial 99", Box::new(|v| v["records"][0][0]["trial"] = 99.into()), "trial 99 out of range"),
         ("negative time", Box::new(|v| v["records"][0][0]["time_s"] = (-5.0).into()), "time_s -5"),
         ("huge time", Box::new(|v| v["records"][1][1]["time_s"] = 1e300.into()), "time_s"),
