@@ -351,9 +351,9 @@ fn output_paths_are_checked_before_the_work() {
                 says: vec!["--plot figure.png", "is a folder"],
             },
             Refusal {
-                what: "--plot in a missing folder",
-                args: calibrate("--plot", "no/such/p.png"),
-                says: vec!["--plot no/such/p.png", "folder no/such does not exist"],
+                what: "--plot under a file",
+                args: calibrate("--plot", &format!("{rotation}/p.png")),
+                says: vec!["--plot", "exists and is not a folder"],
             },
             Refusal {
                 what: "--plot unwritable",
@@ -379,4 +379,12 @@ fn output_paths_are_checked_before_the_work() {
     );
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left, ["figure.png"], "the checks left files behind");
+    // A missing folder is made, as for every command's outputs.
+    let plot = dir.path().join("new/polar.png");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_foxhunt"))
+        .args(["calibrate", rotation, "--plot"])
+        .arg(&plot)
+        .output()
+        .unwrap();
+    assert!(out.status.success() && plot.exists(), "{}", String::from_utf8_lossy(&out.stderr));
 }

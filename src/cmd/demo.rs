@@ -22,8 +22,8 @@ use plotters::prelude::*;
 use crate::cmd::fly::config::{FlyConfig, OnDone};
 use crate::cmd::fly::flight::{Flight, Outcome, Tick};
 use crate::cmd::fly::{exit_code, report, stop_on_signal};
+use crate::cmd::output;
 use crate::cmd::settings::{self, HuntFlags};
-use crate::cmd::sim::out;
 
 /// What `demo` prints on stdout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -122,7 +122,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         None => draw_target(&scenario, &mut TrialStreams::new(args.seed, 0).target),
     };
     // Where the picture goes is checked before the flight, not after it.
-    out::prepare_png("--out", &args.out)?;
+    output::prepare_png("--out", &args.out)?;
     let home = LatLon::parse("--home", &args.home)?;
     let frame = LocalFrame::new(home, Ne::new(hunt.area_m / 2.0, hunt.area_m / 2.0));
     let endpoint = Endpoint::parse("udpin:127.0.0.1:0").context("the simulated copter's socket")?;

@@ -6,6 +6,7 @@ pub mod antenna;
 pub mod demo;
 pub mod export;
 pub mod fly;
+pub mod output;
 pub mod radio;
 pub mod replay;
 pub mod settings;

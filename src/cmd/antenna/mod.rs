@@ -2,7 +2,6 @@
 //! rotation), issue 3. The algorithms live in `foxhunt-antenna`; this module reads files, prints, and
 //! draws the calibration plot.
 
-mod output;
 mod plot;
 
 use std::path::{Path, PathBuf};
@@ -93,7 +92,7 @@ struct MoxonReport<'a> {
 
 fn moxon(args: MoxonArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.nec {
-        output::check_file("--nec", path)?;
+        crate::cmd::output::prepare_file("--nec", path)?;
     }
     let (wire_mm, wire_name, awg) = match (&args.wire_mm, &args.awg) {
         (Some(mm), None) => (*mm, "--wire-mm", None),
@@ -166,10 +165,10 @@ struct CalibrationReport<'a> {
 
 fn calibrate(args: CalibrateArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.out {
-        output::check_file("--out", path)?;
+        crate::cmd::output::prepare_file("--out", path)?;
     }
     if let Some(path) = &args.plot {
-        output::check_png("--plot", path)?;
+        crate::cmd::output::prepare_png("--plot", path)?;
     }
     let rotations = args
         .rotations

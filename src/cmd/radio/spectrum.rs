@@ -73,7 +73,7 @@ pub fn run(args: SpectrumArgs) -> anyhow::Result<()> {
         bail!("--min-snr-db {}: expected a margin in [0, 200] dB", args.min_snr_db);
     }
     // Before any work: a survey of minutes must not end on a name the PNG encoder refuses.
-    crate::cmd::sim::out::prepare_png("--png", &args.png)?;
+    crate::cmd::output::prepare_png("--png", &args.png)?;
     let mut source = foxhunt_sdr::open(&args.source).with_context(|| format!("opening {}", args.source))?;
     let rate_hz = source.sample_rate_hz();
     let (from_hz, to_hz) = (args.from_mhz * 1e6, args.to_mhz * 1e6);

@@ -1,6 +1,5 @@
 //! `foxhunt sim ...`: the paper's simulation study (table, sweeps, trace) and shard merging.
 
-pub mod out;
 mod plot;
 mod trace_journal;
 
@@ -246,9 +245,9 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         }
         SimCommand::Trace { seed, out, journal, model } => {
             let config = model.single(Preset::Paper)?;
-            out::prepare_dir("--out", &out)?;
+            crate::cmd::output::prepare_dir("--out", &out)?;
             if let Some(dir) = &journal {
-                out::prepare_dir("--journal", dir)?;
+                crate::cmd::output::prepare_dir("--journal", dir)?;
             }
             let points = match &journal {
                 None => studies::trace(&config, seed)?,
@@ -265,7 +264,7 @@ pub fn run(args: SimArgs) -> anyhow::Result<()> {
         }
         SimCommand::Merge { inputs, format, out } => {
             if let Some(dir) = &out {
-                out::prepare_dir("--out", dir)?;
+                crate::cmd::output::prepare_dir("--out", dir)?;
             }
             let parts = inputs.iter().map(|p| read_result(p)).collect::<anyhow::Result<Vec<_>>>()?;
             let merged = StudyResult::merge(&parts).map_err(|e| match e {
@@ -315,7 +314,7 @@ fn execute(study: &Study, run: &RunArgs) -> anyhow::Result<()> {
     }
     let pool = worker_pool(run.threads)?;
     if let Some(dir) = &run.out {
-        out::prepare_dir("--out", dir)?;
+        crate::cmd::output::prepare_dir("--out", dir)?;
     }
     let total = (study.cases.len() as u64)
         .saturating_mul(run.shard.map_or(study.trials, |s| s.trials_of(study.trials)));

@@ -1,5 +1,5 @@
-//! Output paths checked before any work starts: a run of minutes must not end on a folder that
-//! cannot be written or a picture name the encoder refuses.
+//! Output paths checked before any work starts, for every command: a run of minutes must not end on a
+//! folder that cannot be written or a picture name the encoder refuses. A missing folder is made.
 
 use std::path::Path;
 
@@ -23,8 +23,17 @@ pub fn prepare_dir(option: &str, dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Checks that `path` names a PNG picture that can be written: ends in `.png`, is not a folder, and
-/// its folder is writable (made if missing).
+/// Checks that `path` names a file that can be written: not a folder, in a writable folder (made if
+/// missing). An existing file is left as it is until the command writes it.
+pub fn prepare_file(option: &str, path: &Path) -> anyhow::Result<()> {
+    if path.is_dir() {
+        bail!("{option} {}: is a folder; expected a file name", path.display());
+    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    prepare_dir(option, dir)
+}
+
+/// [`prepare_file`] for a picture: the name must also end in `.png`, the one format figures are drawn in.
 pub fn prepare_png(option: &str, path: &Path) -> anyhow::Result<()> {
     if path.is_dir() {
         bail!("{option} {}: is a folder; expected a picture file name ending in .png", path.display());
@@ -32,6 +41,5 @@ pub fn prepare_png(option: &str, path: &Path) -> anyhow::Result<()> {
     if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         bail!("{option} {}: expected a picture file name ending in .png", path.display());
     }
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    prepare_dir(option, dir)
+    prepare_file(option, path)
 }
