@@ -30,7 +30,8 @@ pub fn prepare_file(option: &str, path: &Path) -> anyhow::Result<()> {
         bail!("{option} {}: is a folder; expected a file name", path.display());
     }
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    prepare_dir(option, dir)
+    // Name the file the user typed, not only its folder.
+    prepare_dir(option, dir).with_context(|| format!("{option} {}", path.display()))
 }
 
 /// [`prepare_file`] for a picture: the name must also end in `.png`, the one format figures are drawn in.
