@@ -52,10 +52,13 @@ fn observe_reports_no_observation_without_a_transmitter_and_writes_csv() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines[0], "t_s,front_db,rear_db,diff_db,snr_db,z,reason,out_of_band_db,out_of_band_mhz");
     assert_eq!(lines.len(), 3);
-    for line in &lines[1..] {
-        let fields: Vec<&str> = line.splitn(7, ',').collect();
-        assert_eq!(fields[5], "", "no z for noise: {line}");
-        assert!(fields[6].contains("below SNR margin") && fields[6].ends_with("\",,"), "{line}");
+    let mut reader = csv::Reader::from_reader(text.as_bytes());
+    for row in reader.records() {
+        let row = row.unwrap();
+        assert_eq!(row.len(), 9, "{row:?}");
+        assert_eq!(&row[5], "", "no z for noise: {row:?}");
+        assert!(row[6].starts_with("below SNR margin"), "{row:?}");
+        assert_eq!((&row[7], &row[8]), ("", ""), "nothing out of the channel: {row:?}");
     }
 }
 

@@ -229,7 +229,7 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if args.format == RecordFormat::Csv {
-        writeln!(out, "t_s,front_db,rear_db,diff_db,snr_db,z,reason,out_of_band_db,out_of_band_mhz")?;
+        writeln!(out, "{}", CSV_HEADER)?;
     }
     let mut windows = 0usize;
     let mut warned_out_of_band = false;
@@ -307,6 +307,9 @@ fn channel_offset_db(model_path: Option<&std::path::Path>, override_db: Option<f
     Ok(offset_db)
 }
 
+/// The CSV header: [`Printed`]'s fields, in order.
+const CSV_HEADER: &str = "t_s,front_db,rear_db,diff_db,snr_db,z,reason,out_of_band_db,out_of_band_mhz";
+
 /// One record as printed, fields in the documented order.
 #[derive(serde::Serialize)]
 struct Printed {
@@ -344,21 +347,10 @@ fn write_record(
     match format {
         RecordFormat::Json => writeln!(out, "{}", serde_json::to_string(&printed)?)?,
         RecordFormat::Csv => {
-            let num = |v: Option<f64>| v.map(|v| format!("{v:.2}")).unwrap_or_default();
-            // Reasons contain no commas or quotes except from device errors; quote to be safe.
-            let reason = printed.reason.map(|r| format!("\"{}\"", r.replace('"', "'"))).unwrap_or_default();
-            let z = printed.z.map(|z| z.to_string()).unwrap_or_default();
-            let mhz = printed.out_of_band_mhz.map(|v| format!("{v:.3}")).unwrap_or_default();
-            writeln!(
-                out,
-                "{},{},{},{},{},{z},{reason},{},{mhz}",
-                printed.t_s,
-                num(printed.front_db),
-                num(printed.rear_db),
-                num(printed.diff_db),
-                num(printed.snr_db),
-                num(printed.out_of_band_db)
-            )?;
+            // The csv crate quotes a reason that holds a comma or a quote (device errors can).
+            let mut row = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+            row.serialize(&printed)?;
+            out.write_all(&row.into_inner().map_err(|e| anyhow::anyhow!("{}", e.error()))?)?;
         }
     }
     out.flush()?;
@@ -394,5 +386,52 @@ fn serve(args: ServeArgs) -> anyhow::Result<()> {
         if args.once || end == foxhunt_sdr::rtltcp::ServeEnd::SourceEnded {
             return Ok(());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn csv_of(reason: &str) -> String {
+        let record = RadioRecord::none(
+            1.5,
+            NoObservation::ChannelFailed {
+                channel: foxhunt_core::antenna::Antenna::Front,
+                message: reason.into(),
+            },
+        );
+        let mut out = Vec::new();
+        write_record(&mut out, RecordFormat::Csv, 433.92e6, &record).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn csv_header_names_every_printed_field_in_order() {
+        let mut with_header = csv::Writer::from_writer(Vec::new());
+        with_header
+            .serialize(Printed {
+                t_s: 0.0,
+                front_db: None,
+                rear_db: None,
+                diff_db: None,
+                snr_db: None,
+                z: None,
+                reason: None,
+                out_of_band_db: None,
+                out_of_band_mhz: None,
+            })
+            .unwrap();
+        let text = String::from_utf8(with_header.into_inner().unwrap()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), CSV_HEADER);
+    }
+
+    #[test]
+    fn a_reason_with_commas_and_quotes_stays_one_field() {
+        let line = csv_of("usb: error, \"pipe\" broke");
+        let mut reader = csv::ReaderBuilder::new().has_headers(false).from_reader(line.as_bytes());
+        let row = reader.records().next().unwrap().unwrap();
+        assert_eq!(row.len(), CSV_HEADER.split(',').count(), "{line}");
+        assert!(row[6].contains("usb: error, \"pipe\" broke"), "{line}");
     }
 }
