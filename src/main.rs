@@ -35,6 +35,9 @@ enum Command {
     /// flying with no hardware; MAVProxy, QGroundControl and pymavlink connect to it.
     #[command(name = "sim-vehicle")]
     SimVehicle(cmd::sim_vehicle::SimVehicleArgs),
+    /// Before a field day: this board's tick time, radio real-time factor and the highest measurement
+    /// rate with 50% headroom, for the configured hunt.
+    Bench(Box<cmd::bench::BenchArgs>),
     #[command(flatten)]
     Radio(cmd::radio::RadioCommand),
     #[command(flatten)]
@@ -71,6 +74,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze(args) => done(cmd::analyze::run(*args)),
         Command::Export(args) => done(cmd::export::run(*args)),
         Command::SimVehicle(args) => done(cmd::sim_vehicle::run(args)),
+        Command::Bench(args) => done(cmd::bench::run(*args)),
         Command::Radio(command) => done(cmd::radio::run(command)),
         Command::Antenna(command) => done(cmd::antenna::run(command)),
     }

@@ -3,6 +3,7 @@
 
 pub mod analyze;
 pub mod antenna;
+pub mod bench;
 pub mod demo;
 pub mod export;
 pub mod fly;
