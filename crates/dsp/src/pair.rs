@@ -103,6 +103,8 @@ pub struct PairAnalyzer {
     whole: [Vec<f32>; 2],
     spectrum: Vec<f32>,
     scratch: Vec<f32>,
+    /// The pulse detector's per-frame statistic, kept to reuse its allocation.
+    statistic: Vec<f32>,
 }
 
 impl PairAnalyzer {
@@ -147,6 +149,7 @@ impl PairAnalyzer {
             whole: [Vec::new(), Vec::new()],
             spectrum: vec![0.0; fft_size],
             scratch: Vec::with_capacity(fft_size),
+            statistic: Vec::new(),
         })
     }
 
@@ -177,21 +180,24 @@ impl PairAnalyzer {
         let frames = segments.div_ceil(spf);
         self.frame_segments.clear();
         self.frame_segments.extend((0..frames).map(|f| spf.min(segments - f * spf)));
-        for (samples, acc) in [front, rear].into_iter().zip(self.frame_power.iter_mut()) {
-            acc.clear();
+        // The whole-window average comes out of the same pass as the frames: the sum of the frames in
+        // order, then one scale, as averaging the stored frames afterwards would give.
+        let inv_segments = 1.0 / segments as f32;
+        for ((samples, acc), whole) in
+            [front, rear].into_iter().zip(&mut self.frame_power).zip(&mut self.whole)
+        {
+            // Every slot is overwritten: only a longer window needs new (zeroed) room.
             acc.resize(frames * n, 0.0);
-            self.welch.accumulate_groups(samples, spf, acc)?;
-        }
-        for channel in 0..2 {
-            self.average_frames(channel, None);
-            self.whole[channel].clone_from(&self.spectrum);
+            whole.resize(n, 0.0);
+            self.welch.accumulate_groups(samples, spf, acc, whole)?;
+            whole.iter_mut().for_each(|p| *p *= inv_segments);
         }
 
         let gate = self.pulse_frames(frames, segments)?;
         let mut strengths = [None, None];
         for (channel, strength) in strengths.iter_mut().enumerate() {
             match gate.as_deref() {
-                Some(mask) => self.average_frames(channel, Some(mask)),
+                Some(mask) => self.average_frames(channel, mask),
                 None => self.spectrum.clone_from(&self.whole[channel]),
             }
             let peak = self.band.peak(&self.spectrum);
@@ -242,35 +248,29 @@ impl PairAnalyzer {
         debug_assert_eq!(self.frame_segments.iter().sum::<usize>(), segments);
         // Per frame: the largest bin of the floor-normalised sum of both channels. Summing before taking
         // the maximum lets a pulse seen by both antennas stand out further than either alone.
-        let mut combined = vec![0.0f32; n];
-        let statistic: Vec<f32> = (0..frames)
-            .map(|f| {
-                let scale = [0, 1].map(|c| 1.0 / (self.frame_segments[f] as f32 * floors[c]));
-                let (front, rear) =
-                    (&self.frame_power[0][f * n..(f + 1) * n], &self.frame_power[1][f * n..(f + 1) * n]);
-                for ((s, a), b) in combined.iter_mut().zip(front).zip(rear) {
-                    *s = a * scale[0] + b * scale[1];
-                }
-                self.band.peak(&combined).power
-            })
-            .collect();
+        self.statistic.clear();
+        let frame_pairs = self.frame_power[0].chunks_exact(n).zip(self.frame_power[1].chunks_exact(n));
+        for ((front, rear), &count) in frame_pairs.zip(&self.frame_segments) {
+            let scale = [0, 1].map(|c| 1.0 / (count as f32 * floors[c]));
+            self.statistic.push(self.band.peak_power_of_sum(front, scale[0], rear, scale[1]));
+        }
         // A channel with (almost) no floor scales its frames past f32: no series to detect pulses in.
-        if statistic.iter().any(|s| !s.is_finite()) {
+        if self.statistic.iter().any(|s| !s.is_finite()) {
             return Ok(None);
         }
-        let detection = detect_pulses(&statistic, &self.config.pulse)?;
+        let detection = detect_pulses(&self.statistic, &self.config.pulse)?;
         let active = detection.active_count();
         let gated = active > 0 && (active as f32) < max_active_fraction * frames as f32;
         Ok(gated.then_some(detection.active))
     }
 
-    /// Averages one channel's frames (all, or those marked in `only`) into `self.spectrum`.
-    fn average_frames(&mut self, channel: usize, only: Option<&[bool]>) {
+    /// Averages the frames of one channel marked in `only` into `self.spectrum`.
+    fn average_frames(&mut self, channel: usize, only: &[bool]) {
         let n = self.welch.fft_size();
         self.spectrum.fill(0.0);
         let mut count = 0usize;
         for (f, frame) in self.frame_power[channel].chunks_exact(n).enumerate() {
-            if only.is_some_and(|mask| !mask[f]) {
+            if !only[f] {
                 continue;
             }
             count += self.frame_segments[f];

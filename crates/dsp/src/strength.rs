@@ -124,6 +124,32 @@ impl BandBins {
         best
     }
 
+    /// The power of [`Self::peak`] of the spectrum `a * a_scale + b * b_scale` (bin by bin, rounded as
+    /// written), computed over the band's bins without writing that spectrum out: NaN if any of its
+    /// bins is NaN. The pulse detector's per-frame statistic, so it runs in lanes that vectorise.
+    pub fn peak_power_of_sum(&self, a: &[f32], a_scale: f32, b: &[f32], b_scale: f32) -> f32 {
+        const LANES: usize = 8;
+        let mut best = [f32::NEG_INFINITY; LANES];
+        let mut nan = [false; LANES];
+        for range in &self.ranges {
+            let (a_lanes, a_tail) = a[range.clone()].as_chunks::<LANES>();
+            let (b_lanes, b_tail) = b[range.clone()].as_chunks::<LANES>();
+            for (a, b) in a_lanes.iter().zip(b_lanes) {
+                for lane in 0..LANES {
+                    let p = a[lane] * a_scale + b[lane] * b_scale;
+                    nan[lane] |= p.is_nan();
+                    best[lane] = if p > best[lane] { p } else { best[lane] };
+                }
+            }
+            for (a, b) in a_tail.iter().zip(b_tail) {
+                let p = a * a_scale + b * b_scale;
+                nan[0] |= p.is_nan();
+                best[0] = if p > best[0] { p } else { best[0] };
+            }
+        }
+        if nan.contains(&true) { f32::NAN } else { best.into_iter().fold(f32::NEG_INFINITY, f32::max) }
+    }
+
     /// The median bin of `psd` inside the band, a noise-floor estimate that a few strong emitters
     /// (taking less than half the band) do not move. `scratch` is reused to avoid allocating per call.
     pub fn median(&self, psd: &[f32], scratch: &mut Vec<f32>) -> f32 {
@@ -229,5 +255,43 @@ mod tests {
         psd[2] = f32::INFINITY;
         assert_eq!(largest_bin(&psd), f32::INFINITY);
         assert!(band.contains(3) && !band.contains(8));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 256, ..Default::default() })]
+
+        /// The pulse statistic's fused form is the peak of the spectrum written out, NaN and infinity
+        /// included, on bands of every shape (one or two ranges, any tail length).
+        #[test]
+        fn the_peak_power_of_a_sum_is_the_peak_of_the_summed_spectrum(
+            values in proptest::collection::vec(
+                (proptest::prelude::any::<u32>(), proptest::prelude::any::<u32>(), 0u8..20), 8..200),
+            a_scale in 1e-30f32..1e30,
+            b_scale in 1e-30f32..1e30,
+            guard in 0usize..5,
+            offset_frac in -0.45f64..0.45,
+            half_width_frac in 0.001f64..0.5,
+        ) {
+            let n = values.len() & !1;
+            // Mostly ordinary powers; now and then any bits at all (NaN, inf, negative, subnormal).
+            let pick = |bits: u32, kind: u8| if kind == 0 { f32::from_bits(bits) } else { (bits >> 8) as f32 * 1e-6 };
+            let a: Vec<f32> = values[..n].iter().map(|&(x, _, k)| pick(x, k)).collect();
+            let b: Vec<f32> = values[..n].iter().map(|&(_, y, k)| pick(y, k.saturating_sub(1))).collect();
+            let summed: Vec<f32> = a.iter().zip(&b).map(|(x, y)| x * a_scale + y * b_scale).collect();
+            let specs = [
+                BandSpec::WholeBand { dc_guard_bins: guard },
+                BandSpec::AroundOffset { offset_hz: offset_frac, half_width_hz: half_width_frac, dc_guard_bins: guard },
+            ];
+            for spec in specs {
+                let Ok(band) = BandBins::new(spec, n, 1.0) else { continue };
+                let fused = band.peak_power_of_sum(&a, a_scale, &b, b_scale);
+                let written = band.peak(&summed).power;
+                // Equal as numbers: the one freedom is a zero's sign, which powers (>= +0) never have.
+                proptest::prop_assert!(
+                    fused == written || (fused.is_nan() && written.is_nan()),
+                    "{:?}: fused {} written {}", band, fused, written
+                );
+            }
+        }
     }
 }

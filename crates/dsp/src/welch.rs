@@ -25,18 +25,20 @@ impl Default for WelchConfig {
     }
 }
 
-/// Segments processed per rustfft call: batching amortises the call overhead over several transforms.
-const BATCH_SEGMENTS: usize = 16;
-
 /// A planned Welch estimator. Reuse it across windows: planning and buffers are paid once.
 pub struct Welch {
     config: WelchConfig,
     hop: usize,
-    window: Vec<f32>,
+    /// Each window coefficient twice (for the real and the imaginary part), so windowing a sample is an
+    /// element-wise product that vectorises without shuffles. The same products as `sample * w`.
+    window: Vec<Complex32>,
     /// Scales |X|² so an on-bin tone of amplitude A reads A² whatever the window and size.
     power_scale: f32,
     fft: Arc<dyn Fft<f32>>,
-    batch: Vec<Complex32>,
+    /// One segment, windowed and then transformed in place. One at a time (not a batch per rustfft
+    /// call): the segment, the FFT's scratch and the power slot then stay in L1 from the window to the
+    /// power, which measured 5% faster than batches of 16 at 2.4 MS/s.
+    segment: Vec<Complex32>,
     scratch: Vec<Complex32>,
     segment_power: Vec<f32>,
 }
@@ -66,17 +68,17 @@ impl Welch {
         }
         let n = config.fft_size;
         let hop = ((n as f32 * (1.0 - config.overlap)).round() as usize).clamp(1, n);
-        let window = config.window.coefficients(n);
-        let sum: f32 = window.iter().sum();
+        let coefficients = config.window.coefficients(n);
+        let sum: f32 = coefficients.iter().sum();
         let fft = FftPlanner::<f32>::new().plan_fft_forward(n);
         let scratch = vec![Complex32::default(); fft.get_inplace_scratch_len()];
         Ok(Self {
             config,
             hop,
-            window,
+            window: coefficients.iter().map(|&w| Complex32::new(w, w)).collect(),
             power_scale: 1.0 / (sum * sum),
             fft,
-            batch: vec![Complex32::default(); n * BATCH_SEGMENTS],
+            segment: vec![Complex32::default(); n],
             scratch,
             segment_power: vec![0.0; n],
         })
@@ -117,29 +119,51 @@ impl Welch {
         total
     }
 
-    /// Adds each segment's centred periodogram into `out`, `segments_per_group` consecutive segments per
-    /// `fft_size`-long slot of `out` (the last group may hold fewer). One pass, no intermediate copy: the
-    /// fast path for framing a window. Returns the number of segments.
+    /// Sums each group of `segments_per_group` consecutive segments' centred periodograms into its
+    /// `fft_size`-long slot of `groups_out` (the last group may hold fewer), overwriting what was there,
+    /// and the groups, in order, into `total_out` (also overwritten): the same sum, bit for bit, as
+    /// adding the finished slots one after another. One pass, no intermediate copy: the fast path for
+    /// framing a window. Returns the number of segments.
     pub fn accumulate_groups(
         &mut self,
         samples: &[Complex32],
         segments_per_group: usize,
-        out: &mut [f32],
+        groups_out: &mut [f32],
+        total_out: &mut [f32],
     ) -> Result<usize, DspError> {
         let n = self.config.fft_size;
-        let groups = self.segment_count(samples.len()).div_ceil(segments_per_group.max(1));
-        if out.len() != groups * n {
+        let total = self.segment_count(samples.len());
+        let spg = segments_per_group.max(1);
+        let groups = total.div_ceil(spg);
+        if groups_out.len() != groups * n {
             return Err(DspError::LengthMismatch {
                 name: "group output",
                 expected: groups * n,
-                got: out.len(),
+                got: groups_out.len(),
             });
         }
+        if total_out.len() != n {
+            return Err(DspError::LengthMismatch { name: "total output", expected: n, got: total_out.len() });
+        }
         let scale = self.power_scale;
-        let spg = segments_per_group.max(1);
         Ok(self.for_each_spectrum(samples, |index, spectrum| {
-            let slot = &mut out[(index / spg) * n..(index / spg + 1) * n];
-            centred_power(spectrum, scale, slot, |p, x| *p += x);
+            let group = index / spg;
+            let slot = &mut groups_out[group * n..(group + 1) * n];
+            // The first segment of a group writes its slot: no separate pass to zero the output, and
+            // x is exactly 0.0 + x for the powers (never -0.0) written here.
+            if index % spg == 0 {
+                centred_power(spectrum, scale, slot, |p, x| *p = x);
+            } else {
+                centred_power(spectrum, scale, slot, |p, x| *p += x);
+            }
+            // A finished group goes into the total while its slot is still in cache.
+            if index % spg == spg - 1 || index + 1 == total {
+                if group == 0 {
+                    total_out.copy_from_slice(slot);
+                } else {
+                    total_out.iter_mut().zip(slot.iter()).for_each(|(t, g)| *t += g);
+                }
+            }
         }))
     }
 
@@ -151,20 +175,13 @@ impl Welch {
     ) -> usize {
         let n = self.config.fft_size;
         let total = self.segment_count(samples.len());
-        let mut done = 0;
-        while done < total {
-            let in_batch = (total - done).min(BATCH_SEGMENTS);
-            for (k, chunk) in self.batch.chunks_exact_mut(n).take(in_batch).enumerate() {
-                let start = (done + k) * self.hop;
-                for ((dst, &x), &w) in chunk.iter_mut().zip(&samples[start..start + n]).zip(&self.window) {
-                    *dst = x * w;
-                }
+        for index in 0..total {
+            let start = index * self.hop;
+            for ((dst, &x), &w) in self.segment.iter_mut().zip(&samples[start..start + n]).zip(&self.window) {
+                *dst = Complex32::new(x.re * w.re, x.im * w.im);
             }
-            self.fft.process_with_scratch(&mut self.batch[..in_batch * n], &mut self.scratch);
-            for (k, spectrum) in self.batch.chunks_exact(n).take(in_batch).enumerate() {
-                on_spectrum(done + k, spectrum);
-            }
-            done += in_batch;
+            self.fft.process_with_scratch(&mut self.segment, &mut self.scratch);
+            on_spectrum(index, &self.segment);
         }
         total
     }
@@ -266,14 +283,21 @@ mod tests {
         let mut welch = Welch::new(WelchConfig { fft_size: n, overlap: 0.0, window: Window::Hann }).unwrap();
         let samples: Vec<Complex32> =
             (0..n * 5).map(|i| Complex32::new((i % 7) as f32, (i % 3) as f32)).collect();
-        let mut grouped = vec![0.0; 3 * n];
-        assert_eq!(welch.accumulate_groups(&samples, 2, &mut grouped).unwrap(), 5);
+        // Stale contents: the outputs are overwritten, not added to.
+        let (mut grouped, mut total) = (vec![7.0; 3 * n], vec![7.0; n]);
+        assert_eq!(welch.accumulate_groups(&samples, 2, &mut grouped, &mut total).unwrap(), 5);
         let mut by_hand = vec![0.0; 3 * n];
         welch.for_each_segment(&samples, |i, p| {
             by_hand[(i / 2) * n..(i / 2 + 1) * n].iter_mut().zip(p).for_each(|(a, b)| *a += b);
         });
         assert_eq!(grouped, by_hand);
-        assert!(welch.accumulate_groups(&samples, 2, &mut grouped[..n]).is_err());
+        let mut total_by_hand = vec![0.0; n];
+        for group in by_hand.chunks_exact(n) {
+            total_by_hand.iter_mut().zip(group).for_each(|(t, g)| *t += g);
+        }
+        assert_eq!(total, total_by_hand);
+        assert!(welch.accumulate_groups(&samples, 2, &mut grouped[..n], &mut total).is_err());
+        assert!(welch.accumulate_groups(&samples, 2, &mut grouped, &mut total[..1]).is_err());
     }
 
     #[test]
