@@ -1,5 +1,6 @@
 //! Speed of the hot loop: one greedy planning step (24 actions) and one belief update, on the paper's
-//! 1600 cells and on a million (1 km² at 1 m); and one whole tick of the product configuration. Run: `cargo bench -p foxhunt-core --bench planner`.
+//! 1600 cells and on a million (1 km² at 1 m); and one whole tick of the product configuration, in a
+//! running hunt and on the prior (the slowest tick), over 200 m and 1 km. Run: `cargo bench -p foxhunt-core --bench planner`.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use foxhunt_core::sensor::{BearingLikelihood, BearingSensor, FovSensor};
@@ -101,9 +102,32 @@ fn product_tick(c: &mut Criterion) {
     });
 }
 
+/// The slowest product ticks: the first of a hunt, on the prior (every cell has mass, so nothing is
+/// skipped), over the preset's 200 m area and over 1 km × 1 km (48,400 cells, 774,400 fine cells).
+fn product_first_tick(c: &mut Criterion) {
+    let mut group = c.benchmark_group("product_first_tick");
+    for area_m in [200.0, 1000.0] {
+        let config = HuntConfig { area_m, ..HuntConfig::preset(Preset::Product) };
+        let prototype = Hunt::new(&config).unwrap();
+        let pose = prototype.start_pose();
+        let target = pose.pos + Ne::new(60.0, -25.0);
+        let mut world = ChaCha8Rng::seed_from_u64(2);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let name = format!("{area_m} m, {} cells", prototype.belief().grid().len());
+        group.bench_function(name, |b| {
+            b.iter_batched(
+                || (prototype.clone(), prototype.sensor().sample(&pose, target, &mut world)),
+                |(mut hunt, obs)| hunt.step(0.0, &pose, Some(&obs), &mut rng),
+                criterion::BatchSize::LargeInput,
+            )
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20);
-    targets = greedy_step, belief_update, product_tick
+    targets = greedy_step, belief_update, product_tick, product_first_tick
 }
 criterion_main!(benches);

@@ -60,10 +60,15 @@ impl Belief {
         let coarse_east = self.grid.n_east();
         self.mass.fill(0.0);
         for (fine, weight) in parts {
-            let fine_east = fine.grid.n_east();
-            for (i, &m) in fine.mass.iter().enumerate() {
-                let (r, c) = (i / fine_east / n, (i % fine_east) / n);
-                self.mass[r * coarse_east + c] += weight * m;
+            // Row by row and block by block: the same sums, in the same order, as indexing each fine
+            // cell's coarse cell by division, without two divisions per fine cell.
+            for (fine_row, masses) in fine.mass.chunks_exact(coarse_east * n).enumerate() {
+                let coarse = &mut self.mass[(fine_row / n) * coarse_east..][..coarse_east];
+                for (c, block) in coarse.iter_mut().zip(masses.chunks_exact(n)) {
+                    for &m in block {
+                        *c += weight * m;
+                    }
+                }
             }
         }
     }

@@ -110,25 +110,8 @@ impl<'a> Decision<'a> {
 /// The greedy choice: the action whose next observation is most informative, plus the approach bonus.
 pub(crate) fn greedy(d: &Decision) -> usize {
     let Decision { belief, pose, sensor, actions, dt_s, .. } = *d;
-    // A bearing's information does not depend on the heading, so actions that differ only in yaw rate
-    // share one evaluation.
-    let mut cache: Vec<(Ne, f64)> = Vec::new();
-    let mut gains: Vec<f64> = actions
-        .actions()
-        .iter()
-        .map(|a| {
-            let next = a.apply(pose, dt_s);
-            if sensor.heading_matters() {
-                return sensor.information_nats(&next, belief);
-            }
-            if let Some(&(_, g)) = cache.iter().find(|(v, _)| *v == a.velocity_mps) {
-                return g;
-            }
-            let g = sensor.information_nats(&next, belief);
-            cache.push((a.velocity_mps, g));
-            g
-        })
-        .collect();
+    let next: Vec<Pose> = actions.actions().iter().map(|a| a.apply(pose, dt_s)).collect();
+    let mut gains = sensor.information_at_poses(&next, belief);
     if gains.iter().all(|&g| g < NO_INFORMATION_NATS) {
         return toward_most_probable_cell(belief, pose, actions);
     }

@@ -99,3 +99,38 @@ fn antenna_model_sensors_fast_information_equals_brute_force() {
     // The soft planner groups cells by m(b) on 0.01σ slots before binning: a few 1e-4 of the value.
     check(SensorModel::Soft(SoftSensor::new(pattern)), 2e-3, 2e-4);
 }
+
+/// The greedy planner's batch (`information_at_poses`: running sums for FOV, bearings shared per
+/// position for the others) gives each pose's `information_nats`, to rounding: the batch wraps each
+/// bearing before the heading is taken off, and sums cone masses from running sums.
+#[test]
+fn batched_information_equals_one_pose_at_a_time() {
+    use foxhunt_core::ActionSet;
+    use foxhunt_core::sensor::{CalibratedFov, Pattern, SoftSensor};
+    let pattern = Pattern::new(&foxhunt_core::antenna::default_model(), Some(5.0)).unwrap();
+    let sensors = [
+        (SensorModel::Fov(FovSensor::paper()), 1e-12),
+        (SensorModel::Bearing(BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap()), 0.0),
+        (SensorModel::FovCalibrated(CalibratedFov::new(pattern.clone())), 1e-12),
+        (SensorModel::Soft(SoftSensor::new(pattern)), 0.0),
+    ];
+    let grid = Grid::square(200.0, 5.0).unwrap();
+    let actions = ActionSet::new(5.0, 8, &[0.0, 10.0, 30.0, 60.0], true).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for (sensor, tolerance) in sensors {
+        for n in [0, 2, 8] {
+            let belief = shaped_belief(&sensor, &grid, Ne::new(150.0, 60.0), n, &mut rng);
+            let pose = Pose::new(
+                Ne::new(rng.random_range(-20.0..220.0), rng.random_range(-20.0..220.0)),
+                rng.random_range(0.0..360.0),
+            );
+            let poses: Vec<Pose> = actions.actions().iter().map(|a| a.apply(&pose, 1.0)).collect();
+            let batch = sensor.information_at_poses(&poses, &belief);
+            assert_eq!(batch.len(), poses.len());
+            for (p, b) in poses.iter().zip(&batch) {
+                let one = sensor.information_nats(p, &belief);
+                assert!((b - one).abs() <= tolerance, "{} n={n} {p:?}: {b} vs {one}", sensor.name());
+            }
+        }
+    }
+}

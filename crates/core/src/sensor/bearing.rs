@@ -13,7 +13,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::error::{ConfigError, positive};
-use crate::geometry::{Ne, wrap_180, wrap_360};
+use crate::geometry::{Ne, atan2_deg, wrap_180, wrap_360};
 use crate::grid::Grid;
 
 /// Number of bearing bins in a full turn.
@@ -226,15 +226,19 @@ impl BearingSensor {
     pub fn likelihood(&self, from: Ne, reading_deg: f64, grid: &Grid, out: &mut [f64]) {
         let bin = bin_of(reading_deg);
         let inv_var = 1.0 / (self.sd_deg * self.sd_deg);
-        for (i, slot) in out.iter_mut().enumerate() {
-            let bearing = from.bearing_deg_to(grid.centre(i));
-            *slot = match self.mode {
-                BearingLikelihood::Binned => self.table.mass(bearing, bin),
-                BearingLikelihood::Density => {
-                    let d = wrap_180(reading_deg - bearing);
-                    (-0.5 * d * d * inv_var).exp()
-                }
-            };
+        let ne = grid.n_east();
+        for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+            let dn = north_m - from.north_m;
+            for (slot, &east_m) in out[row * ne..(row + 1) * ne].iter_mut().zip(grid.centres_east_m()) {
+                let bearing = wrap_360(atan2_deg(east_m - from.east_m, dn));
+                *slot = match self.mode {
+                    BearingLikelihood::Binned => self.table.mass(bearing, bin),
+                    BearingLikelihood::Density => {
+                        let d = wrap_180(reading_deg - bearing);
+                        (-0.5 * d * d * inv_var).exp()
+                    }
+                };
+            }
         }
     }
 
@@ -261,7 +265,7 @@ impl BearingSensor {
                 if b < PLANNING_MASS_FLOOR {
                     continue;
                 }
-                let bearing = (east_m - from.east_m).atan2(dn).to_degrees();
+                let bearing = atan2_deg(east_m - from.east_m, dn);
                 h_given_theta += b * self.table.accumulate(bearing, b, &mut ext);
             }
         }

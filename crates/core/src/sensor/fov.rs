@@ -73,6 +73,32 @@ impl ConeEdges {
         (front, rear)
     }
 
+    /// `front_rear_mass` from running sums of the same masses: each cone meets a row of cells in one
+    /// run (a cone is the intersection of two half-planes), found exactly by the same sign tests, so
+    /// a row costs a few tests and subtractions instead of a pass over its cells. This is what makes
+    /// greedy planning over a million cells fast; the sums agree with `front_rear_mass` to rounding.
+    pub fn front_rear_mass_from_sums(&self, grid: &Grid, sums: &RowSums) -> (f64, f64) {
+        debug_assert_eq!(sums.n_east, grid.n_east());
+        let east = grid.centres_east_m();
+        let (mut front, mut rear) = (0.0, 0.0);
+        for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+            let dn = north_m - self.origin.north_m;
+            // The same expressions as `front_rear_mass`, so every cell falls on the same side.
+            let k1 = self.n1.north_m * dn - self.n1.east_m * self.origin.east_m;
+            let k2 = self.n2.north_m * dn - self.n2.east_m * self.origin.east_m;
+            let l1 = HalfLines::new(k1, self.n1.east_m, east);
+            let l2 = HalfLines::new(k2, self.n2.east_m, east);
+            // Front: s1 >= 0 and s2 >= 0. Rear: s1 <= 0 and s2 <= 0, less the cells that are both
+            // (s1 = s2 = 0), which count as front.
+            let f = l1.non_negative.meet(l2.non_negative);
+            let r = l1.non_positive.meet(l2.non_positive);
+            let both = f.meet(r);
+            front += sums.run(row, f);
+            rear += sums.run(row, r) - sums.run(row, both);
+        }
+        (front, rear)
+    }
+
     /// Calls `f(index, region)` for every cell of `grid`, in index order: the plain reference the
     /// vectorised sums are tested against.
     #[cfg(test)]
@@ -88,6 +114,107 @@ impl ConeEdges {
             }
         }
     }
+}
+
+/// Per-row running sums of a belief's masses: `run` gives the mass of any run of cells in a row with
+/// one subtraction. Built once per planning decision and shared by every candidate action.
+#[derive(Debug, Clone, Default)]
+pub struct RowSums {
+    n_east: usize,
+    /// Per row, `n_east + 1` partial sums starting at 0.
+    sums: Vec<f64>,
+}
+
+impl RowSums {
+    pub fn new(grid: &Grid, mass: &[f64]) -> Self {
+        let ne = grid.n_east();
+        let mut sums = Vec::with_capacity(mass.len() + grid.n_north());
+        for row in mass.chunks_exact(ne) {
+            let mut acc = 0.0;
+            sums.push(acc);
+            for &m in row {
+                acc += m;
+                sums.push(acc);
+            }
+        }
+        Self { n_east: ne, sums }
+    }
+
+    /// The mass of the cells `run.start..run.end` of `row` (0 for an empty run).
+    fn run(&self, row: usize, run: Run) -> f64 {
+        if run.start >= run.end {
+            return 0.0;
+        }
+        let base = row * (self.n_east + 1);
+        self.sums[base + run.end] - self.sums[base + run.start]
+    }
+}
+
+/// A run of columns `start..end` (empty when `start >= end`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Run {
+    start: usize,
+    end: usize,
+}
+
+impl Run {
+    fn meet(self, other: Run) -> Run {
+        Run { start: self.start.max(other.start), end: self.end.min(other.end) }
+    }
+}
+
+/// The columns of a row where s(c) = k + e·east[c] is ≥ 0 and where it is ≤ 0. s is monotone in c
+/// (the centres increase, and rounding keeps the order), so each set is a run from one end of the
+/// row; its boundary is guessed from the straight line and settled by the sign test itself.
+struct HalfLines {
+    non_negative: Run,
+    non_positive: Run,
+}
+
+impl HalfLines {
+    fn new(k: f64, e: f64, east: &[f64]) -> Self {
+        let n = east.len();
+        let s = |c: usize| k + e * east[c];
+        let all = Run { start: 0, end: n };
+        let none = Run { start: 0, end: 0 };
+        if e == 0.0 {
+            let s0 = s(0);
+            return Self {
+                non_negative: if s0 >= 0.0 { all } else { none },
+                non_positive: if s0 <= 0.0 { all } else { none },
+            };
+        }
+        // Where s crosses zero, in columns; a NaN or far-off guess is clamped and then walked.
+        let guess = if n > 1 {
+            let step = east[1] - east[0];
+            (((-k / e) - east[0]) / step).ceil().clamp(0.0, n as f64) as usize
+        } else {
+            0
+        };
+        if e > 0.0 {
+            // s rises: s >= 0 from the first c with s(c) >= 0; s <= 0 up to the first with s(c) > 0.
+            let a = first_true(n, guess, |c| s(c) >= 0.0);
+            let b = first_true(n, a, |c| s(c) > 0.0);
+            Self { non_negative: Run { start: a, end: n }, non_positive: Run { start: 0, end: b } }
+        } else {
+            // s falls: s <= 0 from the first c with s(c) <= 0; s >= 0 up to the first with s(c) < 0.
+            let a = first_true(n, guess, |c| s(c) <= 0.0);
+            let b = first_true(n, a, |c| s(c) < 0.0);
+            Self { non_negative: Run { start: 0, end: b }, non_positive: Run { start: a, end: n } }
+        }
+    }
+}
+
+/// The first c in 0..n where the monotone `pred` (false, then true) holds, or n; walked from `guess`.
+fn first_true(n: usize, guess: usize, pred: impl Fn(usize) -> bool) -> usize {
+    let mut c = guess.min(n);
+    while c > 0 && pred(c - 1) {
+        c -= 1;
+    }
+    while c < n && !pred(c) {
+        c += 1;
+    }
+    c
 }
 
 fn classify(s1: f64, s2: f64) -> ConeRegion {
@@ -206,7 +333,16 @@ impl FovSensor {
 
     /// Mutual information I(z; θ) of the next observation taken at `pose`, in nats.
     pub fn information_nats(&self, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
-        let (front, rear) = self.edges(pose).front_rear_mass(grid, mass);
+        self.information_from_masses(self.edges(pose).front_rear_mass(grid, mass))
+    }
+
+    /// `information_nats` from running sums of the masses (`RowSums`), for many poses on one belief.
+    pub fn information_from_sums(&self, pose: &Pose, grid: &Grid, sums: &RowSums) -> f64 {
+        self.information_from_masses(self.edges(pose).front_rear_mass_from_sums(grid, sums))
+    }
+
+    /// I(z; θ) from the belief mass in the front and the rear cone.
+    fn information_from_masses(&self, (front, rear): (f64, f64)) -> f64 {
         let between = (1.0 - front - rear).max(0.0);
         let mu = self.mistake_rate;
         let p_one = (1.0 - mu) * front + mu * rear + 0.5 * between;
@@ -286,6 +422,48 @@ mod tests {
                 ConeRegion::Between => {}
             });
             assert!((f - f2).abs() < 1e-9 * f2.max(1.0) && (r - r2).abs() < 1e-9 * r2.max(1.0));
+        }
+    }
+
+    /// The runs found from the sign tests classify every cell as the per-cell sums do: the mass
+    /// of each cone agrees to rounding for poses anywhere (inside, outside, on cell centres and
+    /// edges), headings along the grid axes and cone edges along the rows and columns.
+    #[test]
+    fn running_sums_give_the_cell_by_cell_cone_masses() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for (area, cell) in [(200.0, 5.0), (35.0, 5.0), (5.0, 5.0), (120.0, 1.0)] {
+            let grid = Grid::square(area, cell).unwrap();
+            let mass: Vec<f64> = (0..grid.len()).map(|_| rng.random::<f64>()).collect();
+            let sums = RowSums::new(&grid, &mass);
+            for trial in 0..400 {
+                let pos = match trial % 4 {
+                    // A cell centre: cells on the cone edges exactly, and the vehicle's own cell.
+                    0 => grid.centre(rng.random_range(0..grid.len())),
+                    1 => Ne::new(rng.random_range(-50.0..area + 50.0), rng.random_range(-50.0..area + 50.0)),
+                    2 => Ne::new(
+                        rng.random_range(0..=40) as f64 * cell / 2.0,
+                        rng.random_range(0..=40) as f64 * cell / 2.0,
+                    ),
+                    _ => Ne::new(1e5 * rng.random::<f64>(), -1e5 * rng.random::<f64>()),
+                };
+                let heading = if trial % 3 == 0 {
+                    30.0 * rng.random_range(0..12) as f64
+                } else {
+                    rng.random_range(0.0..360.0)
+                };
+                let alpha = [120.0, 180.0, 60.0, 1.0][trial % 4];
+                let edges = FovSensor::new(alpha, 0.1).unwrap().edges(&Pose::new(pos, heading));
+                let (f, r) = edges.front_rear_mass_from_sums(&grid, &sums);
+                // Against the planner's per-cell sums, whose sign expressions these share (the plain
+                // `for_each_cell` rounds its own way on cells exactly on an edge).
+                let (f2, r2) = edges.front_rear_mass(&grid, &mass);
+                let tol = 1e-9 * mass.iter().sum::<f64>();
+                assert!(
+                    (f - f2).abs() < tol && (r - r2).abs() < tol,
+                    "{pos:?} {heading} {alpha}: {f} {f2} {r} {r2}"
+                );
+            }
         }
     }
 }

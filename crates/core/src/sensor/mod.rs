@@ -157,6 +157,50 @@ impl SensorModel {
         }
     }
 
+    /// `information_nats` at each of `poses` on one belief (a greedy decision's candidates), sharing
+    /// the work they have in common: the FOV sensor reads every cone from per-row running sums of the
+    /// belief built once (`fov::RowSums`), and the other sensors compute the bearings from each
+    /// distinct position once for all the headings tried there (the bearing sensor, whose reading
+    /// does not depend on the heading, evaluates each position once). The same values as
+    /// `information_nats`, up to rounding in the FOV sums.
+    pub fn information_at_poses(&self, poses: &[Pose], belief: &Belief) -> Vec<f64> {
+        let (grid, mass) = (belief.grid(), belief.mass());
+        if let SensorModel::Fov(s) = self {
+            let sums = fov::RowSums::new(grid, mass);
+            return poses.iter().map(|p| s.information_from_sums(p, grid, &sums)).collect();
+        }
+        let mut out = vec![f64::NAN; poses.len()];
+        let (mut bearings, mut scratch) = (Vec::new(), Vec::new());
+        for i in 0..poses.len() {
+            if !out[i].is_nan() {
+                continue;
+            }
+            let pos = poses[i].pos;
+            let same_place = || (i..poses.len()).filter(move |&j| poses[j].pos == pos);
+            match self {
+                SensorModel::Bearing(s) => {
+                    let g = s.information_nats(pos, grid, mass);
+                    same_place().for_each(|j| out[j] = g);
+                }
+                SensorModel::FovCalibrated(s) => {
+                    pattern::bearings_deg(pos, grid, &mut bearings);
+                    for j in same_place() {
+                        out[j] = s.information_from_bearings(poses[j].heading_deg, &bearings, mass);
+                    }
+                }
+                SensorModel::Soft(s) => {
+                    pattern::bearings_deg(pos, grid, &mut bearings);
+                    for j in same_place() {
+                        out[j] =
+                            s.information_from_bearings(poses[j].heading_deg, &bearings, mass, &mut scratch);
+                    }
+                }
+                SensorModel::Fov(_) => unreachable!("handled above"),
+            }
+        }
+        out
+    }
+
     /// One representative observation per planning outcome (for the FOV bit, both values; for
     /// bearings, the centre of each bin). Brute-force and multi-step planning enumerate these.
     pub fn outcomes(&self) -> Vec<Observation> {

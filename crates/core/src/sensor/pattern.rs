@@ -14,7 +14,7 @@ use rand_distr::{Distribution, Normal};
 use crate::antenna::AntennaModel;
 use crate::belief::{binary_entropy_nats, entropy_nats};
 use crate::error::{ConfigError, positive};
-use crate::geometry::{Ne, Pose, wrap_360};
+use crate::geometry::{Ne, Pose, atan2_deg, wrap_360};
 use crate::grid::Grid;
 use crate::normal::normal_cdf;
 
@@ -119,17 +119,53 @@ impl CalibratedFov {
         });
         (binary_entropy_nats(p_one) - h_given_theta).max(0.0)
     }
+
+    /// `information_nats` at heading `heading_deg` from the cells' bearings (`bearings_deg`).
+    pub fn information_from_bearings(&self, heading_deg: f64, bearings_deg: &[f64], mass: &[f64]) -> f64 {
+        let (mut p_one, mut h_given_theta) = (0.0, 0.0);
+        for (&b, &m) in bearings_deg.iter().zip(mass) {
+            let (p, h) = self.at(b - heading_deg);
+            p_one += m * p;
+            h_given_theta += m * h;
+        }
+        (binary_entropy_nats(p_one) - h_given_theta).max(0.0)
+    }
+}
+
+/// The absolute bearing, degrees in [0, 360), from `pos` to every cell centre: the trigonometry of
+/// `for_each_bearing`, computed once for all the headings a planner tries at one position. (In
+/// [0, 360) so that a bearing less a heading is within one turn, where wrapping is one comparison.)
+pub fn bearings_deg(pos: Ne, grid: &Grid, out: &mut Vec<f64>) {
+    let ne = grid.n_east();
+    out.clear();
+    out.resize(grid.len(), 0.0);
+    for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+        let bearings = &mut out[row * ne..(row + 1) * ne];
+        row_bearings_deg(north_m - pos.north_m, pos.east_m, grid.centres_east_m(), bearings);
+        for b in bearings {
+            *b = wrap_360(*b);
+        }
+    }
 }
 
 /// Calls `f(index, relative bearing deg)` for every cell seen from `pose`.
 fn for_each_bearing(pose: &Pose, grid: &Grid, mut f: impl FnMut(usize, f64)) {
     let ne = grid.n_east();
+    let mut bearings = vec![0.0; ne];
     for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
-        let dn = north_m - pose.pos.north_m;
-        for (col, &east_m) in grid.centres_east_m().iter().enumerate() {
-            let bearing = (east_m - pose.pos.east_m).atan2(dn).to_degrees();
-            f(row * ne + col, bearing - pose.heading_deg);
+        row_bearings_deg(north_m - pose.pos.north_m, pose.pos.east_m, grid.centres_east_m(), &mut bearings);
+        for (col, &b) in bearings.iter().enumerate() {
+            f(row * ne + col, b - pose.heading_deg);
         }
+    }
+}
+
+/// The bearings, degrees in [−180, 180], of the cells of one row (north offset `dn_m`, centres
+/// `east_m`) from a vehicle at `from_east_m`. A loop of its own, with nothing else in it, so that it
+/// vectorises.
+fn row_bearings_deg(dn_m: f64, from_east_m: f64, east_m: &[f64], out: &mut [f64]) {
+    for (o, &e) in out.iter_mut().zip(east_m) {
+        *o = atan2_deg(e - from_east_m, dn_m);
     }
 }
 
@@ -154,6 +190,9 @@ pub struct SoftSensor {
     /// The planner groups cells by m(b) on slots `SLOT_SD`·σ apart; per slot, the outcome-bin masses
     /// (`bins` each) and their entropy, computed once here.
     slot_db: f64,
+    /// Per step of the pattern's relative-bearing table: m(b) in slot units, (m − lo) / `slot_db`,
+    /// and its change to the next step, so the planner's per-cell work is one interpolation.
+    slot_steps: Vec<(f64, f64)>,
     slot_masses: Vec<f64>,
     slot_entropy_nats: Vec<f64>,
 }
@@ -184,10 +223,13 @@ impl SoftSensor {
             bin_db,
             bins,
             slot_db,
+            slot_steps: Vec::new(),
             slot_masses: Vec::new(),
             slot_entropy_nats: Vec::new(),
         };
         let slots = (((hi - lo) / slot_db).ceil() as usize + 1).min(MAX_SLOTS);
+        let in_slots: Vec<f64> = sensor.pattern.mean_db.iter().map(|m| (m - lo) / slot_db).collect();
+        sensor.slot_steps = in_slots.windows(2).map(|w| (w[0], w[1] - w[0])).collect();
         let mut row = vec![0.0; bins];
         for k in 0..slots {
             sensor.bin_masses(lo + k as f64 * sensor.slot_db, &mut row);
@@ -249,13 +291,45 @@ impl SoftSensor {
     /// Mutual information of the binned difference. The bin distribution depends on the cell only
     /// through m(b), so cells are grouped by m rounded to a hundredth of σ before the bins are summed.
     pub fn information_nats(&self, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
-        let (lo, _) = self.pattern.mean_range_db();
+        let mut bearings = Vec::new();
+        bearings_deg(pose.pos, grid, &mut bearings);
+        self.information_from_bearings(pose.heading_deg, &bearings, mass, &mut Vec::new())
+    }
+
+    /// `information_nats` at heading `heading_deg` from the cells' bearings (`bearings_deg`);
+    /// `weight` is scratch.
+    pub fn information_from_bearings(
+        &self,
+        heading_deg: f64,
+        bearings_deg: &[f64],
+        mass: &[f64],
+        weight: &mut Vec<f64>,
+    ) -> f64 {
         let slots = self.slot_entropy_nats.len();
-        let mut weight = vec![0.0; slots];
-        self.pattern.for_each_cell(pose, grid, |i, m| {
-            let k = (((m - lo) / self.slot_db).round() as usize).min(slots - 1);
-            weight[k] += mass[i];
-        });
+        weight.clear();
+        weight.resize(slots, 0.0);
+        let steps = STEPS_PER_DEG as f64;
+        let heading_steps = wrap_360(heading_deg) * steps;
+        for (&b, &m) in bearings_deg.iter().zip(mass) {
+            // Cells this unlikely change the information by < 1e-12 nats together (as in the bearing
+            // planner), and skipping them is most of the work once the belief has narrowed.
+            if m < crate::sensor::bearing::PLANNING_MASS_FLOOR {
+                continue;
+            }
+            // Both in [0, 360) turns of table steps: one select wraps the relative bearing.
+            let q = b * steps - heading_steps;
+            let q = if q < 0.0 { q + TABLE_LEN as f64 } else { q };
+            let k = (q as usize).min(TABLE_LEN - 1);
+            let (x, dx) = self.slot_steps[k];
+            // The nearest slot, rounding half up (x ≥ 0 up to rounding, where the cast gives 0).
+            let slot = ((x + (q - k as f64) * dx + 0.5) as usize).min(slots - 1);
+            weight[slot] += m;
+        }
+        self.information_from_slots(weight)
+    }
+
+    /// The information of the binned difference from the belief mass per m(b) slot.
+    fn information_from_slots(&self, weight: &[f64]) -> f64 {
         let mut p_bins = vec![0.0; self.bins];
         let mut h_given_theta = 0.0;
         for (k, &w) in weight.iter().enumerate() {
