@@ -31,18 +31,29 @@ fn one_second(seed: u64, amplitude: f32, on: impl Fn(usize) -> bool) -> Vec<Comp
         .collect()
 }
 
-/// Median seconds per window over 30 plain rounds, so the figure is printed however criterion is
-/// invoked, and a burst of other work on a shared machine does not set it.
-fn median_window_s(analyzer: &mut PairAnalyzer, front: &[Complex32], rear: &[Complex32]) -> f64 {
-    let mut rounds_s: Vec<f64> = (0..30)
+/// This thread's time on a CPU so far, seconds, where Linux reports it (`/proc/thread-self/schedstat`):
+/// on a shared machine the wall clock also counts the time other work held the CPU.
+fn on_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(stat.split_whitespace().next()?.parse::<f64>().ok()? * 1e-9)
+}
+
+/// Seconds per window over 30 plain rounds, so the figure is printed however criterion is invoked:
+/// the median wall-clock round (a burst of other work on a shared machine does not set it), and the
+/// mean time on a CPU (the kernel updates that count only now and then, so it is read over all rounds).
+fn window_s(analyzer: &mut PairAnalyzer, front: &[Complex32], rear: &[Complex32]) -> (f64, Option<f64>) {
+    const ROUNDS: usize = 30;
+    let cpu_start = on_cpu_s();
+    let mut rounds_s: Vec<f64> = (0..ROUNDS)
         .map(|_| {
             let start = Instant::now();
             std::hint::black_box(analyzer.analyze(front, rear).expect("analyze"));
             start.elapsed().as_secs_f64()
         })
         .collect();
+    let cpu_s = cpu_start.zip(on_cpu_s()).map(|(start, end)| (end - start) / ROUNDS as f64);
     rounds_s.sort_by(f64::total_cmp);
-    rounds_s[rounds_s.len() / 2]
+    (rounds_s[ROUNDS / 2], cpu_s)
 }
 
 fn main() {
@@ -79,11 +90,15 @@ fn main() {
     criterion.final_summary();
 
     for (name, analyzer, front, rear) in cases.iter_mut() {
-        let per_window_s = median_window_s(analyzer, front, rear);
+        let (wall_s, cpu_s) = window_s(analyzer, front, rear);
+        let on_cpu = cpu_s.map_or(String::new(), |cpu_s| {
+            format!("; on the CPU {:.2} ms per window, real-time factor {:.0}x", cpu_s * 1e3, 1.0 / cpu_s)
+        });
         println!(
-            "{name}: 2 x 2.4 MS/s, 1 s windows: median {:.2} ms per window, real-time factor {:.0}x (one core)",
-            per_window_s * 1e3,
-            1.0 / per_window_s
+            "{name}: 2 x 2.4 MS/s, 1 s windows, one core: wall clock median {:.2} ms per window, real-time \
+             factor {:.0}x{on_cpu}",
+            wall_s * 1e3,
+            1.0 / wall_s
         );
     }
 }
