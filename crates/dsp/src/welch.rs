@@ -145,6 +145,9 @@ impl Welch {
         if total_out.len() != n {
             return Err(DspError::LengthMismatch { name: "total output", expected: n, got: total_out.len() });
         }
+        if total == 0 {
+            total_out.fill(0.0);
+        }
         let scale = self.power_scale;
         Ok(self.for_each_spectrum(samples, |index, spectrum| {
             let group = index / spg;
@@ -297,6 +300,9 @@ mod tests {
         }
         assert_eq!(total, total_by_hand);
         assert!(welch.accumulate_groups(&samples, 2, &mut grouped[..n], &mut total).is_err());
+        // Too short for a segment: no groups, and a total of nothing.
+        assert_eq!(welch.accumulate_groups(&samples[..n - 1], 2, &mut [], &mut total).unwrap(), 0);
+        assert!(total.iter().all(|t| *t == 0.0));
         assert!(welch.accumulate_groups(&samples, 2, &mut grouped, &mut total[..1]).is_err());
     }
 
