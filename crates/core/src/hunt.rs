@@ -236,6 +236,12 @@ impl Hunt {
         };
         let fine = FineBelief::new(&prior, &built.sensor, config.subcells, config.offset_prior_sd_db)?;
         let n = fine.as_ref().map_or(prior.grid().len(), |f| f.hypotheses[0].belief.grid().len());
+        // The soft sensor's per-cell means are kept for the offset hypotheses and the sub-cells
+        // (`observe`): made here, so the first tick does not pay for the allocation.
+        let means = match (&fine, &built.sensor) {
+            (Some(_), SensorModel::Soft(_)) => vec![0.0; n],
+            _ => Vec::new(),
+        };
         Ok(Self {
             config: config.clone(),
             area: built.area,
@@ -250,7 +256,7 @@ impl Hunt {
             two_step: TwoStep::default(),
             fine,
             likelihood: vec![0.0; n],
-            means: Vec::new(),
+            means,
         })
     }
 

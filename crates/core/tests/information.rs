@@ -102,7 +102,8 @@ fn antenna_model_sensors_fast_information_equals_brute_force() {
 
 /// The greedy planner's batch (`information_at_poses`: running sums for FOV, bearings shared per
 /// position for the others) gives each pose's `information_nats`, to rounding: the batch wraps each
-/// bearing before the heading is taken off, and sums cone masses from running sums.
+/// bearing before the heading is taken off, sums cone masses from running sums, and leaves out the
+/// pattern sensors' least likely cells.
 #[test]
 fn batched_information_equals_one_pose_at_a_time() {
     use foxhunt_core::ActionSet;
@@ -111,14 +112,15 @@ fn batched_information_equals_one_pose_at_a_time() {
     let sensors = [
         (SensorModel::Fov(FovSensor::paper()), 1e-12),
         (SensorModel::Bearing(BearingSensor::new(5.0, BearingLikelihood::Binned).unwrap()), 0.0),
-        (SensorModel::FovCalibrated(CalibratedFov::new(pattern.clone())), 1e-12),
-        (SensorModel::Soft(SoftSensor::new(pattern)), 0.0),
+        // The batch leaves out the cells under 1e-9 / cells of the belief (`pattern::Support`).
+        (SensorModel::FovCalibrated(CalibratedFov::new(pattern.clone())), 1e-7),
+        (SensorModel::Soft(SoftSensor::new(pattern)), 1e-7),
     ];
     let grid = Grid::square(200.0, 5.0).unwrap();
     let actions = ActionSet::new(5.0, 8, &[0.0, 10.0, 30.0, 60.0], true).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     for (sensor, tolerance) in sensors {
-        for n in [0, 2, 8] {
+        for n in [0, 2, 8, 30] {
             let belief = shaped_belief(&sensor, &grid, Ne::new(150.0, 60.0), n, &mut rng);
             let pose = Pose::new(
                 Ne::new(rng.random_range(-20.0..220.0), rng.random_range(-20.0..220.0)),

@@ -54,7 +54,15 @@ struct BinTable {
     /// Row per step of δ (STEPS_PER_BIN + 1 rows), `2·half + 1` masses per row.
     masses: Vec<f64>,
     entropy_nats: Vec<f64>,
+    /// P(reading in bin 0 | true bearing u) for u from `bin_zero_from_deg` in table steps: the same
+    /// values as `mass(u, 0)` at the table's points, laid out along u so that the filter's
+    /// likelihood, P(bin k | β) = P(bin 0 | β − 10k), is one interpolation per cell.
+    bin_zero: Vec<f64>,
+    bin_zero_from_deg: f64,
 }
+
+/// Steps per degree of the bin-mass tables (`STEPS_PER_BIN` across a 10° bin).
+const STEPS_PER_DEG: f64 = STEPS_PER_BIN as f64 / BIN_DEG;
 
 impl BinTable {
     fn new(sd_deg: f64) -> Self {
@@ -86,7 +94,45 @@ impl BinTable {
             entropy_nats.push(crate::belief::entropy_nats(&row));
             masses.extend(row);
         }
-        Self { half, masses, entropy_nats }
+        let mut table = Self { half, masses, entropy_nats, bin_zero: Vec::new(), bin_zero_from_deg: 0.0 };
+        // Bin 0 has mass for true bearings from −10·half to 10·(half + 1) degrees (a whole turn at
+        // most); the points are the mass table's own, so interpolating here gives what `mass` gives.
+        let from_deg = -(half as f64) * BIN_DEG;
+        let span_deg = ((2 * half + 1) as f64 * BIN_DEG).min(360.0);
+        let points = (span_deg * STEPS_PER_DEG).round() as usize + 1;
+        table.bin_zero = (0..points).map(|j| table.mass(from_deg + j as f64 / STEPS_PER_DEG, 0)).collect();
+        table.bin_zero_from_deg = from_deg;
+        table
+    }
+
+    /// `mass(bearing_deg, outcome_bin)` from the bin-0 table: the filter's per-cell lookup.
+    #[inline]
+    fn mass_by_rotation(&self, bearing_deg: f64, outcome_bin: usize) -> f64 {
+        // The true bearing relative to the start of the outcome bin, in [−180, 180) for a bearing in
+        // [0, 360).
+        let u = bearing_deg - outcome_bin as f64 * BIN_DEG;
+        let u = if u >= 180.0 {
+            u - 360.0
+        } else if u < -180.0 {
+            u + 360.0
+        } else {
+            u
+        };
+        let pos = (u - self.bin_zero_from_deg) * STEPS_PER_DEG;
+        let last = self.bin_zero.len() - 1;
+        // Beyond the table the bin has no mass. (When it has mass all round, half = 18, the table
+        // runs from −180° over the whole turn, so u is always on it.)
+        if !(pos >= 0.0 && pos <= last as f64) {
+            return 0.0;
+        }
+        self.bin_zero_at(pos)
+    }
+
+    #[inline]
+    fn bin_zero_at(&self, pos: f64) -> f64 {
+        let k = (pos as usize).min(self.bin_zero.len() - 2);
+        let w = pos - k as f64;
+        self.bin_zero[k] + w * (self.bin_zero[k + 1] - self.bin_zero[k])
     }
 
     fn width(&self) -> usize {
@@ -232,7 +278,7 @@ impl BearingSensor {
             for (slot, &east_m) in out[row * ne..(row + 1) * ne].iter_mut().zip(grid.centres_east_m()) {
                 let bearing = wrap_360(atan2_deg(east_m - from.east_m, dn));
                 *slot = match self.mode {
-                    BearingLikelihood::Binned => self.table.mass(bearing, bin),
+                    BearingLikelihood::Binned => self.table.mass_by_rotation(bearing, bin),
                     BearingLikelihood::Density => {
                         let d = wrap_180(reading_deg - bearing);
                         (-0.5 * d * d * inv_var).exp()
@@ -298,6 +344,25 @@ mod tests {
         let s = BearingSensor::new(90.0, BearingLikelihood::Binned).unwrap();
         let total: f64 = (0..BINS).map(|k| s.bin_probability(17.0, k)).sum();
         assert!((total - 1.0).abs() < 1e-6, "{total}");
+    }
+
+    #[test]
+    fn the_rotated_bin_table_gives_the_bin_masses() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for sd in [0.5, 5.0, 20.0, 45.0, 90.0] {
+            let s = BearingSensor::new(sd, BearingLikelihood::Binned).unwrap();
+            for _ in 0..20_000 {
+                let bearing = if rng.random::<f64>() < 0.1 {
+                    rng.random_range(0..3600) as f64 / 10.0
+                } else {
+                    rng.random_range(0.0..360.0)
+                };
+                let bin = rng.random_range(0..BINS);
+                let (a, b) = (s.table.mass_by_rotation(bearing, bin), s.table.mass(bearing, bin));
+                assert!((a - b).abs() <= 1e-12, "sd {sd} bearing {bearing} bin {bin}: {a} vs {b}");
+            }
+        }
     }
 
     #[test]

@@ -161,8 +161,9 @@ impl SensorModel {
     /// the work they have in common: the FOV sensor reads every cone from per-row running sums of the
     /// belief built once (`fov::RowSums`), and the other sensors compute the bearings from each
     /// distinct position once for all the headings tried there (the bearing sensor, whose reading
-    /// does not depend on the heading, evaluates each position once). The same values as
-    /// `information_nats`, up to rounding in the FOV sums.
+    /// does not depend on the heading, evaluates each position once); the pattern sensors sum over
+    /// the cells of `pattern::Support`. The same values as `information_nats`, up to rounding in the
+    /// FOV sums and the < 1e-7 nats of the cells the support leaves out.
     pub fn information_at_poses(&self, poses: &[Pose], belief: &Belief) -> Vec<f64> {
         let (grid, mass) = (belief.grid(), belief.mass());
         if let SensorModel::Fov(s) = self {
@@ -171,6 +172,10 @@ impl SensorModel {
         }
         let mut out = vec![f64::NAN; poses.len()];
         let (mut bearings, mut scratch) = (Vec::new(), Vec::new());
+        let support = match self {
+            SensorModel::FovCalibrated(_) | SensorModel::Soft(_) => pattern::Support::new(grid, mass),
+            _ => pattern::Support::default(),
+        };
         for i in 0..poses.len() {
             if !out[i].is_nan() {
                 continue;
@@ -183,16 +188,20 @@ impl SensorModel {
                     same_place().for_each(|j| out[j] = g);
                 }
                 SensorModel::FovCalibrated(s) => {
-                    pattern::bearings_deg(pos, grid, &mut bearings);
+                    support.bearings_deg(pos, &mut bearings);
                     for j in same_place() {
-                        out[j] = s.information_from_bearings(poses[j].heading_deg, &bearings, mass);
+                        out[j] = s.information_from_bearings(poses[j].heading_deg, &bearings, support.mass());
                     }
                 }
                 SensorModel::Soft(s) => {
-                    pattern::bearings_deg(pos, grid, &mut bearings);
+                    support.bearings_deg(pos, &mut bearings);
                     for j in same_place() {
-                        out[j] =
-                            s.information_from_bearings(poses[j].heading_deg, &bearings, mass, &mut scratch);
+                        out[j] = s.information_from_bearings(
+                            poses[j].heading_deg,
+                            &bearings,
+                            support.mass(),
+                            &mut scratch,
+                        );
                     }
                 }
                 SensorModel::Fov(_) => unreachable!("handled above"),
