@@ -80,14 +80,15 @@ impl ConeEdges {
     pub fn front_rear_mass_from_sums(&self, grid: &Grid, sums: &RowSums) -> (f64, f64) {
         debug_assert_eq!(sums.n_east, grid.n_east());
         let east = grid.centres_east_m();
+        let (g1, g2) = (self.crossing(grid, self.n1), self.crossing(grid, self.n2));
         let (mut front, mut rear) = (0.0, 0.0);
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
             let dn = north_m - self.origin.north_m;
             // The same expressions as `front_rear_mass`, so every cell falls on the same side.
             let k1 = self.n1.north_m * dn - self.n1.east_m * self.origin.east_m;
             let k2 = self.n2.north_m * dn - self.n2.east_m * self.origin.east_m;
-            let l1 = HalfLines::new(k1, self.n1.east_m, east);
-            let l2 = HalfLines::new(k2, self.n2.east_m, east);
+            let l1 = HalfLines::new(k1, self.n1.east_m, east, g1.at(row, east.len()));
+            let l2 = HalfLines::new(k2, self.n2.east_m, east, g2.at(row, east.len()));
             // Front: s1 >= 0 and s2 >= 0. Rear: s1 <= 0 and s2 <= 0, less the cells that are both
             // (s1 = s2 = 0), which count as front.
             let f = l1.non_negative.meet(l2.non_negative);
@@ -97,6 +98,17 @@ impl ConeEdges {
             rear += sums.run(row, r) - sums.run(row, both);
         }
         (front, rear)
+    }
+
+    /// Where the edge line with inward normal `n` crosses each row, in columns: a straight line in
+    /// the row number, so one multiply-add per row guesses the boundary that the sign tests settle.
+    fn crossing(&self, grid: &Grid, n: Ne) -> Crossing {
+        // n·(c − x) = 0 on the line: east = x_e − n_n·(north − x_n) / n_e, then in columns from the
+        // first centre. A near-zero n_e gives a huge or infinite guess, clamped to the row.
+        let (east, cell) = (grid.centres_east_m()[0], grid.cell_m());
+        let north0 = grid.centres_north_m()[0] - self.origin.north_m;
+        let per_north = -n.north_m / n.east_m;
+        Crossing { col0: (self.origin.east_m + per_north * north0 - east) / cell, per_row: per_north }
     }
 
     /// Calls `f(index, region)` for every cell of `grid`, in index order: the plain reference the
@@ -163,16 +175,32 @@ impl Run {
     }
 }
 
+/// A cone edge's crossing of the rows, in columns: `col0 + per_row · row` (a guess, see `HalfLines`).
+#[derive(Debug, Clone, Copy)]
+struct Crossing {
+    col0: f64,
+    per_row: f64,
+}
+
+impl Crossing {
+    /// The guessed boundary column in row `row` of a row of `n` cells (NaN and far-off guesses end
+    /// at a row end; the sign tests walk from there).
+    fn at(&self, row: usize, n: usize) -> usize {
+        (self.col0 + self.per_row * row as f64 + 0.5).clamp(0.0, n as f64) as usize
+    }
+}
+
 /// The columns of a row where s(c) = k + e·east[c] is ≥ 0 and where it is ≤ 0. s is monotone in c
 /// (the centres increase, and rounding keeps the order), so each set is a run from one end of the
-/// row; its boundary is guessed from the straight line and settled by the sign test itself.
+/// row; its boundary is walked to from `guess` by the sign test itself, so the guess affects only
+/// the time it takes.
 struct HalfLines {
     non_negative: Run,
     non_positive: Run,
 }
 
 impl HalfLines {
-    fn new(k: f64, e: f64, east: &[f64]) -> Self {
+    fn new(k: f64, e: f64, east: &[f64], guess: usize) -> Self {
         let n = east.len();
         let s = |c: usize| k + e * east[c];
         let all = Run { start: 0, end: n };
@@ -184,22 +212,16 @@ impl HalfLines {
                 non_positive: if s0 <= 0.0 { all } else { none },
             };
         }
-        // Where s crosses zero, in columns; a NaN or far-off guess is clamped and then walked.
-        let guess = if n > 1 {
-            let step = east[1] - east[0];
-            (((-k / e) - east[0]) / step).ceil().clamp(0.0, n as f64) as usize
-        } else {
-            0
-        };
         if e > 0.0 {
             // s rises: s >= 0 from the first c with s(c) >= 0; s <= 0 up to the first with s(c) > 0.
             let a = first_true(n, guess, |c| s(c) >= 0.0);
-            let b = first_true(n, a, |c| s(c) > 0.0);
+            // Only a cell exactly on the line (s = 0) is in both sets.
+            let b = if a < n && s(a) <= 0.0 { first_true(n, a, |c| s(c) > 0.0) } else { a };
             Self { non_negative: Run { start: a, end: n }, non_positive: Run { start: 0, end: b } }
         } else {
             // s falls: s <= 0 from the first c with s(c) <= 0; s >= 0 up to the first with s(c) < 0.
             let a = first_true(n, guess, |c| s(c) <= 0.0);
-            let b = first_true(n, a, |c| s(c) < 0.0);
+            let b = if a < n && s(a) >= 0.0 { first_true(n, a, |c| s(c) < 0.0) } else { a };
             Self { non_negative: Run { start: 0, end: b }, non_positive: Run { start: a, end: n } }
         }
     }
