@@ -183,10 +183,14 @@ struct Crossing {
 }
 
 impl Crossing {
-    /// The guessed boundary column in row `row` of a row of `n` cells (NaN and far-off guesses end
-    /// at a row end; the sign tests walk from there).
+    /// The guessed boundary column in row `row` of a row of `n` cells (far-off guesses end at a row
+    /// end, NaN at its start; the sign tests walk from there).
     fn at(&self, row: usize, n: usize) -> usize {
-        (self.col0 + self.per_row * row as f64 + 0.5).clamp(0.0, n as f64) as usize
+        // The first column at or past the crossing: its ceiling, without libm's call, so the walk
+        // from it usually takes no step and its branches are predictable.
+        let x = (self.col0 + self.per_row * row as f64).clamp(0.0, n as f64);
+        let c = x as usize;
+        if (c as f64) < x { c + 1 } else { c }
     }
 }
 
