@@ -584,7 +584,13 @@ fn auto_follows_a_mavlink1_vehicle() {
     let sent = ours(&lines);
     assert!(of(&lines, "setpoint").count() >= 10, "setpoints did not arrive");
     assert_eq!((&sent[0]["ev"], sent[0]["stx"].as_u64()), (&Value::from("heartbeat"), Some(STX_V2)));
-    assert!(sent[1..].iter().all(|m| m["stx"].as_u64() == Some(STX_V1)), "{sent:?}");
+    // Then MAVLink 1 once the vehicle has been heard, and only 1. A heartbeat of ours can cross the
+    // vehicle's first one in flight (both at 1 Hz, the vehicle answering about a second after it
+    // hears us), so the MAVLink 2 prefix may hold a second heartbeat; never a setpoint, which waits
+    // for the vehicle.
+    let v2 = sent.iter().take_while(|m| m["stx"].as_u64() == Some(STX_V2)).count();
+    assert!(v2 <= 2 && sent[..v2].iter().all(|m| m["ev"] == "heartbeat"), "{sent:?}");
+    assert!(sent[v2..].iter().all(|m| m["stx"].as_u64() == Some(STX_V1)), "{sent:?}");
 }
 
 /// Mode changes, arming, takeoff, RTL and LAND happen only when asked, and are acknowledged.
