@@ -142,6 +142,22 @@ impl Belief {
         order
     }
 
+    /// Whether `cell` is in `credible_region(level)`, without sorting: a cell is in the region when
+    /// the cells ranked before it (more probable, or as probable with a lower index) hold less than
+    /// `level`. (The sum runs in index order rather than rank order, which can matter only for a cell
+    /// whose predecessors hold `level` to the last bit.)
+    pub fn in_credible_region(&self, cell: usize, level: f64) -> bool {
+        let m = self.mass[cell];
+        let before: f64 = self
+            .mass
+            .iter()
+            .enumerate()
+            .filter(|&(i, &x)| x > m || (x == m && i < cell))
+            .map(|(_, &x)| x)
+            .sum();
+        before < level
+    }
+
     /// How many of the cells in `order` (most probable first) it takes to hold `level` of the mass.
     fn region_len(&self, order: &[usize], level: f64) -> usize {
         let mut acc = 0.0;
@@ -266,6 +282,12 @@ mod tests {
         assert!((b.mass()[5] - 3.0 / 18.0).abs() < 1e-15);
         assert_eq!(b.argmax(), 5);
         assert_eq!(b.credible_region(0.1), vec![5]);
+        for level in [0.05, 0.1, 0.3, 0.5, 0.9, 0.95, 1.0] {
+            let region = b.credible_region(level);
+            for cell in 0..b.mass().len() {
+                assert_eq!(b.in_credible_region(cell, level), region.contains(&cell), "{level} {cell}");
+            }
+        }
     }
 
     #[test]

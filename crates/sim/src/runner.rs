@@ -126,7 +126,7 @@ fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observati
         observations,
         max_norm: belief.max_norm(),
         hit: truth == Some(best),
-        in_cred95: truth.is_some_and(|t| belief.credible_region(0.95).contains(&t)),
+        in_cred95: truth.is_some_and(|t| belief.in_credible_region(t, 0.95)),
         error_m: grid.centre(best).distance_m(target),
         target,
     }

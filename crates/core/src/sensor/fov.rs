@@ -50,6 +50,11 @@ impl ConeEdges {
         }
     }
 
+    /// The same cone edges from another vertex (the edge directions depend on the heading only).
+    pub fn moved_to(self, origin: Ne) -> Self {
+        Self { origin, ..self }
+    }
+
     pub fn region(&self, p: Ne) -> ConeRegion {
         let d = p - self.origin;
         classify(self.n1.dot(d), self.n2.dot(d))
@@ -140,13 +145,12 @@ pub struct RowSums {
 impl RowSums {
     pub fn new(grid: &Grid, mass: &[f64]) -> Self {
         let ne = grid.n_east();
-        let mut sums = Vec::with_capacity(mass.len() + grid.n_north());
-        for row in mass.chunks_exact(ne) {
+        let mut sums = vec![0.0; mass.len() + grid.n_north()];
+        for (row, out) in mass.chunks_exact(ne).zip(sums.chunks_exact_mut(ne + 1)) {
             let mut acc = 0.0;
-            sums.push(acc);
-            for &m in row {
+            for (o, &m) in out[1..].iter_mut().zip(row) {
                 acc += m;
-                sums.push(acc);
+                *o = acc;
             }
         }
         Self { n_east: ne, sums }
@@ -204,6 +208,8 @@ struct HalfLines {
 }
 
 impl HalfLines {
+    // Inlined into the row loop: a call per edge per row was 8% of FOV planning.
+    #[inline(always)]
     fn new(k: f64, e: f64, east: &[f64], guess: usize) -> Self {
         let n = east.len();
         let s = |c: usize| k + e * east[c];
@@ -363,8 +369,8 @@ impl FovSensor {
     }
 
     /// `information_nats` from running sums of the masses (`RowSums`), for many poses on one belief.
-    pub fn information_from_sums(&self, pose: &Pose, grid: &Grid, sums: &RowSums) -> f64 {
-        self.information_from_masses(self.edges(pose).front_rear_mass_from_sums(grid, sums))
+    pub fn information_from_sums(&self, edges: &ConeEdges, grid: &Grid, sums: &RowSums) -> f64 {
+        self.information_from_masses(edges.front_rear_mass_from_sums(grid, sums))
     }
 
     /// I(z; θ) from the belief mass in the front and the rear cone.

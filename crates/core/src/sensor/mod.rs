@@ -169,7 +169,23 @@ impl SensorModel {
         let (grid, mass) = (belief.grid(), belief.mass());
         if let SensorModel::Fov(s) = self {
             let sums = fov::RowSums::new(grid, mass);
-            return poses.iter().map(|p| s.information_from_sums(p, grid, &sums)).collect();
+            // The candidates share a few headings (one per yaw rate): their edge directions, two
+            // sin/cos each, are computed once per heading.
+            let mut by_heading: Vec<(f64, fov::ConeEdges)> = Vec::new();
+            return poses
+                .iter()
+                .map(|p| {
+                    let edges = match by_heading.iter().find(|(h, _)| *h == p.heading_deg) {
+                        Some(&(_, e)) => e.moved_to(p.pos),
+                        None => {
+                            let e = s.edges(p);
+                            by_heading.push((p.heading_deg, e));
+                            e
+                        }
+                    };
+                    s.information_from_sums(&edges, grid, &sums)
+                })
+                .collect();
         }
         let mut out = vec![f64::NAN; poses.len()];
         let (mut bearings, mut scratch) = (Vec::new(), Vec::new());
