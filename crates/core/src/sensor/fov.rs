@@ -87,7 +87,13 @@ impl ConeEdges {
         let east = grid.centres_east_m();
         let (g1, g2) = (self.crossing(grid, self.n1), self.crossing(grid, self.n2));
         let (mut front, mut rear) = (0.0, 0.0);
+        // Rows holding under ROW_NEGLECTED_MASS / rows each are left out (together at most
+        // that much of the belief, a few 1e-9 nats): once the belief narrows, most of them.
+        let floor = ROW_NEGLECTED_MASS / grid.n_north() as f64;
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
+            if sums.total(row) < floor {
+                continue;
+            }
             let dn = north_m - self.origin.north_m;
             // The same expressions as `front_rear_mass`, so every cell falls on the same side.
             let k1 = self.n1.north_m * dn - self.n1.east_m * self.origin.east_m;
@@ -133,6 +139,9 @@ impl ConeEdges {
     }
 }
 
+/// The belief mass the FOV planner may leave out, in whole rows (`front_rear_mass_from_sums`).
+pub const ROW_NEGLECTED_MASS: f64 = 1e-9;
+
 /// Per-row running sums of a belief's masses: `run` gives the mass of any run of cells in a row with
 /// one subtraction. Built once per planning decision and shared by every candidate action.
 #[derive(Debug, Clone, Default)]
@@ -154,6 +163,11 @@ impl RowSums {
             }
         }
         Self { n_east: ne, sums }
+    }
+
+    /// The mass of row `row`.
+    fn total(&self, row: usize) -> f64 {
+        self.sums[row * (self.n_east + 1) + self.n_east]
     }
 
     /// The mass of the cells `run.start..run.end` of `row` (0 for an empty run).
