@@ -88,7 +88,7 @@ impl ConeEdges {
         let (g1, g2) = (self.crossing(grid, self.n1), self.crossing(grid, self.n2));
         let (mut front, mut rear) = (0.0, 0.0);
         // Rows holding under ROW_NEGLECTED_MASS / rows each are left out (together at most
-        // that much of the belief, a few 1e-9 nats): once the belief narrows, most of them.
+        // that much of the belief, a few 1e-9 nats); they are the far rows once the belief narrows.
         let floor = ROW_NEGLECTED_MASS / grid.n_north() as f64;
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
             if sums.total(row) < floor {
