@@ -15,7 +15,7 @@ use serde_json::Value;
 /// Trials on each side, as many as the bench script runs: about 0.4 s of standard error on each mean,
 /// a few seconds of work each.
 const TRIALS: &str = "400";
-/// The paper's Table I, FOV greedy, s (foxhunt: 30.98 ± 0.26 at 1000 trials).
+/// The paper's Table I, FOV greedy, s (foxhunt: 31.29 ± 0.25 at 1000 trials).
 const PAPER_S: f64 = 30.8;
 /// How far apart, in standard errors, two estimates of the same quantity may be: a false alarm about
 /// once in 16,000 runs.
