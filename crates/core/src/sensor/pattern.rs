@@ -111,16 +111,13 @@ impl CalibratedFov {
     }
 
     pub fn information_nats(&self, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
-        let (mut p_one, mut h_given_theta) = (0.0, 0.0);
-        for_each_bearing(pose, grid, |i, b| {
-            let (p, h) = self.at(b);
-            p_one += mass[i] * p;
-            h_given_theta += mass[i] * h;
-        });
-        (binary_entropy_nats(p_one) - h_given_theta).max(0.0)
+        let support = Support::new(grid, mass);
+        let mut bearings = Vec::new();
+        support.bearings_deg(pose.pos, &mut bearings);
+        self.information_from_bearings(pose.heading_deg, &bearings, support.mass())
     }
 
-    /// `information_nats` at heading `heading_deg` from the cells' bearings (`bearings_deg`).
+    /// `information_nats` at heading `heading_deg` over a `Support`'s cells and bearings.
     pub fn information_from_bearings(&self, heading_deg: f64, bearings_deg: &[f64], mass: &[f64]) -> f64 {
         let (mut p_one, mut h_given_theta) = (0.0, 0.0);
         for (&b, &m) in bearings_deg.iter().zip(mass) {
@@ -148,7 +145,9 @@ pub struct Support {
 
 impl Support {
     pub fn new(grid: &Grid, mass: &[f64]) -> Self {
-        let floor = PLANNING_NEGLECTED_MASS / mass.len() as f64;
+        // Never below the bearing planner's per-cell floor, which the soft planner kept before.
+        let floor =
+            (PLANNING_NEGLECTED_MASS / mass.len() as f64).max(crate::sensor::bearing::PLANNING_MASS_FLOOR);
         let mut support = Self::default();
         let ne = grid.n_east();
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
@@ -167,29 +166,14 @@ impl Support {
         &self.mass
     }
 
-    /// The bearing, degrees in [0, 360), from `pos` to each cell, as `bearings_deg` gives them.
+    /// The bearing, degrees in [0, 360), from `pos` to each cell. (In [0, 360) so that a bearing less a
+    /// heading is within one turn, where wrapping is one comparison.)
     pub fn bearings_deg(&self, pos: Ne, out: &mut Vec<f64>) {
         out.clear();
         out.extend(
             self.north_m.iter().zip(&self.east_m).map(|(&n, &e)| atan2_deg(e - pos.east_m, n - pos.north_m)),
         );
         for b in out.iter_mut() {
-            *b = wrap_360(*b);
-        }
-    }
-}
-
-/// The absolute bearing, degrees in [0, 360), from `pos` to every cell centre: the trigonometry of
-/// `for_each_bearing`, computed once for all the headings a planner tries at one position. (In
-/// [0, 360) so that a bearing less a heading is within one turn, where wrapping is one comparison.)
-pub fn bearings_deg(pos: Ne, grid: &Grid, out: &mut Vec<f64>) {
-    let ne = grid.n_east();
-    out.clear();
-    out.resize(grid.len(), 0.0);
-    for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
-        let bearings = &mut out[row * ne..(row + 1) * ne];
-        row_bearings_deg(north_m - pos.north_m, pos.east_m, grid.centres_east_m(), bearings);
-        for b in bearings {
             *b = wrap_360(*b);
         }
     }
@@ -338,13 +322,14 @@ impl SoftSensor {
     /// Mutual information of the binned difference. The bin distribution depends on the cell only
     /// through m(b), so cells are grouped by m rounded to a hundredth of σ before the bins are summed.
     pub fn information_nats(&self, pose: &Pose, grid: &Grid, mass: &[f64]) -> f64 {
+        let support = Support::new(grid, mass);
         let mut bearings = Vec::new();
-        bearings_deg(pose.pos, grid, &mut bearings);
-        self.information_from_bearings(pose.heading_deg, &bearings, mass, &mut Vec::new())
+        support.bearings_deg(pose.pos, &mut bearings);
+        self.information_from_bearings(pose.heading_deg, &bearings, support.mass(), &mut Vec::new())
     }
 
-    /// `information_nats` at heading `heading_deg` from the cells' bearings (`bearings_deg`);
-    /// `weight` is scratch.
+    /// `information_nats` at heading `heading_deg` over a `Support`'s cells and bearings; `weight` is
+    /// scratch.
     pub fn information_from_bearings(
         &self,
         heading_deg: f64,
@@ -362,11 +347,6 @@ impl SoftSensor {
         let steps = STEPS_PER_DEG as f64;
         let heading_steps = wrap_360(heading_deg) * steps;
         for (i, (&b, &m)) in bearings_deg.iter().zip(mass).enumerate() {
-            // Cells this unlikely change the information by < 1e-12 nats together (as in the bearing
-            // planner), and skipping them is most of the work once the belief has narrowed.
-            if m < crate::sensor::bearing::PLANNING_MASS_FLOOR {
-                continue;
-            }
             // Both in [0, 360) turns of table steps: one select wraps the relative bearing.
             let q = b * steps - heading_steps;
             let q = if q < 0.0 { q + TABLE_LEN as f64 } else { q };
