@@ -2,7 +2,7 @@
 """Drives the live-map page (crates/dash/static/index.html) in headless Chromium for the dash tests.
 
     dash_browser.py URL --screenshot PATH [--viewport 1280x800] [--wait located|frames:N|replay]
-                    [--seek N] [--timeout-s 120] [--chromium /usr/bin/chromium]
+                    [--seek N] [--timeout-s 120] [--device-scale-factor 1] [--chromium PATH]
 
 Opens URL, waits (on the page's own `window.foxhunt` state, never by sleeping) until
   located   the hunt has a verdict or an END, and a belief frame is on the screen;
@@ -119,6 +119,7 @@ def main():
     ap.add_argument("--wait", default="located", help="located | frames:N | replay")
     ap.add_argument("--seek", type=int, default=None, help="replay: move the slider to tick N")
     ap.add_argument("--timeout-s", type=float, default=120.0)
+    ap.add_argument("--device-scale-factor", type=float, default=1.0, help="a phone's is 3")
     ap.add_argument("--chromium", default="/usr/bin/chromium", help="the Chromium binary")
     args = ap.parse_args()
     viewport = parse_viewport(args.viewport)
@@ -144,7 +145,7 @@ def main():
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=args.chromium, headless=True, args=CHROMIUM_ARGS)
             try:
-                page = browser.new_page(viewport=viewport, device_scale_factor=1)
+                page = browser.new_page(viewport=viewport, device_scale_factor=args.device_scale_factor)
                 page.on("console", on_console)
                 page.on("pageerror", lambda err: console_errors.append(f"page error: {err}"))
                 page.goto(args.url, wait_until="load", timeout=timeout_ms)
@@ -153,6 +154,14 @@ def main():
                     if page.evaluate("() => window.foxhunt.mode") != "replay":
                         fail("--seek needs a page in replay mode")
                     seek_slider(page, args.seek, timeout_ms)
+                # Basemap tiles load on their own time: let them land (a tile that never answers
+                # only costs the wait, the screenshot is still taken).
+                try:
+                    page.wait_for_function("() => window.foxhunt.tiles_pending === 0",
+                                           timeout=min(timeout_ms, 15000))
+                except PlaywrightTimeout:
+                    print("dash_browser: basemap tiles still loading; screenshot taken anyway",
+                          file=sys.stderr)
                 # The state is read before the screenshot, so the two describe the same frame as far
                 # as a live page allows (a new tick may land between them).
                 state = page.evaluate(STATE_JS)
