@@ -18,11 +18,17 @@ timeout or a browser failure.
 """
 import argparse
 import json
+import os
 import sys
 
-from playwright.sync_api import Error as PlaywrightError
-from playwright.sync_api import TimeoutError as PlaywrightTimeout
-from playwright.sync_api import sync_playwright
+try:
+    from playwright.sync_api import Error as PlaywrightError
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+    from playwright.sync_api import sync_playwright
+except ImportError:
+    print("dash_browser: this Python has no playwright (pip install -r scripts/requirements-test.txt)",
+          file=sys.stderr)
+    sys.exit(2)
 
 # Without the background-networking flags Chromium keeps trying to reach Google on a closed network.
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -126,6 +132,8 @@ def main():
     condition = wait_condition(args.wait)
     if args.timeout_s <= 0:
         fail("--timeout-s must be positive")
+    if not os.access(args.chromium, os.X_OK):
+        fail(f"no Chromium at {args.chromium} (apt-get install chromium, or give --chromium PATH)")
     timeout_ms = args.timeout_s * 1000
 
     console_errors = []
