@@ -2,14 +2,15 @@
 """Drives the live-map page (crates/dash/static/index.html) in headless Chromium for the dash tests.
 
     dash_browser.py URL --screenshot PATH [--viewport 1280x800] [--wait located|frames:N|replay]
-                    [--seek N] [--timeout-s 120] [--device-scale-factor 1] [--chromium PATH]
+                    [--seek N] [--close-up] [--timeout-s 120] [--device-scale-factor 1] [--chromium PATH]
 
 Opens URL, waits (on the page's own `window.foxhunt` state, never by sleeping) until
   located   the hunt has a verdict or an END, and a belief frame is on the screen;
   frames:N  N belief frames have been drawn;
   replay    the page got a replay hello and drew a frame;
 then, with --seek N (replay), moves the time slider to tick N as a user would and waits for that
-tick's frame. Takes the screenshot and prints one JSON object on stdout:
+tick's frame; with --close-up, presses the map's Close up button (the 95% region fills the map).
+Takes the screenshot and prints one JSON object on stdout:
   {"estimate_text", "radius_text", "state": {mode, tick, end, frames, peak, levels_max,
    estimate_cell_level, dropped}, "console_errors": [...], "missing_tiles": N}
 Console errors and page errors are collected; a failed tile load (a 404 for a tile the basemap lacks,
@@ -124,6 +125,7 @@ def main():
     ap.add_argument("--viewport", default="1280x800")
     ap.add_argument("--wait", default="located", help="located | frames:N | replay")
     ap.add_argument("--seek", type=int, default=None, help="replay: move the slider to tick N")
+    ap.add_argument("--close-up", action="store_true", help="press the map's Close up button first")
     ap.add_argument("--timeout-s", type=float, default=120.0)
     ap.add_argument("--device-scale-factor", type=float, default=1.0, help="a phone's is 3")
     ap.add_argument("--chromium", default="/usr/bin/chromium", help="the Chromium binary")
@@ -162,6 +164,10 @@ def main():
                     if page.evaluate("() => window.foxhunt.mode") != "replay":
                         fail("--seek needs a page in replay mode")
                     seek_slider(page, args.seek, timeout_ms)
+                if args.close_up:
+                    page.click("#zoom")
+                    # The button's label changes at once, the map on the next animation frame.
+                    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
                 # Basemap tiles load on their own time: let them land (a tile that never answers
                 # only costs the wait, the screenshot is still taken).
                 try:
