@@ -11,6 +11,8 @@ need_apt+=(nec2c)  # antenna: runs the NEC-2 decks `foxhunt moxon --nec` writes
 # radio: GNU Radio's osmosdr rtl_tcp source, the real client for `rtltcp-serve` (tests/radio_gnuradio.rs);
 # about 180 packages, 2.5 min to install on a fresh machine.
 need_apt+=(gr-osmosdr gnuradio)
+# dash: the live map's end-to-end test opens the page in headless Chromium (tests/dash_browser.rs).
+need_apt+=(chromium)
 # Install only what is missing, so a second run (or a machine that has them) skips apt entirely.
 missing_apt=()
 for pkg in "${need_apt[@]}"; do

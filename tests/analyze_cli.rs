@@ -37,7 +37,7 @@ fn demos(dir: &Path, seeds: &[u64], args: &[&str]) -> Vec<PathBuf> {
             let child = Command::new(env!("CARGO_BIN_EXE_foxhunt"))
                 .arg("demo")
                 .args(args)
-                .args(["--wind-mps", "0", "--seed", &seed.to_string(), "--out"])
+                .args(["--dash", "off", "--wind-mps", "0", "--seed", &seed.to_string(), "--out"])
                 .arg(out.join("demo.png"))
                 .stdout(std::process::Stdio::piped())
                 .stderr(std::process::Stdio::piped())

@@ -6,6 +6,7 @@ use std::process::Command;
 fn demo(args: &[&str], out: &std::path::Path) -> (Option<i32>, String, String) {
     let output = Command::new(env!("CARGO_BIN_EXE_foxhunt"))
         .arg("demo")
+        .args(["--dash", "off"])
         .args(args)
         .arg("--out")
         .arg(out)

@@ -108,7 +108,7 @@ fn fly(mavlink: &str, extra: &[&str], dir: &Path) -> Output {
     let tx = tx_lat_lon();
     foxhunt()
         .args(["fly", "--mavlink", mavlink, "--radio", &format!("sim:tx={tx}")])
-        .args(["--on-done", "exit", "--journal"])
+        .args(["--on-done", "exit", "--dash", "127.0.0.1:0", "--journal"])
         .arg(dir)
         .args(extra)
         .output()
@@ -312,6 +312,17 @@ fn bad_settings_are_clear_errors() {
         ),
         (vec!["--config".into(), bad_file.display().to_string()], "fence_margin"),
     ];
+    // The live map: beyond loopback only with a token, a sound token, an address, a real basemap; all
+    // refused at start-up, before the vehicle is contacted.
+    let ok = ["--mavlink", "udpin:0.0.0.0:1", "--radio", "sim:tx=1,2"].map(String::from).to_vec();
+    let with = |extra: &[&str]| [ok.clone(), extra.iter().map(|s| s.to_string()).collect()].concat();
+    let mut cases = cases;
+    cases.extend([
+        (with(&["--dash", "0.0.0.0:8080"]), "needs a token"),
+        (with(&["--dash", "0.0.0.0:8080", "--dash-token", "short"]), "--dash-token"),
+        (with(&["--dash", "localhost"]), "--dash localhost"),
+        (with(&["--basemap", "/nonexistent/field.mbtiles"]), "no such file"),
+    ]);
     for (args, expect) in cases {
         let out = foxhunt().arg("fly").args(&args).arg("--print-config").output().unwrap();
         let stderr = text(&out.stderr);
@@ -349,7 +360,7 @@ fn sigterm_mid_hunt_sends_zero_velocity_then_lets_go() {
     let mut command = foxhunt();
     command
         .args(["fly", "--mavlink", &format!("udpout:127.0.0.1:{port}"), "--radio", &format!("sim:tx={tx}")])
-        .arg("--journal")
+        .args(["--dash", "127.0.0.1:0", "--journal"])
         .arg(dir.path());
     let mut flying = Peer::spawn(command);
     // A few decisions in: it is moving.
@@ -404,7 +415,17 @@ fn a_radio_that_ends_stops_the_hunt_with_its_estimate_written() {
     let source = |p: &Path| format!("file:{}?rate_hz={rate_hz}&realtime=1", p.display());
     let out = foxhunt()
         .args(["fly", "--mavlink", &format!("udpout:127.0.0.1:{port}")])
-        .args(["--front", &source(&front), "--rear", &source(&rear), "--on-done", "exit", "--journal"])
+        .args([
+            "--front",
+            &source(&front),
+            "--rear",
+            &source(&rear),
+            "--on-done",
+            "exit",
+            "--dash",
+            "127.0.0.1:0",
+        ])
+        .arg("--journal")
         .arg(dir.path())
         .output()
         .unwrap();

@@ -18,7 +18,7 @@ fn text(b: &[u8]) -> String {
 
 fn demo(seed: u64, dir: &Path, extra: &[&str]) -> String {
     let out = foxhunt()
-        .args(["demo", "--seed", &seed.to_string(), "--out"])
+        .args(["demo", "--dash", "off", "--seed", &seed.to_string(), "--out"])
         .arg(dir.join("demo.png"))
         .args(extra)
         .output()
@@ -69,7 +69,7 @@ fn demo_journal_goes_where_asked_and_is_never_overwritten() {
     std::fs::create_dir_all(&runs).unwrap();
     std::fs::write(runs.join("journal.jsonl"), "precious\n").unwrap();
     let out = foxhunt()
-        .args(["demo", "--journal"])
+        .args(["demo", "--dash", "off", "--journal"])
         .arg(&runs)
         .arg("--out")
         .arg(dir.path().join("demo.png"))
@@ -118,7 +118,7 @@ fn a_hand_cut_journal_and_another_sensor_replay_too() {
 fn kill_9_mid_hunt_loses_at_most_the_record_being_written() {
     let dir = tempfile::tempdir().unwrap();
     let mut child = foxhunt()
-        .args(["demo", "--seed", "5", "--out"])
+        .args(["demo", "--dash", "off", "--seed", "5", "--out"])
         .arg(dir.path().join("demo.png"))
         .stdout(Stdio::piped())
         .stderr(Stdio::null())

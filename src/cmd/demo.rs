@@ -19,6 +19,7 @@ use foxhunt_vehicle::copter::{Endpoint, GpsNoise, SimVehicle, SimVehicleConfig, 
 use foxhunt_vehicle::{LatLon, LocalFrame};
 use plotters::prelude::*;
 
+use crate::cmd::dash::{self, DashFlags};
 use crate::cmd::fly::config::{FlyConfig, OnDone};
 use crate::cmd::fly::flight::{Flight, Outcome, Tick};
 use crate::cmd::fly::{exit_code, report, stop_on_signal};
@@ -79,6 +80,9 @@ pub struct DemoArgs {
     /// What stdout carries: the hunt as text, or one JSON summary at the end.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
+    /// The live map (on by default; after the hunt it goes on serving the final state until Ctrl-C).
+    #[command(flatten)]
+    dash: DashFlags,
 }
 
 /// The virtual transmitter's address: at `tx`, seeded, in the world the flags ask for (the cone
@@ -169,6 +173,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         journal: Some(run_dir.clone()),
         wait_s: 10.0,
         seed: args.seed,
+        dash: args.dash.dash.clone().unwrap_or_else(|| dash::DEFAULT_BIND.into()),
+        dash_token: args.dash.dash_token.clone(),
+        basemap: args.dash.basemap.clone(),
         ..FlyConfig::default()
     };
     let mut flight = Flight::new(hunt, fly)?;
@@ -194,6 +201,11 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     if json {
         let summary = summary_json(&outcome, target, error_m, &args, preset, &geojson);
         println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    if let Some(map) = &outcome.dash
+        && !stop.load(std::sync::atomic::Ordering::SeqCst)
+    {
+        dash::linger(map, &stop, &mut lines)?;
     }
     Ok(exit_code(outcome.end))
 }

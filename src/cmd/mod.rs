@@ -4,6 +4,7 @@
 pub mod analyze;
 pub mod antenna;
 pub mod bench;
+pub mod dash;
 pub mod demo;
 pub mod export;
 pub mod fly;

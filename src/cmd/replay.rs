@@ -7,9 +7,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use foxhunt_core::{HuntConfig, LatLon, Ne};
-use foxhunt_journal::{Journal, first_difference, replay};
+use foxhunt_journal::{Journal, first_difference, replay_each};
 use plotters::prelude::*;
 
+use crate::cmd::dash::{self, DashFlags};
 use crate::cmd::settings::{HuntFlags, SettingsFile};
 
 #[derive(Debug, clap::Args)]
@@ -29,6 +30,10 @@ pub struct ReplayArgs {
     /// The transmitter's true position, LAT,LON [a simulated journal's own].
     #[arg(long)]
     tx: Option<String>,
+    /// `--dash [HOST:PORT]`: scrub through the hunt on the live map, with a time slider and play/pause
+    /// (served until Ctrl-C).
+    #[command(flatten)]
+    dash: DashFlags,
 }
 
 pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
@@ -47,10 +52,24 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     }
     args.hunt.check_single()?;
     let config = args.hunt.apply(config)?;
-    let replayed = replay(&journal, &config)?;
-    let ticks = journal.ticks().count();
+    let dash_config = args.dash.config("off")?;
     // The origin, range-checked as the exports check it.
     let frame = foxhunt_journal::export::frame(&journal)?;
+    // The map needs every tick's belief, which only the replay itself has.
+    let mut recording = foxhunt_dash::Recording::new(frame);
+    let replayed = replay_each(&journal, &config, |recorded, replayed, hunt| {
+        if dash_config.is_some() {
+            let view = dash::tick_view(
+                recorded,
+                hunt.belief(),
+                &replayed.belief,
+                replayed.verdict,
+                replayed.command,
+            );
+            recording.push_tick(&view);
+        }
+    })?;
+    let ticks = journal.ticks().count();
     let place = |p: Ne| match &frame {
         Some(f) => format!("{} ({:.1} m N, {:.1} m E)", f.to_lat_lon(p), p.north_m, p.east_m),
         None => format!("{:.1} m N, {:.1} m E", p.north_m, p.east_m),
@@ -98,7 +117,56 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         plot(&journal, truth, path).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
     }
+    if let Some(dash_config) = dash_config {
+        serve(&journal, &config, &replayed, recording, frame, truth, &dash_config)?;
+    }
     Ok(code)
+}
+
+/// `--dash`: the replayed hunt on the live map, until Ctrl-C.
+fn serve(
+    journal: &Journal,
+    config: &HuntConfig,
+    replayed: &foxhunt_journal::Replay,
+    mut recording: foxhunt_dash::Recording,
+    frame: Option<foxhunt_core::LocalFrame>,
+    truth: Option<Ne>,
+    dash_config: &foxhunt_dash::DashConfig,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(!recording.is_empty(), "--dash: the journal has no ticks to show");
+    let last_t_s = replayed.ticks.last().map_or(0.0, |t| t.t_s);
+    for e in journal.events().filter(|e| e.t_s <= last_t_s) {
+        recording.push_event(e.t_s, &e.kind, e.text.trim());
+    }
+    // Under the recorded configuration the recorded end; under another, the replay's own verdict.
+    let end = match (replayed.verdict(), journal.end()) {
+        (Some(v), _) => Some(v.name().to_string()),
+        (None, Some(e)) if config == &journal.header.hunt => Some(e.end.clone()),
+        (None, _) => None,
+    };
+    if let Some(end) = end {
+        recording.set_end(last_t_s, &end);
+    }
+    let hunt = &replayed.hunt;
+    let setup = foxhunt_dash::Setup {
+        title: format!(
+            "replay of {}: {} sensor, {} planner, {} m area",
+            journal.path.display(),
+            config.sensor.name(),
+            config.planner.name(),
+            config.area_m
+        ),
+        grid: hunt.belief().grid().clone(),
+        area: hunt.area().clone(),
+        frame,
+        cone_width_deg: config.cone_width_deg,
+        truth,
+    };
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let map = dash::start_replay(dash_config, setup, recording, &mut out)?;
+    let stop = crate::cmd::fly::stop_on_signal()?;
+    dash::linger(&map, &stop, &mut out)
 }
 
 /// Four panels: the trajectory so far over the belief snapshot nearest a quarter, half, three

@@ -116,8 +116,9 @@ impl StatsCell {
 }
 
 /// A hunt recorded for replay: every tick's frame, built with the same encoder as a live one.
-#[derive(Default)]
 pub struct Recording {
+    /// Where the hunt's frame sits on the Earth (the ticks' lat/lon).
+    frame: Option<foxhunt_core::LocalFrame>,
     ticks: Vec<TickMeta>,
     frames: Vec<Bytes>,
     events: Vec<EventJson>,
@@ -125,8 +126,12 @@ pub struct Recording {
 }
 
 impl Recording {
-    pub fn push_tick(&mut self, view: &TickView<'_>, setup: &Setup) {
-        let meta = TickMeta::of(view, setup.frame.as_ref());
+    pub fn new(frame: Option<foxhunt_core::LocalFrame>) -> Self {
+        Self { frame, ticks: Vec::new(), frames: Vec::new(), events: Vec::new(), end: None }
+    }
+
+    pub fn push_tick(&mut self, view: &TickView<'_>) {
+        let meta = TickMeta::of(view, self.frame.as_ref());
         let json = serde_json::to_string(&meta).expect("a tick holds only numbers and strings");
         self.frames.push(frame::encode(&json, view.belief));
         self.ticks.push(meta);
@@ -290,20 +295,30 @@ impl Drop for Dashboard {
     }
 }
 
+impl DashConfig {
+    /// Checks the address and the token as `Dashboard::start` will, without binding: the address
+    /// parses, a token is sound, and an address beyond loopback has one. The first address it names.
+    pub fn check(&self) -> Result<SocketAddr, DashError> {
+        let bind = &self.bind;
+        let address_error = |why: String| DashError::Address { bind: bind.clone(), why };
+        let addrs: Vec<SocketAddr> =
+            bind.to_socket_addrs().map_err(|e| address_error(e.to_string()))?.collect();
+        let addr = *addrs.first().ok_or_else(|| address_error("it names no address".into()))?;
+        if let Some(token) = &self.token
+            && !valid_token(token)
+        {
+            return Err(DashError::BadToken);
+        }
+        if self.token.is_none() && addrs.iter().any(|a| !a.ip().is_loopback()) {
+            return Err(DashError::NeedsToken { bind: bind.clone() });
+        }
+        Ok(addr)
+    }
+}
+
 /// Binds `config.bind`, refusing an address beyond loopback without a token.
 fn bind(config: &DashConfig) -> Result<TcpListener, DashError> {
-    let bind = &config.bind;
-    let address_error = |why: String| DashError::Address { bind: bind.clone(), why };
-    let addrs: Vec<SocketAddr> = bind.to_socket_addrs().map_err(|e| address_error(e.to_string()))?.collect();
-    let addr = *addrs.first().ok_or_else(|| address_error("it names no address".into()))?;
-    if let Some(token) = &config.token
-        && !valid_token(token)
-    {
-        return Err(DashError::BadToken);
-    }
-    if config.token.is_none() && addrs.iter().any(|a| !a.ip().is_loopback()) {
-        return Err(DashError::NeedsToken { bind: bind.clone() });
-    }
+    let addr = config.check()?;
     let listener = TcpListener::bind(addr).map_err(|source| DashError::Bind { addr, source })?;
     listener.set_nonblocking(true).map_err(|source| DashError::Bind { addr, source })?;
     Ok(listener)

@@ -207,9 +207,9 @@ fn replay_answers_seeks_with_that_ticks_frame_and_ignores_bad_ones() {
     let s = setup(200.0);
     let beliefs: Vec<Belief> =
         (0..5).map(|k| peaked(&s.grid, Ne::new(20.0 * k as f64 + 10.0, 60.0), 15.0)).collect();
-    let mut recording = Recording::default();
+    let mut recording = Recording::new(s.frame);
     for (k, b) in beliefs.iter().enumerate() {
-        recording.push_tick(&view(k as u64, b), &s);
+        recording.push_tick(&view(k as u64, b));
     }
     recording.push_event(1.0, "fence", "1.0 s: setpoint clipped to the fence");
     recording.set_end(4.0, "located");

@@ -10,7 +10,7 @@ pub mod schema;
 pub mod writer;
 
 pub use reader::{Journal, ReadError};
-pub use replay::{Replay, ReplayedTick, first_difference, replay};
+pub use replay::{Replay, ReplayedTick, first_difference, replay, replay_each};
 pub use schema::{
     BeliefStats, DEFAULT_SNAPSHOT_EVERY, End, Event, Header, Origin, OutOfBand, Radio, Record, SCHEMA,
     Schema, Snapshot, Source, Tick, Truth,

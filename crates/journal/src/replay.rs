@@ -39,6 +39,16 @@ impl Replay {
 /// sensor takes from the recorded front-minus-rear difference (`SensorModel::observation_from_difference`):
 /// the bit from a soft flight, say.
 pub fn replay(journal: &Journal, config: &HuntConfig) -> Result<Replay, ConfigError> {
+    replay_each(journal, config, |_, _, _| {})
+}
+
+/// As [`replay`], calling `each` after every step with the recorded tick, the replayed one, and the
+/// hunt as it then is (its belief): what the live map's replay shows.
+pub fn replay_each(
+    journal: &Journal,
+    config: &HuntConfig,
+    mut each: impl FnMut(&Tick, &ReplayedTick, &Hunt),
+) -> Result<Replay, ConfigError> {
     let mut hunt = Hunt::new(config)?;
     let same_sensor = config.sensor == journal.header.hunt.sensor;
     let mut rng = ChaCha8Rng::seed_from_u64(journal.header.seed);
@@ -50,13 +60,15 @@ pub fn replay(journal: &Journal, config: &HuntConfig) -> Result<Replay, ConfigEr
             difference(t).and_then(|d| hunt.sensor().observation_from_difference(d))
         };
         let step = hunt.step(t.t_s, &t.pose, observation.as_ref(), &mut rng);
-        ticks.push(ReplayedTick {
+        let replayed = ReplayedTick {
             tick: t.tick,
             t_s: t.t_s,
             verdict: step.verdict,
             command: step.command,
             belief: BeliefStats::of(hunt.belief()),
-        });
+        };
+        each(t, &replayed, &hunt);
+        ticks.push(replayed);
         if step.verdict.is_some() {
             break;
         }

@@ -97,6 +97,13 @@ pub struct FlyConfig {
     pub seed: u64,
     /// The journal keeps a belief snapshot every this many ticks (and at the end) [5].
     pub snapshot_every: u32,
+    /// Serve the live map at `HOST:PORT`, or `off` [127.0.0.1:8080: this machine only]. Any address
+    /// beyond loopback needs `dash_token`.
+    pub dash: String,
+    /// The token every request to the live map must carry (`?token=T`).
+    pub dash_token: Option<String>,
+    /// An offline basemap under the live map: an MBTiles file of raster tiles.
+    pub basemap: Option<PathBuf>,
 }
 
 impl Default for FlyConfig {
@@ -122,6 +129,9 @@ impl Default for FlyConfig {
             journal: None,
             seed: 0,
             snapshot_every: foxhunt_journal::DEFAULT_SNAPSHOT_EVERY,
+            dash: crate::cmd::dash::DEFAULT_BIND.into(),
+            dash_token: None,
+            basemap: None,
         }
     }
 }
@@ -236,6 +246,11 @@ impl FlyConfig {
         }
     }
 
+    /// The live map this flight serves (`None`: `dash = "off"`), checked.
+    pub fn dash_config(&self) -> anyhow::Result<Option<foxhunt_dash::DashConfig>> {
+        crate::cmd::dash::config(&self.dash, self.dash_token.as_deref(), self.basemap.as_deref())
+    }
+
     pub fn validate(&self) -> anyhow::Result<()> {
         let Some(address) = &self.mavlink else {
             bail!(
@@ -257,6 +272,7 @@ impl FlyConfig {
         {
             bail!("--takeoff-m: expected a height in (0, 120] m, got {h}");
         }
+        self.dash_config()?;
         if self.snapshot_every == 0 {
             bail!("--snapshot-every: expected at least 1 tick");
         }

@@ -79,6 +79,8 @@ pub struct Outcome {
     pub estimate: Estimate,
     pub ticks: Vec<Tick>,
     pub run_dir: PathBuf,
+    /// The live map, still serving the final state (`None` with `dash = "off"`).
+    pub dash: Option<foxhunt_dash::Dashboard>,
 }
 
 impl Flight {
@@ -151,6 +153,11 @@ impl Flight {
             fly.fence_margin_m,
             run_dir.display()
         )?;
+        // The live map starts before the hunt, so the operator can open it while waiting for the pilot.
+        let dash = match fly.dash_config()? {
+            Some(config) => Some(crate::cmd::dash::start(&config, self.dash_setup(&hunt, frame)?, out)?),
+            None => None,
+        };
         if !vehicle.mode.accepts_commands() {
             writeln!(
                 out,
@@ -193,7 +200,7 @@ impl Flight {
         let header = self.header(&frame, &model)?;
         let journal = JournalWriter::create(&run_dir, &header)?;
         writeln!(out, "journal {}", journal.path().display())?;
-        let mut log = FlightLog::new(out, journal, frame, t0, fly.snapshot_every);
+        let mut log = FlightLog::new(out, journal, frame, t0, fly.snapshot_every, dash);
 
         writeln!(
             log.out,
@@ -291,13 +298,13 @@ impl Flight {
             max_norm: belief.max_norm(),
         };
         log.end(time_s, end.name(), &belief)?;
-        let outcome = Outcome { end, time_s, belief, area: hunt.area().clone(), estimate, ticks, run_dir };
         // The map comes from the journal itself, as `foxhunt export --geojson` would write it.
-        let journal = Journal::read(&outcome.run_dir)?;
-        let map = outcome.run_dir.join("estimate.geojson");
+        let journal = Journal::read(&run_dir)?;
+        let map = run_dir.join("estimate.geojson");
         export::export(&journal, &[(export::Format::GeoJson, map.as_path())])?;
         finish(&link, streamer, fly.on_done, end, stop, &mut log)?;
-        Ok(outcome)
+        let dash = log.take_dash();
+        Ok(Outcome { end, time_s, belief, area: hunt.area().clone(), estimate, ticks, run_dir, dash })
     }
 }
 
@@ -313,6 +320,33 @@ impl End {
 }
 
 impl Flight {
+    /// What the live map shows for the whole flight: the grids, where they sit, the cones, and the
+    /// virtual transmitter's position when there is one (a rehearsal or the demo).
+    fn dash_setup(&self, hunt: &Hunt, frame: LocalFrame) -> anyhow::Result<foxhunt_dash::Setup> {
+        let truth = match self.fly.radio_spec()? {
+            RadioSpec::Virtual(tx) => Some(frame.to_ne(tx.tx)),
+            RadioSpec::Dongles { .. } => None,
+        };
+        let h = &self.hunt;
+        let what = match self.source {
+            Source::Demo => "demo (simulated copter and transmitter)",
+            _ => "fly",
+        };
+        Ok(foxhunt_dash::Setup {
+            title: format!(
+                "foxhunt {what}: {} sensor, {} planner, {} m area",
+                h.sensor.name(),
+                h.planner.name(),
+                h.area_m
+            ),
+            grid: hunt.belief().grid().clone(),
+            area: hunt.area().clone(),
+            frame: Some(frame),
+            cone_width_deg: h.cone_width_deg,
+            truth,
+        })
+    }
+
     /// The journal's header: everything a replay and an analysis need.
     fn header(&self, frame: &LocalFrame, model: &AntennaModel) -> anyhow::Result<Header> {
         let truth = match self.fly.radio_spec()? {

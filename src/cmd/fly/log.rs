@@ -1,6 +1,7 @@
-//! A flight's story, told twice: printed for the operator and written to the journal
-//! (`foxhunt_journal`), record by record as it happens, so a crash loses at most the record being
-//! written.
+//! A flight's story, told three times: printed for the operator, written to the journal
+//! (`foxhunt_journal`) record by record as it happens, so a crash loses at most the record being
+//! written, and published to the live map (`foxhunt_dash`), which never holds the loop up: what the map
+//! shows is what the journal holds.
 
 use std::io::Write;
 
@@ -40,6 +41,7 @@ pub struct FlightLog<'a, W: Write> {
     ticks: u64,
     /// A belief snapshot every this many ticks (and at the end).
     snapshot_every: u32,
+    dash: Option<foxhunt_dash::Dashboard>,
 }
 
 impl<'a, W: Write> FlightLog<'a, W> {
@@ -49,8 +51,14 @@ impl<'a, W: Write> FlightLog<'a, W> {
         frame: LocalFrame,
         t0_s: f64,
         snapshot_every: u32,
+        dash: Option<foxhunt_dash::Dashboard>,
     ) -> Self {
-        Self { out, journal, frame, t0_s, ticks: 0, snapshot_every: snapshot_every.max(1) }
+        Self { out, journal, frame, t0_s, ticks: 0, snapshot_every: snapshot_every.max(1), dash }
+    }
+
+    /// The live map, to keep serving after the flight.
+    pub fn take_dash(&mut self) -> Option<foxhunt_dash::Dashboard> {
+        self.dash.take()
     }
 
     /// The vehicle's events: printed, and journalled with their own fields.
@@ -60,7 +68,11 @@ impl<'a, W: Write> FlightLog<'a, W> {
             let details = serde_json::to_value(&event)?;
             let kind = details.get("event").and_then(|k| k.as_str()).unwrap_or("event").to_string();
             let t_s = (event.time_s - self.t0_s).max(0.0);
-            self.journal.write(Record::Event(Event { t_s, kind, text: event.to_string(), details }))?;
+            let text = event.to_string();
+            if let Some(dash) = &self.dash {
+                dash.publish_event(t_s, &kind, &text);
+            }
+            self.journal.write(Record::Event(Event { t_s, kind, text, details }))?;
         }
         Ok(())
     }
@@ -68,6 +80,9 @@ impl<'a, W: Write> FlightLog<'a, W> {
     /// One of the loop's own events (a skipped window, a refused observation, the radio failing).
     pub fn event(&mut self, t_s: f64, kind: &str, text: String) -> anyhow::Result<()> {
         writeln!(self.out, "{text}")?;
+        if let Some(dash) = &self.dash {
+            dash.publish_event(t_s, kind, text.trim());
+        }
         let record = Event { t_s, kind: kind.into(), text, details: serde_json::Value::Null };
         self.journal.write(Record::Event(record))?;
         Ok(())
@@ -93,6 +108,16 @@ impl<'a, W: Write> FlightLog<'a, W> {
             }),
         });
         let t_s = tick.t_s;
+        if let Some(dash) = &self.dash {
+            let stats = tick.belief;
+            dash.publish_tick(&crate::cmd::dash::tick_view(
+                &tick,
+                belief,
+                &stats,
+                tick.verdict,
+                tick.command,
+            ));
+        }
         self.journal.write(Record::Tick(Box::new(tick)))?;
         self.ticks += 1;
         if self.ticks.is_multiple_of(u64::from(self.snapshot_every)) {
@@ -107,6 +132,9 @@ impl<'a, W: Write> FlightLog<'a, W> {
         let ll = self.frame.to_lat_lon(stats.estimate);
         let last = self.ticks.saturating_sub(1);
         self.journal.write(Record::Snapshot(Snapshot::of(last, t_s, belief)))?;
+        if let Some(dash) = &self.dash {
+            dash.publish_end(t_s, end);
+        }
         self.journal.write(Record::End(foxhunt_journal::End {
             t_s,
             end: end.into(),

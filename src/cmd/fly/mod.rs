@@ -18,6 +18,7 @@ use foxhunt_core::{Preset, Verdict};
 
 use self::config::{FlyConfig, MavlinkVersion, OnDone};
 use self::flight::{End, Flight};
+use crate::cmd::dash::DashFlags;
 use crate::cmd::settings::{self, HuntFlags, SettingsFile};
 
 /// Exit codes besides 0 (located) and 1 (an error).
@@ -105,6 +106,8 @@ pub struct FlyFlags {
     /// Keep a belief snapshot in the journal every this many ticks [5].
     #[arg(long)]
     snapshot_every: Option<u32>,
+    #[command(flatten)]
+    dash: DashFlags,
 }
 
 impl FlyArgs {
@@ -151,6 +154,8 @@ impl FlyArgs {
         some!(f => target_system, band_khz, centre, takeoff_m, journal);
         value!(f => mavlink_version, system_id, wait_s, tune_offset_khz, snr_margin_db, fence_margin_m);
         value!(f => on_done, resume_on_guided, seed, snapshot_every);
+        some!(f.dash => dash_token, basemap);
+        value!(f.dash => dash);
     }
 }
 
