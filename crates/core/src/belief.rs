@@ -126,20 +126,10 @@ impl Belief {
         entropy_nats(&self.mass)
     }
 
-    /// Cell indices ordered by decreasing mass (ties by index, so the order is deterministic).
-    fn cells_by_mass(&self) -> Vec<usize> {
-        let mut order: Vec<usize> = (0..self.mass.len()).collect();
-        order.sort_unstable_by(|&a, &b| self.mass[b].total_cmp(&self.mass[a]).then(a.cmp(&b)));
-        order
-    }
-
     /// The smallest set of cells holding at least `level` of the mass (the highest-probability
     /// region), most probable first.
     pub fn credible_region(&self, level: f64) -> Vec<usize> {
-        let mut order = self.cells_by_mass();
-        let n = self.region_len(&order, level);
-        order.truncate(n);
-        order
+        credible_region_of(&self.mass, level)
     }
 
     /// Whether `cell` is in `credible_region(level)`, without sorting: a cell is in the region when
@@ -156,19 +146,6 @@ impl Belief {
             .map(|(_, &x)| x)
             .sum();
         before < level
-    }
-
-    /// How many of the cells in `order` (most probable first) it takes to hold `level` of the mass.
-    fn region_len(&self, order: &[usize], level: f64) -> usize {
-        let mut acc = 0.0;
-        order
-            .iter()
-            .take_while(|&&i| {
-                let below = acc < level;
-                acc += self.mass[i];
-                below
-            })
-            .count()
     }
 
     /// The radius of the smallest disc about `centre` holding at least `level` of the mass (cells
@@ -200,8 +177,8 @@ impl Belief {
             cov[1][1] += m * d.east_m * d.east_m;
         }
         cov[1][0] = cov[0][1];
-        let order = self.cells_by_mass();
-        let area = |level: f64| self.region_len(&order, level) as f64 * self.grid.cell_area_m2();
+        let order = cells_by_mass(&self.mass);
+        let area = |level: f64| region_len(&self.mass, &order, level) as f64 * self.grid.cell_area_m2();
         BeliefSummary {
             max_norm: self.max_norm(),
             max_cell_centre: self.grid.centre(self.argmax()),
@@ -212,6 +189,34 @@ impl Belief {
             region95_area_m2: area(0.95),
         }
     }
+}
+
+/// Cell indices ordered by decreasing mass (ties by index, so the order is deterministic).
+fn cells_by_mass(mass: &[f64]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..mass.len()).collect();
+    order.sort_unstable_by(|&a, &b| mass[b].total_cmp(&mass[a]).then(a.cmp(&b)));
+    order
+}
+
+/// How many of the cells in `order` (most probable first) it takes to hold `level` of `mass`.
+fn region_len(mass: &[f64], order: &[usize], level: f64) -> usize {
+    let mut acc = 0.0;
+    order
+        .iter()
+        .take_while(|&&i| {
+            let below = acc < level;
+            acc += mass[i];
+            below
+        })
+        .count()
+}
+
+/// [`Belief::credible_region`] of a belief's masses held apart from it (the live map's copy): the
+/// smallest set of cells holding at least `level`, most probable first.
+pub fn credible_region_of(mass: &[f64], level: f64) -> Vec<usize> {
+    let mut order = cells_by_mass(mass);
+    order.truncate(region_len(mass, &order, level));
+    order
 }
 
 /// The serialised form of a `Belief`, checked on the way in.

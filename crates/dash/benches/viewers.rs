@@ -5,8 +5,9 @@
 //! prints the bytes of a belief frame at 1600 and 57,600 cells.
 //!
 //! `cargo bench -p foxhunt-dash --bench viewers` (`-- --quick` for a short run). The viewers are
-//! threads of this process that read and discard (on the field they are phones: their decoding is not
-//! the laptop's), so on a small machine their reading competes with the loop for the CPU.
+//! threads of this process that read and discard, at idle priority: on the field they are phones,
+//! whose work is not the laptop's. The dashboard's own thread is at idle priority too (that is the
+//! product, not the bench).
 
 use std::net::{SocketAddr, TcpStream};
 use std::time::{Duration, Instant};
@@ -75,12 +76,13 @@ impl Hunts {
         );
     }
 
-    /// One loop tick: the step, then the dashboard's share; its time.
-    fn tick(&mut self, dash: Option<&Dashboard>, dt_s: f64) -> Duration {
+    /// One loop tick: the step, then the dashboard's share; the time of each.
+    fn tick(&mut self, dash: Option<&Dashboard>, dt_s: f64) -> (Duration, Duration) {
         let obs = self.hunt.sensor().sample(&self.pose, self.target, &mut self.rng);
         self.time_s += dt_s;
         let started = Instant::now();
         let step = self.hunt.step(self.time_s, &self.pose, Some(&obs), &mut self.rng);
+        let stepped = started.elapsed();
         if let Some(dash) = dash {
             let belief = self.hunt.belief();
             let estimate = belief.grid().centre(belief.argmax());
@@ -102,7 +104,7 @@ impl Hunts {
                 radius95_m: 0.0,
             });
         }
-        let took = started.elapsed();
+        let took = (stepped, started.elapsed() - stepped);
         self.tick += 1;
         match step.command {
             Command::Move(a) if step.verdict.is_none() => self.pose = a.apply(&self.pose, dt_s),
@@ -128,6 +130,14 @@ fn viewers(addr: SocketAddr) -> Vec<std::thread::JoinHandle<()>> {
     let mut threads = Vec::new();
     for k in 0..READERS + IDLE {
         threads.push(std::thread::spawn(move || {
+            // On the field the viewers are phones, whose work is not the laptop's: here they only take
+            // the CPU the loop leaves (SCHED_IDLE, as the dashboard's own thread).
+            #[cfg(target_os = "linux")]
+            {
+                use thread_priority::*;
+                let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
+                set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, idle).unwrap();
+            }
             let socket = socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
             if k >= READERS {
                 socket.set_recv_buffer_size(16 * 1024).unwrap();
@@ -153,7 +163,8 @@ fn quantile(sorted: &[Duration], q: f64) -> Duration {
 
 fn run(label: &str, config: &HuntConfig, rounds: usize, ticks_per_round: usize) {
     let dt_s = config.dt_s();
-    let mut hunts: Vec<Hunts> = (0..3).map(|k| Hunts::new(config, 7 + k)).collect();
+    // The same seed in each scenario: the same hunts, tick for tick, so the times pair up.
+    let mut hunts: Vec<Hunts> = (0..3).map(|_| Hunts::new(config, 7)).collect();
     let fresh = hunts[0].fresh.clone();
     let local = DashConfig { bind: "127.0.0.1:0".into(), ..DashConfig::default() };
     let unwatched = Dashboard::start(&local, setup(&fresh, config)).unwrap();
@@ -161,7 +172,8 @@ fn run(label: &str, config: &HuntConfig, rounds: usize, ticks_per_round: usize) 
     let _viewers = viewers(watched.local_addr());
     watched.wait_for(|s| s.viewers == READERS + IDLE, Duration::from_secs(60)).expect("fifty viewers");
     let scenarios = [Scenario::NoDashboard, Scenario::Unwatched, Scenario::FiftyViewers];
-    let mut times: Vec<Vec<Duration>> = vec![Vec::new(); 3];
+    let (mut ticks, mut publishes): (Vec<Vec<Duration>>, Vec<Vec<Duration>>) =
+        (vec![Vec::new(); 3], vec![Vec::new(); 3]);
     for _ in 0..rounds {
         for (k, scenario) in scenarios.iter().enumerate() {
             let dash = match scenario {
@@ -171,7 +183,9 @@ fn run(label: &str, config: &HuntConfig, rounds: usize, ticks_per_round: usize) 
             };
             let mut next = Instant::now();
             for _ in 0..ticks_per_round {
-                times[k].push(hunts[k].tick(dash, dt_s));
+                let (step, publish) = hunts[k].tick(dash, dt_s);
+                ticks[k].push(step + publish);
+                publishes[k].push(publish);
                 next += PERIOD;
                 std::thread::sleep(next.saturating_duration_since(Instant::now()));
             }
@@ -179,16 +193,22 @@ fn run(label: &str, config: &HuntConfig, rounds: usize, ticks_per_round: usize) 
     }
     let cells = fresh.belief().grid().len();
     println!("{label}: {cells} cells, {} ticks per scenario at 10 Hz, interleaved", rounds * ticks_per_round);
-    println!("  {:<28} {:>12} {:>12} {:>12}", "scenario", "median", "p90", "p99");
-    for (scenario, t) in scenarios.iter().zip(&mut times) {
+    println!(
+        "  {:<28} {:>10} {:>10} {:>10} {:>14} {:>12}",
+        "scenario", "median", "p90", "p99", "publish med", "publish p99"
+    );
+    let ms = |d: Duration| format!("{:.3} ms", d.as_secs_f64() * 1e3);
+    for ((scenario, t), p) in scenarios.iter().zip(&mut ticks).zip(&mut publishes) {
         t.sort_unstable();
-        let ms = |d: Duration| format!("{:.3} ms", d.as_secs_f64() * 1e3);
+        p.sort_unstable();
         println!(
-            "  {:<28} {:>12} {:>12} {:>12}",
+            "  {:<28} {:>10} {:>10} {:>10} {:>14} {:>12}",
             scenario.name(),
             ms(quantile(t, 0.5)),
             ms(quantile(t, 0.9)),
-            ms(quantile(t, 0.99))
+            ms(quantile(t, 0.99)),
+            ms(quantile(p, 0.5)),
+            ms(quantile(p, 0.99))
         );
     }
     let s = watched.stats();

@@ -308,9 +308,9 @@ fn origin_json(frame: &LocalFrame) -> OriginJson {
     }
 }
 
-/// The binary belief frame of one tick: magic, the `TICK` JSON, the cell bytes.
-pub fn encode(meta_json: &str, belief: &Belief) -> Bytes {
-    let cells = cell_bytes(belief);
+/// The binary belief frame of one tick: magic, the `TICK` JSON, the cell bytes of the belief's masses.
+pub fn encode(meta_json: &str, mass: &[f64]) -> Bytes {
+    let cells = cell_bytes(mass);
     let mut out = BytesMut::with_capacity(12 + meta_json.len() + cells.len());
     out.put_slice(MAGIC);
     out.put_u32_le(meta_json.len() as u32);
@@ -320,14 +320,13 @@ pub fn encode(meta_json: &str, belief: &Belief) -> Bytes {
     out.freeze()
 }
 
-/// One byte per cell: the credible region (exactly, from the belief's own ranking) in the top two bits,
-/// the heat in the low six.
-pub fn cell_bytes(belief: &Belief) -> Vec<u8> {
-    let mass = belief.mass();
-    let max = belief.max_norm();
+/// One byte per cell of a belief's masses: the credible region (exactly, ranked as the belief ranks
+/// them) in the top two bits, the heat in the low six.
+pub fn cell_bytes(mass: &[f64]) -> Vec<u8> {
+    let max = mass.iter().copied().fold(0.0, f64::max);
     let mut bytes: Vec<u8> = mass.iter().map(|&m| heat(m, max)).collect();
     // The 50% region is a prefix of the 95% one (both most probable first): one ranking serves both.
-    let region95 = belief.credible_region(0.95);
+    let region95 = foxhunt_core::belief::credible_region_of(mass, 0.95);
     let mut held = 0.0;
     for &cell in &region95 {
         bytes[cell] |= if held < 0.5 { REGION_50 } else { REGION_95 };
@@ -397,7 +396,7 @@ mod tests {
     fn the_region_bits_are_the_beliefs_own_credible_regions() {
         let grid = Grid::square(200.0, 5.0).unwrap();
         let belief = peaked(&grid, Ne::new(120.0, 60.0), 18.0);
-        let bytes = cell_bytes(&belief);
+        let bytes = cell_bytes(belief.mass());
         let in50: Vec<usize> = (0..grid.len()).filter(|&i| bytes[i] & 0xC0 == REGION_50).collect();
         let in95: Vec<usize> = (0..grid.len()).filter(|&i| bytes[i] & 0xC0 != 0).collect();
         let mut want50 = belief.credible_region(0.5);
@@ -417,10 +416,10 @@ mod tests {
     fn a_frame_reads_back() {
         let grid = Grid::square(200.0, 5.0).unwrap();
         let belief = peaked(&grid, Ne::new(50.0, 150.0), 10.0);
-        let frame = encode(r#"{"type":"tick","tick":7}"#, &belief);
+        let frame = encode(r#"{"type":"tick","tick":7}"#, belief.mass());
         let (meta, cells) = decode(&frame).unwrap();
         assert_eq!(meta["tick"], 7);
-        assert_eq!(cells, cell_bytes(&belief).as_slice());
+        assert_eq!(cells, cell_bytes(belief.mass()).as_slice());
         assert_eq!(frame.len(), 12 + r#"{"type":"tick","tick":7}"#.len() + 1600);
         // Every truncation is an error, not a panic.
         for n in 0..frame.len() {

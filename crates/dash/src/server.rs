@@ -133,7 +133,7 @@ impl Recording {
     pub fn push_tick(&mut self, view: &TickView<'_>) {
         let meta = TickMeta::of(view, self.frame.as_ref());
         let json = serde_json::to_string(&meta).expect("a tick holds only numbers and strings");
-        self.frames.push(frame::encode(&json, view.belief));
+        self.frames.push(frame::encode(&json, view.belief.mass()));
         self.ticks.push(meta);
     }
 
@@ -159,6 +159,9 @@ pub struct Dashboard {
     local_addr: SocketAddr,
     token: Option<String>,
     hub: mpsc::Sender<HubMsg>,
+    /// Mass buffers the hub has finished with, reused so that handing a tick over copies into memory
+    /// already mapped (a fresh 460 kB buffer a tick costs page faults on the loop's thread).
+    spare: Mutex<std::sync::mpsc::Receiver<Vec<f64>>>,
     frame: Option<foxhunt_core::LocalFrame>,
     stats: Arc<StatsCell>,
     shutdown: Option<oneshot::Sender<()>>,
@@ -182,6 +185,7 @@ impl Dashboard {
         let basemap = config.basemap.as_deref().map(Basemap::open).transpose()?.map(Arc::new);
         let stats = Arc::new(StatsCell::default());
         let (hub_tx, hub_rx) = mpsc::channel(HUB_QUEUE);
+        let (spare_tx, spare_rx) = std::sync::mpsc::channel();
         let (shutdown_tx, shutdown_rx) = oneshot::channel();
         let frame = setup.frame;
         let replay = recording.map(|r| {
@@ -209,6 +213,7 @@ impl Dashboard {
             last_frame: None,
             viewers: Vec::new(),
             stats: stats.clone(),
+            spare: spare_tx,
         };
         let app = AppState {
             hub: hub_tx.clone(),
@@ -225,6 +230,7 @@ impl Dashboard {
             local_addr,
             token: config.token.clone(),
             hub: hub_tx,
+            spare: Mutex::new(spare_rx),
             frame,
             stats,
             shutdown: Some(shutdown_tx),
@@ -246,7 +252,10 @@ impl Dashboard {
     /// (and counted).
     pub fn publish_tick(&self, view: &TickView<'_>) {
         let meta = TickMeta::of(view, self.frame.as_ref());
-        self.offer(HubMsg::Tick(Box::new((meta, view.belief.clone()))));
+        let mut mass = self.spare.try_lock().ok().and_then(|spare| spare.try_recv().ok()).unwrap_or_default();
+        mass.clear();
+        mass.extend_from_slice(view.belief.mass());
+        self.offer(HubMsg::Tick(Box::new((meta, mass))));
     }
 
     /// An event (failsafe, mode change, a refused observation), as printed.
@@ -349,6 +358,7 @@ fn run(
     hub_rx: mpsc::Receiver<HubMsg>,
     shutdown: oneshot::Receiver<()>,
 ) {
+    idle_priority();
     let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
         Ok(rt) => rt,
         Err(e) => {
@@ -387,6 +397,23 @@ fn run(
     });
     // Open WebSockets are cut rather than waited for: the process is ending.
     runtime.shutdown_timeout(Duration::from_millis(200));
+}
+
+/// The dashboard's thread runs only when nothing else wants the CPU (Linux `SCHED_IDLE`): on a one- or
+/// two-core companion computer, encoding a frame must never delay the hunt loop or the radio. A map
+/// that lags under full load is the right trade; a hunt that lags is not.
+fn idle_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        use thread_priority::{
+            NormalThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy, set_thread_priority_and_policy,
+            thread_native_id,
+        };
+        let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
+        if let Err(e) = set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, idle) {
+            tracing::warn!("the dashboard runs at normal priority ({e:?})");
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -541,7 +568,7 @@ fn answer(app: &AppState, queue: &mpsc::Sender<Message>, text: &str) -> bool {
 }
 
 enum HubMsg {
-    Tick(Box<(TickMeta, foxhunt_core::Belief)>),
+    Tick(Box<(TickMeta, Vec<f64>)>),
     Event(EventJson),
     End(EndJson),
     Join {
@@ -570,6 +597,7 @@ struct Hub {
     last_frame: Option<Bytes>,
     viewers: Vec<Viewer>,
     stats: Arc<StatsCell>,
+    spare: std::sync::mpsc::Sender<Vec<f64>>,
 }
 
 impl Hub {
@@ -577,9 +605,10 @@ impl Hub {
         while let Some(msg) = rx.recv().await {
             match msg {
                 HubMsg::Tick(tick) => {
-                    let (meta, belief) = *tick;
+                    let (meta, mass) = *tick;
                     let json = serde_json::to_string(&meta).expect("a tick holds only numbers and strings");
-                    let frame = frame::encode(&json, &belief);
+                    let frame = frame::encode(&json, &mass);
+                    let _ = self.spare.send(mass);
                     self.stats.update(|s| {
                         s.frames += 1;
                         s.last_frame_bytes = frame.len();

@@ -185,7 +185,7 @@ fn a_late_viewer_gets_the_whole_story_then_the_latest_frame_then_each_new_one() 
     assert_eq!(hello["truth"]["north_m"], 130.0);
     assert!(hello["end"].is_null());
     let (tick, cells) = read_frame(&mut ws);
-    assert_eq!((tick, cells), (2, frame::cell_bytes(&beliefs[2])));
+    assert_eq!((tick, cells), (2, frame::cell_bytes(beliefs[2].mass())));
     dash.publish_tick(&view(3, &beliefs[3]));
     assert_eq!(read_frame(&mut ws).0, 3);
     dash.publish_end(3.0, "located");
@@ -225,7 +225,7 @@ fn replay_answers_seeks_with_that_ticks_frame_and_ignores_bad_ones() {
     }
     ws.send(Message::text(r#"{"seek": 3}"#)).unwrap();
     // The first frame back is the good seek's: the bad ones got no answer.
-    assert_eq!(read_frame(&mut ws), (3, frame::cell_bytes(&beliefs[3])));
+    assert_eq!(read_frame(&mut ws), (3, frame::cell_bytes(beliefs[3].mass())));
     ws.send(Message::text(r#"{"seek": 0}"#)).unwrap();
     assert_eq!(read_frame(&mut ws).0, 0);
     assert!(dash.wait_for(|s| s.ignored_messages == 5, WAIT).is_ok(), "{:?}", dash.stats());

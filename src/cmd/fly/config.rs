@@ -310,6 +310,8 @@ mod tests {
             centre: Some(String::new()),
             takeoff_m: Some(1.0),
             journal: Some(PathBuf::new()),
+            dash_token: Some(String::new()),
+            basemap: Some(PathBuf::new()),
             ..FlyConfig::default()
         };
         for key in toml::Table::try_from(&all).unwrap().keys() {
