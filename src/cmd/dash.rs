@@ -2,7 +2,7 @@
 //! `foxhunt_dash`).
 
 use std::io::Write;
-use std::net::IpAddr;
+use std::net::{IpAddr, SocketAddr};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -77,24 +77,42 @@ pub fn start_replay(
     Ok(dash)
 }
 
-/// The page's address; bound to every interface, the addresses a phone on the same network would use.
+/// The page's address; bound to every interface, the addresses a phone on the same network would use,
+/// the first as a QR code to scan.
 fn announce(dash: &Dashboard, out: &mut impl Write) -> anyhow::Result<()> {
     writeln!(out, "live map: {}", dash.url())?;
-    let addr = dash.local_addr();
-    if addr.ip().is_unspecified() {
-        let query = dash.url().split_once('?').map_or(String::new(), |(_, q)| format!("?{q}"));
-        let interfaces = if_addrs::get_if_addrs().unwrap_or_default();
-        for ip in
-            interfaces.iter().map(|i| i.ip()).filter(|ip| !ip.is_loopback() && ip.is_ipv4() == addr.is_ipv4())
-        {
-            let host = match ip {
-                IpAddr::V4(v4) => v4.to_string(),
-                IpAddr::V6(v6) => format!("[{v6}]"),
-            };
-            writeln!(out, "  from another device on this network: http://{host}:{}/{query}", addr.port())?;
-        }
+    let interfaces: Vec<IpAddr> =
+        if_addrs::get_if_addrs().unwrap_or_default().iter().map(|i| i.ip()).collect();
+    let others = addresses_for_others(&dash.url(), dash.local_addr(), &interfaces);
+    for url in &others {
+        writeln!(out, "  from another device on this network: {url}")?;
+    }
+    if let Some(url) = others.first()
+        && let Ok(code) = qrcode::QrCode::new(url.as_bytes())
+    {
+        // Light modules on the terminal's dark background, as the scanner expects them.
+        let picture = code
+            .render::<qrcode::render::unicode::Dense1x2>()
+            .dark_color(qrcode::render::unicode::Dense1x2::Light)
+            .light_color(qrcode::render::unicode::Dense1x2::Dark)
+            .build();
+        writeln!(out, "{picture}")?;
     }
     Ok(())
+}
+
+/// When the map is bound to every interface (`0.0.0.0` or `::`), its address on each of `interfaces`
+/// of the same family other than loopback, with `url`'s query (the token); else none.
+fn addresses_for_others(url: &str, bound: SocketAddr, interfaces: &[IpAddr]) -> Vec<String> {
+    if !bound.ip().is_unspecified() {
+        return Vec::new();
+    }
+    let query = url.split_once('?').map_or(String::new(), |(_, q)| format!("?{q}"));
+    interfaces
+        .iter()
+        .filter(|ip| !ip.is_loopback() && ip.is_ipv4() == bound.is_ipv4())
+        .map(|ip| format!("http://{}/{query}", SocketAddr::new(*ip, bound.port())))
+        .collect()
 }
 
 /// A journalled tick as the live map shows it, over `belief`; `stats`, `verdict` and `command` are the
@@ -138,4 +156,31 @@ pub fn linger(dash: &Dashboard, stop: &AtomicBool, out: &mut impl Write) -> anyh
         std::thread::sleep(Duration::from_millis(100));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_phone_is_told_the_laptops_own_addresses_with_the_token() {
+        let ips: Vec<IpAddr> = ["127.0.0.1", "10.42.0.1", "192.168.1.20", "::1", "fe80::1"]
+            .iter()
+            .map(|s| s.parse().unwrap())
+            .collect();
+        let any4: SocketAddr = "0.0.0.0:8080".parse().unwrap();
+        assert_eq!(
+            addresses_for_others("http://0.0.0.0:8080/?token=field-day-7", any4, &ips),
+            ["http://10.42.0.1:8080/?token=field-day-7", "http://192.168.1.20:8080/?token=field-day-7"]
+        );
+        let any6: SocketAddr = "[::]:9000".parse().unwrap();
+        assert_eq!(
+            addresses_for_others("http://[::]:9000/?token=t", any6, &ips),
+            ["http://[fe80::1]:9000/?token=t"]
+        );
+        // Bound to one address (loopback or not), that address is the one printed already.
+        for bound in ["127.0.0.1:8080", "10.42.0.1:8080"] {
+            assert!(addresses_for_others("http://x/", bound.parse().unwrap(), &ips).is_empty(), "{bound}");
+        }
+    }
 }

@@ -98,10 +98,13 @@ pub struct Stats {
 }
 
 /// `Stats` behind a lock, with a condition variable so a test can wait for a count without sleeping.
+/// The one count the loop's thread keeps is an atomic: the loop never takes a lock the
+/// idle-priority server might hold.
 #[derive(Default)]
 struct StatsCell {
     stats: Mutex<Stats>,
     changed: Condvar,
+    ticks_not_shown: std::sync::atomic::AtomicU64,
 }
 
 impl StatsCell {
@@ -111,7 +114,9 @@ impl StatsCell {
     }
 
     fn get(&self) -> Stats {
-        *self.stats.lock().unwrap_or_else(PoisonError::into_inner)
+        let mut stats = *self.stats.lock().unwrap_or_else(PoisonError::into_inner);
+        stats.ticks_not_shown = self.ticks_not_shown.load(std::sync::atomic::Ordering::Relaxed);
+        stats
     }
 }
 
@@ -270,7 +275,7 @@ impl Dashboard {
 
     fn offer(&self, msg: HubMsg) {
         if self.hub.try_send(msg).is_err() {
-            self.stats.update(|s| s.ticks_not_shown += 1);
+            self.stats.ticks_not_shown.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
     }
 
@@ -285,11 +290,13 @@ impl Dashboard {
         while !done(&stats) {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
-                return Err(*stats);
+                drop(stats);
+                return Err(self.stats.get());
             }
             stats = self.stats.changed.wait_timeout(stats, left).unwrap_or_else(PoisonError::into_inner).0;
         }
-        Ok(*stats)
+        drop(stats);
+        Ok(self.stats.get())
     }
 }
 
