@@ -3,10 +3,13 @@
 //! the radio reading and the observation, the verdict) and the events; it knows nothing of MAVLink or
 //! radios. The protocol between the server and the page is `docs/dashboard.md`.
 
+mod access;
 pub mod basemap;
 pub mod frame;
+mod hub;
 pub mod server;
 
 pub use basemap::{Basemap, BasemapError};
 pub use frame::{Radio, Setup, TickView};
-pub use server::{DashConfig, DashError, Dashboard, Recording, Stats};
+pub use hub::{CLOSE_TOO_SLOW, MAX_VIEWER_MESSAGE_BYTES, VIEWER_QUEUE};
+pub use server::{DashConfig, DashError, Dashboard, Recording, SEND_BUFFER_BYTES, Stats};

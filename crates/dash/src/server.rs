@@ -1,48 +1,35 @@
-//! The server: axum on a thread of its own, so the hunt loop never waits on it. The loop hands each
-//! tick over with a non-blocking `try_send`; one hub task keeps the state a late viewer needs and
-//! fans every message out to each viewer's own short queue, again with `try_send`. A viewer whose
-//! queue is full has fallen behind: it is dropped (close code 4008, "too slow") rather than let it
-//! hold anything up.
+//! The server: axum on a thread of its own, at idle priority, so the hunt loop never waits on it. The
+//! loop hands each tick over with a non-blocking `try_send` to the hub (`hub.rs`), which fans it out to
+//! the viewers; `access.rs` decides who may see it.
 
-use std::net::{SocketAddr, TcpListener, ToSocketAddrs};
+use std::net::{SocketAddr, TcpListener};
 use std::path::PathBuf;
 use std::sync::{Arc, Condvar, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use axum::Router;
-use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
-use axum::extract::{Path as UrlPath, Request, State};
+use axum::extract::ws::{Utf8Bytes, WebSocketUpgrade};
+use axum::extract::{Path as UrlPath, State};
 use axum::http::{StatusCode, header};
-use axum::middleware::{self, Next};
+use axum::middleware;
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use axum::serve::ListenerExt;
 use bytes::Bytes;
-use futures_util::{SinkExt, StreamExt};
-use serde::Deserialize;
-use subtle::ConstantTimeEq;
 use tokio::sync::{mpsc, oneshot};
 
+use crate::access::{bind, check_token};
 use crate::basemap::Basemap;
 use crate::frame::{self, EndJson, EventJson, HelloParts, Setup, TickMeta, TickView};
+use crate::hub::{Hub, HubMsg, MAX_VIEWER_MESSAGE_BYTES, viewer};
 
 /// The page, compiled in: the field has no internet.
 const PAGE: &str = include_str!("../static/index.html");
 
-/// Messages a viewer may have waiting before it counts as too slow. With the socket's own buffer
-/// (`SEND_BUFFER_BYTES`) this is several seconds of ticks at 1 Hz: a phone that briefly loses the
-/// hotspot catches up; one that stays away is dropped.
-pub const VIEWER_QUEUE: usize = 8;
 /// The kernel's send buffer per viewer. Small on purpose: a stale map is worse than a dropped one, and
 /// fifty phones must not hold megabytes each.
 pub const SEND_BUFFER_BYTES: usize = 256 * 1024;
-/// The close code a dropped slow viewer gets.
-pub const CLOSE_TOO_SLOW: u16 = 4008;
-/// How long a dropped viewer is given to take its close frame.
-const CLOSE_GRACE: Duration = Duration::from_secs(20);
-/// The biggest message a viewer may send (a seek is a few bytes); a bigger one closes its socket.
-pub const MAX_VIEWER_MESSAGE_BYTES: usize = 4096;
 /// Ticks the loop may hand over before the hub has taken them; beyond that a tick is not shown (and
 /// counted), never waited for.
 const HUB_QUEUE: usize = 256;
@@ -101,14 +88,14 @@ pub struct Stats {
 /// The one count the loop's thread keeps is an atomic: the loop never takes a lock the
 /// idle-priority server might hold.
 #[derive(Default)]
-struct StatsCell {
+pub(crate) struct StatsCell {
     stats: Mutex<Stats>,
     changed: Condvar,
     ticks_not_shown: std::sync::atomic::AtomicU64,
 }
 
 impl StatsCell {
-    fn update(&self, f: impl FnOnce(&mut Stats)) {
+    pub(crate) fn update(&self, f: impl FnOnce(&mut Stats)) {
         f(&mut self.stats.lock().unwrap_or_else(PoisonError::into_inner));
         self.changed.notify_all();
     }
@@ -209,17 +196,7 @@ impl Dashboard {
             .to_json();
             Arc::new(Replay { hello: hello.into(), frames: r.frames })
         });
-        let hub = Hub {
-            hello_setup: setup,
-            basemap_info: basemap.as_deref().map(|b| b.info().clone()),
-            ticks: Vec::new(),
-            events: Vec::new(),
-            end: None,
-            last_frame: None,
-            viewers: Vec::new(),
-            stats: stats.clone(),
-            spare: spare_tx,
-        };
+        let hub = Hub::new(setup, basemap.as_deref().map(|b| b.info().clone()), stats.clone(), spare_tx);
         let app = AppState {
             hub: hub_tx.clone(),
             replay,
@@ -311,51 +288,18 @@ impl Drop for Dashboard {
     }
 }
 
-impl DashConfig {
-    /// Checks the address and the token as `Dashboard::start` will, without binding: the address
-    /// parses, a token is sound, and an address beyond loopback has one. The first address it names.
-    pub fn check(&self) -> Result<SocketAddr, DashError> {
-        let bind = &self.bind;
-        let address_error = |why: String| DashError::Address { bind: bind.clone(), why };
-        let addrs: Vec<SocketAddr> =
-            bind.to_socket_addrs().map_err(|e| address_error(e.to_string()))?.collect();
-        let addr = *addrs.first().ok_or_else(|| address_error("it names no address".into()))?;
-        if let Some(token) = &self.token
-            && !valid_token(token)
-        {
-            return Err(DashError::BadToken);
-        }
-        if self.token.is_none() && addrs.iter().any(|a| !a.ip().is_loopback()) {
-            return Err(DashError::NeedsToken { bind: bind.clone() });
-        }
-        Ok(addr)
-    }
-}
-
-/// Binds `config.bind`, refusing an address beyond loopback without a token.
-fn bind(config: &DashConfig) -> Result<TcpListener, DashError> {
-    let addr = config.check()?;
-    let listener = TcpListener::bind(addr).map_err(|source| DashError::Bind { addr, source })?;
-    listener.set_nonblocking(true).map_err(|source| DashError::Bind { addr, source })?;
-    Ok(listener)
-}
-
-fn valid_token(token: &str) -> bool {
-    token.len() >= 8 && token.bytes().all(|b| b.is_ascii_alphanumeric() || b"._~-".contains(&b))
-}
-
-struct Replay {
-    hello: Utf8Bytes,
-    frames: Vec<Bytes>,
+pub(crate) struct Replay {
+    pub(crate) hello: Utf8Bytes,
+    pub(crate) frames: Vec<Bytes>,
 }
 
 #[derive(Clone)]
-struct AppState {
-    hub: mpsc::Sender<HubMsg>,
-    replay: Option<Arc<Replay>>,
+pub(crate) struct AppState {
+    pub(crate) hub: mpsc::Sender<HubMsg>,
+    pub(crate) replay: Option<Arc<Replay>>,
     basemap: Option<Arc<Basemap>>,
     token: Option<Arc<str>>,
-    stats: Arc<StatsCell>,
+    pub(crate) stats: Arc<StatsCell>,
 }
 
 fn run(
@@ -423,38 +367,6 @@ fn idle_priority() {
     }
 }
 
-#[derive(Deserialize)]
-struct TokenQuery {
-    token: Option<String>,
-}
-
-/// Every request carries the token, when there is one: `?token=T` (the page's way) or
-/// `Authorization: Bearer T`. Compared in constant time.
-async fn check_token(State(token): State<Option<Arc<str>>>, request: Request, next: Next) -> Response {
-    let Some(expected) = token else { return next.run(request).await };
-    let from_query =
-        axum::extract::Query::<TokenQuery>::try_from_uri(request.uri()).ok().and_then(|q| q.0.token);
-    let from_header = request
-        .headers()
-        .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "))
-        .map(str::to_string);
-    let matches = |given: &Option<String>| {
-        given.as_deref().is_some_and(|g| bool::from(g.as_bytes().ct_eq(expected.as_bytes())))
-    };
-    if matches(&from_query) || matches(&from_header) {
-        next.run(request).await
-    } else {
-        (
-            StatusCode::UNAUTHORIZED,
-            [(header::WWW_AUTHENTICATE, "Bearer")],
-            "foxhunt live map: this address needs its token; open it as http://HOST:PORT/?token=YOUR_TOKEN (the --dash-token given to foxhunt)\n",
-        )
-            .into_response()
-    }
-}
-
 async fn page() -> Html<&'static str> {
     Html(PAGE)
 }
@@ -480,214 +392,4 @@ async fn websocket(State(app): State<AppState>, upgrade: WebSocketUpgrade) -> Re
         .max_message_size(MAX_VIEWER_MESSAGE_BYTES)
         .max_frame_size(MAX_VIEWER_MESSAGE_BYTES)
         .on_upgrade(move |socket| viewer(socket, app))
-}
-
-/// One viewer: its queue is filled by the hub (live) or by its own seeks (replay) and drained into the
-/// socket; what it sends is read, and anything but a seek is ignored.
-async fn viewer(socket: WebSocket, app: AppState) {
-    let (queue_tx, mut queue) = mpsc::channel::<Message>(VIEWER_QUEUE);
-    let (kick_tx, mut kicked) = oneshot::channel::<()>();
-    // In replay nobody kicks; the sender lives as long as the viewer so the writer never sees it gone.
-    let mut _unused_kick = None;
-    match &app.replay {
-        Some(replay) => {
-            _unused_kick = Some(kick_tx);
-            let _ = queue_tx.try_send(Message::Text(replay.hello.clone()));
-            app.stats.update(|s| {
-                s.viewers += 1;
-                s.joined += 1;
-            });
-        }
-        None => {
-            if app.hub.send(HubMsg::Join { queue: queue_tx.clone(), kick: kick_tx }).await.is_err() {
-                return;
-            }
-        }
-    }
-    let leave = queue_tx.clone();
-    let (mut sink, mut stream) = socket.split();
-    let reader = {
-        let (app, queue_tx) = (app.clone(), queue_tx);
-        async move {
-            while let Some(Ok(msg)) = stream.next().await {
-                match msg {
-                    Message::Text(text) => {
-                        if !answer(&app, &queue_tx, text.as_str()) {
-                            app.stats.update(|s| s.ignored_messages += 1);
-                        }
-                    }
-                    Message::Binary(_) => app.stats.update(|s| s.ignored_messages += 1),
-                    Message::Close(_) => break,
-                    Message::Ping(_) | Message::Pong(_) => {}
-                }
-            }
-        }
-    };
-    let writer = async {
-        loop {
-            tokio::select! {
-                biased;
-                // Err: the hub has gone (the server is stopping), which is no fault of the viewer's.
-                kick = &mut kicked => return kick.is_ok(),
-                msg = queue.recv() => {
-                    let Some(msg) = msg else { return false };
-                    tokio::select! {
-                        biased;
-                        kick = &mut kicked => return kick.is_ok(),
-                        sent = sink.send(msg) => if sent.is_err() { return false },
-                    }
-                }
-            }
-        }
-    };
-    let too_slow = tokio::select! {
-        too_slow = writer => too_slow,
-        () = reader => false,
-    };
-    if too_slow {
-        let close = CloseFrame {
-            code: CLOSE_TOO_SLOW,
-            reason: "too slow: this viewer fell behind the hunt and was dropped; reconnect to catch up"
-                .into(),
-        };
-        let _ = tokio::time::timeout(CLOSE_GRACE, sink.send(Message::Close(Some(close)))).await;
-    }
-    if app.replay.is_some() {
-        app.stats.update(|s| s.viewers -= 1);
-    } else if !too_slow {
-        let _ = app.hub.send(HubMsg::Leave { queue: leave }).await;
-    }
-}
-
-/// A viewer's request: `{"seek": N}` in replay. Whether it was one.
-fn answer(app: &AppState, queue: &mpsc::Sender<Message>, text: &str) -> bool {
-    #[derive(Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Seek {
-        seek: usize,
-    }
-    let Some(replay) = &app.replay else { return false };
-    let Ok(Seek { seek }) = serde_json::from_str::<Seek>(text) else { return false };
-    let Some(frame) = replay.frames.get(seek) else { return false };
-    // A viewer that seeks faster than it reads misses frames it has already moved past.
-    let _ = queue.try_send(Message::Binary(frame.clone()));
-    true
-}
-
-enum HubMsg {
-    Tick(Box<(TickMeta, Vec<f64>)>),
-    Event(EventJson),
-    End(EndJson),
-    Join {
-        queue: mpsc::Sender<Message>,
-        kick: oneshot::Sender<()>,
-    },
-    /// A viewer closed its socket (the one with this queue).
-    Leave {
-        queue: mpsc::Sender<Message>,
-    },
-}
-
-struct Viewer {
-    queue: mpsc::Sender<Message>,
-    kick: oneshot::Sender<()>,
-}
-
-/// The live state and the viewers. One task owns it, so a viewer's `hello` and the frames after it
-/// arrive in order, with none missed between them.
-struct Hub {
-    hello_setup: Setup,
-    basemap_info: Option<crate::basemap::Info>,
-    ticks: Vec<TickMeta>,
-    events: Vec<EventJson>,
-    end: Option<EndJson>,
-    last_frame: Option<Bytes>,
-    viewers: Vec<Viewer>,
-    stats: Arc<StatsCell>,
-    spare: std::sync::mpsc::Sender<Vec<f64>>,
-}
-
-impl Hub {
-    async fn run(mut self, mut rx: mpsc::Receiver<HubMsg>) {
-        while let Some(msg) = rx.recv().await {
-            match msg {
-                HubMsg::Tick(tick) => {
-                    let (meta, mass) = *tick;
-                    let json = serde_json::to_string(&meta).expect("a tick holds only numbers and strings");
-                    let frame = frame::encode(&json, &mass);
-                    let _ = self.spare.send(mass);
-                    self.stats.update(|s| {
-                        s.frames += 1;
-                        s.last_frame_bytes = frame.len();
-                    });
-                    self.ticks.push(meta);
-                    self.last_frame = Some(frame.clone());
-                    self.broadcast(Message::Binary(frame));
-                }
-                HubMsg::Event(event) => {
-                    let text =
-                        serde_json::to_string(&event).expect("an event holds only numbers and strings");
-                    self.events.push(event);
-                    self.broadcast(Message::Text(text.into()));
-                }
-                HubMsg::End(end) => {
-                    let text = serde_json::to_string(&end).expect("the end holds only numbers and strings");
-                    self.end = Some(end);
-                    self.broadcast(Message::Text(text.into()));
-                }
-                HubMsg::Join { queue, kick } => self.join(queue, kick),
-                HubMsg::Leave { queue } => {
-                    let before = self.viewers.len();
-                    self.viewers.retain(|v| !v.queue.same_channel(&queue));
-                    let left = before - self.viewers.len();
-                    self.stats.update(|s| s.viewers -= left);
-                }
-            }
-        }
-    }
-
-    fn join(&mut self, queue: mpsc::Sender<Message>, kick: oneshot::Sender<()>) {
-        let hello = HelloParts {
-            setup: &self.hello_setup,
-            replay: false,
-            basemap: self.basemap_info.as_ref(),
-            ticks: &self.ticks,
-            events: &self.events,
-            end: self.end.as_ref(),
-        }
-        .to_json();
-        // A new queue has room for both.
-        let _ = queue.try_send(Message::Text(hello.into()));
-        if let Some(frame) = &self.last_frame {
-            let _ = queue.try_send(Message::Binary(frame.clone()));
-        }
-        self.viewers.push(Viewer { queue, kick });
-        self.stats.update(|s| {
-            s.viewers += 1;
-            s.joined += 1;
-        });
-    }
-
-    /// Offers `msg` to every viewer; a viewer with a full queue is dropped and told why, one that has
-    /// gone is forgotten.
-    fn broadcast(&mut self, msg: Message) {
-        let (mut slow, mut gone) = (0, 0);
-        let viewers = std::mem::take(&mut self.viewers);
-        for viewer in viewers {
-            match viewer.queue.try_send(msg.clone()) {
-                Ok(()) => self.viewers.push(viewer),
-                Err(mpsc::error::TrySendError::Full(_)) => {
-                    let _ = viewer.kick.send(());
-                    slow += 1;
-                }
-                Err(mpsc::error::TrySendError::Closed(_)) => gone += 1,
-            }
-        }
-        if slow + gone > 0 {
-            self.stats.update(|s| {
-                s.viewers -= slow + gone;
-                s.dropped_slow += slow as u64;
-            });
-        }
-    }
 }
