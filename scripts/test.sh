@@ -13,6 +13,8 @@ need_apt+=(nec2c)  # antenna: runs the NEC-2 decks `foxhunt moxon --nec` writes
 need_apt+=(gr-osmosdr gnuradio)
 # dash: the live map's end-to-end test opens the page in headless Chromium (tests/dash_browser.rs).
 need_apt+=(chromium)
+# the service: systemd-analyze verifies deploy/foxhunt.service (tests/service_unit.rs).
+need_apt+=(systemd)
 # Install only what is missing, so a second run (or a machine that has them) skips apt entirely.
 missing_apt=()
 for pkg in "${need_apt[@]}"; do

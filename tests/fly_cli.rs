@@ -230,6 +230,25 @@ fn hunt_against_pymavlink_px4_in_offboard() {
     assert!(error_m < 10.0, "estimate {error_m:.1} m from the transmitter\n{stdout}");
 }
 
+/// A service started at boot (`--wait-for-mode`): nothing of the hunt happens until the pilot hands
+/// over, so its clock starts then. The fake ArduCopter sits in LOITER for 3 s, then GUIDED; the hunt,
+/// capped at 3 s, must have every tick in GUIDED.
+#[test]
+fn wait_for_mode_begins_the_hunt_only_in_guided() {
+    let Some(python) = python() else { return };
+    let (_peer, port) = fake_autopilot(&python, &["--start-mode", "LOITER", "--schedule", "3:mode=GUIDED"]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = fly(&format!("udpout:127.0.0.1:{port}"), &["--wait-for-mode", "--max-time-s", "3"], dir.path());
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(2), "capped\n{stdout}\n{}", text(&out.stderr));
+    let waiting = stdout.find("waiting for the pilot to select GUIDED").expect("says it waits");
+    let begins = stdout.find("GUIDED selected: the hunt begins").expect("says when the hunt begins");
+    assert!(waiting < begins, "{stdout}");
+    let journal = foxhunt_journal::Journal::read(dir.path()).unwrap();
+    let modes: Vec<_> = journal.ticks().map(|t| t.mode.clone()).collect();
+    assert!(!modes.is_empty() && modes.iter().all(|m| m.as_deref() == Some("GUIDED")), "{modes:?}");
+}
+
 #[test]
 fn hunt_against_the_built_in_sim_vehicle_in_wind() {
     let mut command = foxhunt();

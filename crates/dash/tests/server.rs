@@ -466,7 +466,11 @@ fn fifty_viewers_ten_never_reading_the_ten_are_dropped_and_the_rest_get_every_fr
     for _ in 0..IDLE {
         match seen.recv_timeout(WAIT).expect("each idle viewer hears it was dropped") {
             Seen::Closed { viewer, ticks, code, reason } => {
-                assert_eq!(code, Some(CloseCode::from(foxhunt_dash::CLOSE_TOO_SLOW)), "viewer {viewer}: {reason}");
+                assert_eq!(
+                    code,
+                    Some(CloseCode::from(foxhunt_dash::CLOSE_TOO_SLOW)),
+                    "viewer {viewer}: {reason}"
+                );
                 assert!(reason.starts_with("too slow"), "{reason}");
                 assert!(!ticks.is_empty() && (ticks.len() as u64) < TICKS, "viewer {viewer} got {ticks:?}");
                 assert!(ticks.iter().copied().eq(0..ticks.len() as u64), "in order: {ticks:?}");

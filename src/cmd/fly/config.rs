@@ -97,6 +97,10 @@ pub struct FlyConfig {
     pub seed: u64,
     /// The journal keeps a belief snapshot every this many ticks (and at the end) [5].
     pub snapshot_every: u32,
+    /// Begin the hunt (the radio, the filter, its clock) only once the pilot selects GUIDED/OFFBOARD,
+    /// waiting for it without limit: the service's way, since a hunt started at boot would count its
+    /// time from boot [false: the hunt listens and filters from the start, commanding once handed over].
+    pub wait_for_mode: bool,
     /// Serve the live map at `HOST:PORT`, or `off` [127.0.0.1:8080: this machine only]. Any address
     /// beyond loopback needs `dash_token`.
     pub dash: String,
@@ -129,6 +133,7 @@ impl Default for FlyConfig {
             journal: None,
             seed: 0,
             snapshot_every: foxhunt_journal::DEFAULT_SNAPSHOT_EVERY,
+            wait_for_mode: false,
             dash: crate::cmd::dash::DEFAULT_BIND.into(),
             dash_token: None,
             basemap: None,

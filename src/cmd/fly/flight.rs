@@ -165,6 +165,9 @@ impl Flight {
                 link.commanding_mode()?
             )?;
         }
+        if fly.wait_for_mode {
+            wait_for_mode(&link, stop, out)?;
+        }
 
         let clock = link.clock();
         let window_s = self.hunt.dt_s();
@@ -432,6 +435,21 @@ fn finish<W: Write>(
     }
     streamer.shutdown();
     log.vehicle_events(link.drain_events())
+}
+
+/// `--wait-for-mode`: until the vehicle reports GUIDED/OFFBOARD (or Ctrl-C), printing what the link
+/// says meanwhile; the hunt, its radio and its clock start after.
+fn wait_for_mode(link: &Link, stop: &AtomicBool, out: &mut impl Write) -> anyhow::Result<()> {
+    let in_mode = || link.snapshot().heartbeat.is_some_and(|h| h.mode.accepts_commands());
+    while !in_mode() && !stop.load(Ordering::SeqCst) {
+        if let Some(event) = link.next_event(Duration::from_millis(200)) {
+            writeln!(out, "{event}")?;
+        }
+    }
+    if in_mode() {
+        writeln!(out, "{} selected: the hunt begins", link.commanding_mode()?)?;
+    }
+    Ok(())
 }
 
 /// `--takeoff-m`: explicitly asked for, so foxhunt sets the commanding mode, arms and climbs.

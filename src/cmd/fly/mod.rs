@@ -106,6 +106,10 @@ pub struct FlyFlags {
     /// Keep a belief snapshot in the journal every this many ticks [5].
     #[arg(long)]
     snapshot_every: Option<u32>,
+    /// Begin the hunt only once the pilot selects GUIDED/OFFBOARD, waiting without limit (for a
+    /// service started at boot) [false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    wait_for_mode: Option<bool>,
     #[command(flatten)]
     dash: DashFlags,
 }
@@ -153,7 +157,7 @@ impl FlyArgs {
         some!(a => mavlink, front, rear, freq_mhz, radio);
         some!(f => target_system, band_khz, centre, takeoff_m, journal);
         value!(f => mavlink_version, system_id, wait_s, tune_offset_khz, snr_margin_db, fence_margin_m);
-        value!(f => on_done, resume_on_guided, seed, snapshot_every);
+        value!(f => on_done, resume_on_guided, seed, snapshot_every, wait_for_mode);
         some!(f.dash => dash_token, basemap);
         value!(f.dash => dash);
     }
