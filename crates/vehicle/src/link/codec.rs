@@ -4,8 +4,9 @@
 use foxhunt_core::Action;
 use foxhunt_core::geometry::wrap_360;
 use mavlink::dialects::ardupilotmega::{
-    COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavFrame, MavMessage, MavModeFlag, MavState,
-    MavType, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    COMMAND_LONG_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavFrame, MavMessage,
+    MavModeFlag, MavState, MavType, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    SYSTEM_TIME_DATA,
 };
 
 use serde::{Deserialize, Serialize};
@@ -53,6 +54,44 @@ pub struct LocalPosition {
     pub north_m: f64,
     pub east_m: f64,
     pub down_m: f64,
+}
+
+/// A GPS_RAW_INT: the receiver's fix as the autopilot reports it. Kept in the [`Snapshot`]
+/// (`foxhunt doctor` reads it); the flight itself goes by GLOBAL_POSITION_INT.
+///
+/// [`Snapshot`]: super::Snapshot
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GpsStatus {
+    /// When it arrived, on the link's clock.
+    pub time_s: f64,
+    /// GPS_FIX_TYPE: 0 no GPS, 1 no fix, 2 2D, 3 3D, 4 DGPS, 5 RTK float, 6 RTK fixed, 7 static, 8 PPP.
+    pub fix_type: u8,
+    /// Satellites visible; `None` when the autopilot does not know (255).
+    pub satellites: Option<u8>,
+    /// Horizontal dilution of precision; `None` when unknown (65535).
+    pub hdop: Option<f64>,
+}
+
+/// A SYSTEM_TIME: the autopilot's UTC (from its GPS), to check the companion computer's clock by.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SystemTime {
+    /// When it arrived, on the link's clock.
+    pub time_s: f64,
+    /// Microseconds since the Unix epoch; 0 while the autopilot has no UTC yet (no GPS time).
+    pub unix_time_us: u64,
+}
+
+pub(crate) fn gps_status(time_s: f64, g: &GPS_RAW_INT_DATA) -> GpsStatus {
+    GpsStatus {
+        time_s,
+        fix_type: g.fix_type as u32 as u8,
+        satellites: (g.satellites_visible != u8::MAX).then_some(g.satellites_visible),
+        hdop: (g.eph != u16::MAX).then(|| f64::from(g.eph) * 0.01),
+    }
+}
+
+pub(crate) fn system_time(time_s: f64, t: &SYSTEM_TIME_DATA) -> SystemTime {
+    SystemTime { time_s, unix_time_us: t.time_unix_usec }
 }
 
 /// Telemetry from the locked vehicle, as subscribers receive it. Serialised with its kind as a tag
@@ -305,6 +344,24 @@ mod tests {
         assert!((a.yaw_deg - 270.0).abs() < 1e-4);
         let nan = ATTITUDE_DATA { yaw: f32::NAN, ..Default::default() };
         assert!(decode(1.0, &MavMessage::ATTITUDE(nan)).is_err());
+    }
+
+    #[test]
+    fn gps_and_system_time_keep_unknowns_as_none() {
+        use mavlink::dialects::ardupilotmega::GpsFixType;
+        let g = GPS_RAW_INT_DATA {
+            fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+            satellites_visible: 11,
+            eph: 87,
+            ..Default::default()
+        };
+        let s = gps_status(1.5, &g);
+        assert_eq!((s.fix_type, s.satellites), (3, Some(11)));
+        assert!((s.hdop.unwrap() - 0.87).abs() < 1e-12);
+        let unknown = GPS_RAW_INT_DATA { satellites_visible: u8::MAX, eph: u16::MAX, ..g };
+        assert_eq!((gps_status(1.5, &unknown).satellites, gps_status(1.5, &unknown).hdop), (None, None));
+        let t = SYSTEM_TIME_DATA { time_unix_usec: 1_790_000_000_000_000, time_boot_ms: 5 };
+        assert_eq!(system_time(2.0, &t), SystemTime { time_s: 2.0, unix_time_us: 1_790_000_000_000_000 });
     }
 
     #[test]

@@ -34,7 +34,7 @@ use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult};
 use mavlink::{MavHeader, MavlinkVersion, Message};
 
 pub use address::LinkAddress;
-pub use codec::{Attitude, Heartbeat, LocalPosition, PositionFix, Telemetry};
+pub use codec::{Attitude, GpsStatus, Heartbeat, LocalPosition, PositionFix, SystemTime, Telemetry};
 
 use crate::clock::Clock;
 use crate::event::{Event, EventKind, StreamRequest};
@@ -147,6 +147,12 @@ pub struct Snapshot {
     pub position: Option<PositionFix>,
     pub attitude: Option<Attitude>,
     pub local_position: Option<LocalPosition>,
+    /// The latest GPS_RAW_INT and SYSTEM_TIME, when the autopilot sends them (see
+    /// [`Link::request_message_interval`]); absent from journals written before they were kept.
+    #[serde(default)]
+    pub gps: Option<GpsStatus>,
+    #[serde(default)]
+    pub system_time: Option<SystemTime>,
     pub stats: LinkStats,
 }
 
@@ -280,6 +286,32 @@ impl Link {
     /// closes when the link does.
     pub fn subscribe(&self) -> Receiver<Telemetry> {
         self.inner.subscribe()
+    }
+
+    /// Asks the vehicle to send message `message_id` at `rate_hz` (MAV_CMD_SET_MESSAGE_INTERVAL), once
+    /// and without waiting for its acknowledgement: for messages beyond the flight's own streams,
+    /// such as GPS_RAW_INT (24) and SYSTEM_TIME (2), which land in [`Snapshot::gps`] and
+    /// [`Snapshot::system_time`] when they come.
+    pub fn request_message_interval(&self, message_id: u32, rate_hz: f64) -> Result<(), LinkError> {
+        if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1000.0) {
+            return Err(LinkError::Option {
+                name: "message rate",
+                expected: "a rate in (0, 1000] Hz",
+                value: rate_hz.to_string(),
+            });
+        }
+        let v = self.inner.vehicle()?;
+        let params = codec::message_interval_params(message_id, rate_hz);
+        let msg = codec::command_long(
+            (v.system_id, v.component_id),
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            params,
+            0,
+        );
+        self.inner
+            .send(&msg)
+            .map(|_| ())
+            .map_err(|source| LinkError::Send { address: self.inner.address.clone(), source })
     }
 
     /// The MAVLink version (1 or 2) the link sends in now.
@@ -646,6 +678,11 @@ impl Inner {
                 state.acks.pop_front();
             }
         }
+        match &msg {
+            MavMessage::GPS_RAW_INT(g) => state.snapshot.gps = Some(codec::gps_status(time_s, g)),
+            MavMessage::SYSTEM_TIME(t) => state.snapshot.system_time = Some(codec::system_time(time_s, t)),
+            _ => {}
+        }
         match codec::decode(time_s, &msg) {
             Ok(Some(telemetry)) => {
                 match telemetry {
@@ -789,10 +826,17 @@ mod tests {
                 east_m: -2.0,
                 down_m: -10.0,
             }),
+            gps: Some(GpsStatus { time_s: 3.1, fix_type: 3, satellites: Some(12), hdop: Some(0.8) }),
+            system_time: Some(SystemTime { time_s: 3.1, unix_time_us: 1_790_000_000_000_000 }),
             stats: LinkStats { frames: 9, vehicle_v2: 9, sent: 4, ..LinkStats::default() },
         };
         let json = serde_json::to_string(&snapshot).unwrap();
         assert_eq!(serde_json::from_str::<Snapshot>(&json).unwrap(), snapshot, "{json}");
+        // A snapshot from before GPS and SYSTEM_TIME were kept still reads.
+        let mut old: serde_json::Value = serde_json::from_str(&json).unwrap();
+        old.as_object_mut().unwrap().retain(|k, _| k != "gps" && k != "system_time");
+        let read: Snapshot = serde_json::from_value(old).unwrap();
+        assert_eq!((read.gps, read.system_time), (None, None));
         for t in [
             Telemetry::Position(position),
             Telemetry::Heartbeat(Heartbeat { time_s: 1.0, mode, armed: false }),
