@@ -568,7 +568,8 @@ pub fn calibrate(rotations: &[Rotation]) -> Result<Calibration, FitError> {
     if sigma_db < SIGMA_RANGE_DB.0 {
         return Err(FitError::NoResidual { sigma_db, min_db: SIGMA_RANGE_DB.0 });
     }
-    let model = AntennaModel { sigma_db, offset_db, cos_db, sin_db };
+    // The date is the caller's to give (`foxhunt calibrate` knows when the rotations were made).
+    let model = AntennaModel { sigma_db, offset_db, cos_db, sin_db, calibrated_utc: None };
     model.validate()?;
 
     let observed: Vec<(f64, f64)> = paired
@@ -669,8 +670,13 @@ mod tests {
 
     #[test]
     fn inflation_raises_keeps_or_refuses() {
-        let mut model =
-            AntennaModel { sigma_db: 1.0, offset_db: 0.0, cos_db: vec![0.0, 10.0], sin_db: vec![0.0, 0.0] };
+        let mut model = AntennaModel {
+            sigma_db: 1.0,
+            offset_db: 0.0,
+            cos_db: vec![0.0, 10.0],
+            sin_db: vec![0.0, 0.0],
+            calibrated_utc: None,
+        };
         let raised = inflate_sigma_to_mistake_rate(&mut model, 120.0, 0.1).unwrap();
         let Inflation::Raised { from_db, to_db } = raised else { panic!("{raised:?}") };
         assert_eq!((from_db, to_db), (1.0, model.sigma_db));
@@ -686,8 +692,13 @@ mod tests {
             assert!(matches!(err, FitError::MistakeRateOutOfRange { .. }), "{mu}: {err}");
         }
         // A curve so strong that even the largest σ leaves fewer mistakes than asked.
-        let mut strong =
-            AntennaModel { sigma_db: 1.0, offset_db: 0.0, cos_db: vec![0.0, 150.0], sin_db: vec![0.0, 0.0] };
+        let mut strong = AntennaModel {
+            sigma_db: 1.0,
+            offset_db: 0.0,
+            cos_db: vec![0.0, 150.0],
+            sin_db: vec![0.0, 0.0],
+            calibrated_utc: None,
+        };
         let err = inflate_sigma_to_mistake_rate(&mut strong, 120.0, 0.45).unwrap_err();
         assert!(err.to_string().contains("cannot be brought to 0.45"), "{err}");
         assert_eq!(strong.sigma_db, 1.0);
@@ -753,8 +764,13 @@ mod tests {
 
     #[test]
     fn sigma_for_mistake_rate_inverts_the_model() {
-        let model =
-            AntennaModel { sigma_db: 1.0, offset_db: 0.0, cos_db: vec![0.0, 10.0], sin_db: vec![0.0, 0.0] };
+        let model = AntennaModel {
+            sigma_db: 1.0,
+            offset_db: 0.0,
+            cos_db: vec![0.0, 10.0],
+            sin_db: vec![0.0, 0.0],
+            calibrated_utc: None,
+        };
         let sigma = sigma_for_mistake_rate(&model, 120.0, 0.1).unwrap();
         assert!((model_mistake_rate(&model, 120.0, sigma) - 0.1).abs() < 1e-6);
         // More noise, more mistakes.

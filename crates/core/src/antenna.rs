@@ -60,6 +60,11 @@ pub struct AntennaModel {
     /// `sin_db[k]` multiplies `sin(k b)`, as many as `cos_db`; `sin_db[0]` multiplies sin(0) and must
     /// be 0 (a file whose sines start at k = 1 would otherwise be read one harmonic off).
     pub sin_db: Vec<f64>,
+    /// When the rotations were measured, RFC 3339 (`2026-12-16T21:12:00Z`), as `foxhunt calibrate`
+    /// writes it; `foxhunt doctor` warns when it is old. Optional: models and journals written before
+    /// it existed have none, and a model without one is written without the key.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibrated_utc: Option<String>,
 }
 
 /// Why an antenna model was rejected.
@@ -146,6 +151,15 @@ impl AntennaModel {
                 number(self.sin_db[0]),
             ));
         }
+        if let Some(text) = &self.calibrated_utc
+            && self.calibrated_at().is_none()
+        {
+            return Err(invalid(
+                "calibrated_utc",
+                "an RFC 3339 time such as 2026-12-16T21:12:00Z",
+                format!("{text:?}"),
+            ));
+        }
         let magnitude_db: f64 = self.cos_db.iter().chain(&self.sin_db).map(|c| c.abs()).sum();
         if !within_bound(magnitude_db) {
             return Err(invalid(
@@ -155,6 +169,12 @@ impl AntennaModel {
             ));
         }
         Ok(())
+    }
+
+    /// `calibrated_utc` as a time; `None` without one or when it does not read as RFC 3339.
+    pub fn calibrated_at(&self) -> Option<time::OffsetDateTime> {
+        let text = self.calibrated_utc.as_deref()?;
+        time::OffsetDateTime::parse(text, &time::format_description::well_known::Rfc3339).ok()
     }
 
     /// Parses and validates a model from TOML text.
@@ -234,6 +254,22 @@ mod tests {
         }
         let err = AntennaModel::from_toml_str("sigma_db = 1\nbogus = 2").unwrap_err().to_string();
         assert!(err.contains("bogus"), "{err}");
+        let dated = |date: &str| model_toml("1", "0", "0.0", "0.0") + &format!("calibrated_utc = {date:?}\n");
+        let err = AntennaModel::from_toml_str(&dated("last tuesday")).unwrap_err().to_string();
+        assert!(err.contains("`calibrated_utc`") && err.contains("RFC 3339"), "{err}");
+    }
+
+    /// The calibration date is optional, read back as written, and left out of a model without one
+    /// (so every model and journal header written before it existed reads the same).
+    #[test]
+    fn the_calibration_date_is_optional_and_round_trips() {
+        let undated = AntennaModel::from_toml_str(&model_toml("1", "0", "0.0", "0.0")).unwrap();
+        assert_eq!((undated.calibrated_utc.as_deref(), undated.calibrated_at()), (None, None));
+        assert!(!undated.to_toml_string().contains("calibrated_utc"));
+        let text = model_toml("1", "0", "0.0", "0.0") + "calibrated_utc = \"2026-12-01T09:30:00+01:00\"\n";
+        let dated = AntennaModel::from_toml_str(&text).unwrap();
+        assert_eq!(dated.calibrated_at().unwrap().unix_timestamp(), 1_796_113_800);
+        assert_eq!(AntennaModel::from_toml_str(&dated.to_toml_string()).unwrap(), dated);
     }
 
     /// TOML for a float, including the values Rust's `Display` spells differently.

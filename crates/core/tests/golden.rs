@@ -51,6 +51,7 @@ fn model() -> AntennaModel {
             -0.7912604101684944,
             0.2044369435699852,
         ],
+        calibrated_utc: None,
     }
 }
 

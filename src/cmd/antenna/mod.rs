@@ -71,6 +71,11 @@ pub struct CalibrateArgs {
     /// understates the noise in flight.
     #[arg(long, value_name = "MU")]
     inflate_to_mu: Option<f64>,
+    /// When the rotations were measured, RFC 3339 (e.g. 2026-12-16T10:30:00Z), written into the model
+    /// as `calibrated_utc` for `foxhunt doctor` to judge its age [now: refitting old rotations, give
+    /// their date].
+    #[arg(long, value_name = "TIME")]
+    calibrated_utc: Option<String>,
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
 }
@@ -170,6 +175,7 @@ fn calibrate(args: CalibrateArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.plot {
         crate::cmd::output::prepare_png("--plot", path)?;
     }
+    let calibrated_at = calibrated_utc(args.calibrated_utc.as_deref())?;
     let rotations = args
         .rotations
         .iter()
@@ -182,6 +188,7 @@ fn calibrate(args: CalibrateArgs) -> anyhow::Result<()> {
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut calibration = foxhunt_antenna::calibrate(&rotations)?;
+    calibration.model.calibrated_utc = Some(calibrated_at);
     let rotation_sigma_db = calibration.model.sigma_db;
     let result = args
         .inflate_to_mu
@@ -248,6 +255,18 @@ fn calibrate(args: CalibrateArgs) -> anyhow::Result<()> {
         Format::Text => print_text(&calibration, &figures, &inflated, &args),
     }
     Ok(())
+}
+
+/// `--calibrated-utc` checked, or now (to the second), as RFC 3339.
+fn calibrated_utc(given: Option<&str>) -> anyhow::Result<String> {
+    use time::format_description::well_known::Rfc3339;
+    let at = match given {
+        Some(text) => time::OffsetDateTime::parse(text, &Rfc3339).with_context(|| {
+            format!("--calibrated-utc {text:?}: expected an RFC 3339 time such as 2026-12-16T10:30:00Z")
+        })?,
+        None => time::OffsetDateTime::now_utc().replace_nanosecond(0).context("the clock")?,
+    };
+    Ok(at.format(&Rfc3339)?)
 }
 
 /// What `--inflate-to-mu` changed.

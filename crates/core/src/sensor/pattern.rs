@@ -408,7 +408,13 @@ mod tests {
     use super::*;
 
     fn cardioid() -> AntennaModel {
-        AntennaModel { sigma_db: 5.0, offset_db: 0.0, cos_db: vec![0.0, 10.0], sin_db: vec![0.0, 0.0] }
+        AntennaModel {
+            sigma_db: 5.0,
+            offset_db: 0.0,
+            cos_db: vec![0.0, 10.0],
+            sin_db: vec![0.0, 0.0],
+            calibrated_utc: None,
+        }
     }
 
     #[test]
