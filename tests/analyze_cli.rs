@@ -114,11 +114,23 @@ fn paper_demos_at_a_true_mistake_rate_recover_it() {
     let args = ["--preset", "paper", "--true-mistake-rate", "0.073", "--max-time-s", "45"];
     let runs = demos(dir.path(), &[1, 2, 3, 4], &args);
     let report = analyze(&runs, &[]);
+    // A hunt that claimed a location is right; one capped at 45 s claims nothing. (The paper's bit in
+    // a real-time demo: its windows and poses pair a little differently each run, more so under load,
+    // and 2 to 4 of these seeds locate within 45 s: on a loaded 2-core machine 2, quiet 3 or 4.)
+    let mut located = 0;
     for j in report["journals"].as_array().unwrap() {
         assert_eq!(j["source"], "demo");
         assert_eq!(j["truth"]["mistake_rate"].as_f64(), Some(0.073));
-        assert!(j["final_error_m"].as_f64().unwrap() < 20.0, "{j}");
+        let journal = foxhunt_journal::Journal::read(Path::new(j["path"].as_str().unwrap())).unwrap();
+        match journal.end().map(|e| e.end.as_str()) {
+            Some("located") => {
+                located += 1;
+                assert!(j["final_error_m"].as_f64().unwrap() < 20.0, "{j}");
+            }
+            other => assert_eq!(other, Some("capped"), "{j}"),
+        }
     }
+    assert!(located >= 1, "none of the 4 demos located within 45 s");
     let (k, n, lo, hi) = proportion(&report["pooled"]["cone_wrong"]);
     let (zk, zn, zlo, zhi) = proportion(&report["pooled"]["between_front"]);
     eprintln!(
