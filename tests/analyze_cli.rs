@@ -116,7 +116,7 @@ fn paper_demos_at_a_true_mistake_rate_recover_it() {
     let report = analyze(&runs, &[]);
     // A hunt that claimed a location is right; one capped at 45 s claims nothing. (The paper's bit in
     // a real-time demo: its windows and poses pair a little differently each run, more so under load,
-    // and 2 to 4 of these seeds locate within 45 s: on a loaded 2-core machine 2, quiet 3 or 4.)
+    // and on this 2-core machine, loaded by other builds, 2 of these 4 seeds located within 45 s.)
     let mut located = 0;
     for j in report["journals"].as_array().unwrap() {
         assert_eq!(j["source"], "demo");
