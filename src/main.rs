@@ -24,6 +24,10 @@ enum Command {
     /// The hunt on a real autopilot over MAVLink (ArduPilot GUIDED / PX4 OFFBOARD), with two dongles or
     /// a virtual transmitter. Exit code 0 located, 2 not localized in time, 3 not found (outside).
     Fly(Box<cmd::fly::FlyArgs>),
+    /// The calibration flight: hovering near a known transmitter, hold still (the noise), yaw in place
+    /// recording front and rear strength against relative bearing, write the rotation CSV and fit the
+    /// antenna model from it (calibrate).
+    Rotate(Box<cmd::rotate::RotateArgs>),
     /// Re-run a recorded hunt from its journal: exactly as it was, or under other settings.
     Replay(Box<cmd::replay::ReplayArgs>),
     /// The paper's flight-test validation of journals: the cone model's mistake rate, the antenna
@@ -71,6 +75,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Demo(args) => cmd::demo::run(*args),
         Command::Fly(args) => cmd::fly::run(*args),
         Command::Replay(args) => cmd::replay::run(*args),
+        Command::Rotate(args) => cmd::rotate::run(*args),
         Command::Analyze(args) => done(cmd::analyze::run(*args)),
         Command::Export(args) => done(cmd::export::run(*args)),
         Command::SimVehicle(args) => done(cmd::sim_vehicle::run(args)),

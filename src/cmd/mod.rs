@@ -11,6 +11,7 @@ pub mod fly;
 pub mod output;
 pub mod radio;
 pub mod replay;
+pub mod rotate;
 pub mod settings;
 pub mod sim;
 pub mod sim_vehicle;

@@ -168,6 +168,25 @@ struct CalibrationReport<'a> {
     plot_file: Option<&'a Path>,
 }
 
+/// `foxhunt calibrate ROTATION --out MODEL --plot PNG [--inflate-to-mu MU]`, text report on stdout:
+/// what `foxhunt rotate` runs on the rotation it has just flown. The arguments go through calibrate's
+/// own parser, so the fit, its checks and its defaults are exactly the command's.
+pub fn calibrate_file(
+    rotation: &Path,
+    out: &Path,
+    plot: &Path,
+    inflate_to_mu: Option<f64>,
+) -> anyhow::Result<()> {
+    use clap::FromArgMatches as _;
+    let mut argv: Vec<std::ffi::OsString> =
+        vec!["calibrate".into(), rotation.into(), "--out".into(), out.into(), "--plot".into(), plot.into()];
+    if let Some(mu) = inflate_to_mu {
+        argv.extend(["--inflate-to-mu".into(), mu.to_string().into()]);
+    }
+    let matches = CalibrateArgs::augment_args(clap::Command::new("calibrate")).try_get_matches_from(argv)?;
+    calibrate(CalibrateArgs::from_arg_matches(&matches)?)
+}
+
 fn calibrate(args: CalibrateArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.out {
         crate::cmd::output::prepare_file("--out", path)?;
