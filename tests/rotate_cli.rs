@@ -1,8 +1,8 @@
 //! `foxhunt rotate` end to end, through the built binary: a calibration flight against `foxhunt
 //! sim-vehicle` with a virtual transmitter whose antennas and channel offset are known, fitted back by
 //! calibrate; a pilot takeover in the middle of the turn against the pymavlink ArduCopter; SIGTERM in
-//! the middle of the turn; and the refusals (too close, too far for the SNR, settings that cannot give
-//! a rotation).
+//! the middle of the turn; and the refusals (too close, too far for the SNR, not hovering, settings
+//! that cannot give a rotation).
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
@@ -242,6 +242,56 @@ fn a_pilot_takeover_mid_turn_stops_the_commands_and_ends_the_rotation() {
     }
     // Under a second of them (the next heartbeat carries the mode), never the seconds a turn has left.
     assert!(after.len() < 30, "{} setpoints after the switch", after.len());
+}
+
+/// A pymavlink ArduCopter in GUIDED that flies north at 2 m/s whatever it is told: position and
+/// attitude at 10 Hz, a heartbeat a second.
+const DRIFTING_COPTER: &str = "\
+import math, os, sys, time
+from pymavlink import mavutil
+m = mavutil.mavlink
+c = mavutil.mavlink_connection('udpin:127.0.0.1:0', source_system=1, source_component=1)
+print('{\"ready\": %d}' % c.port.getsockname()[1], flush=True)
+lat0, lon0 = (float(v) for v in sys.argv[1].split(','))
+start, next_hb, next_fix = time.monotonic(), 0.0, 0.0
+while time.monotonic() - start < 60:
+    t = time.monotonic() - start
+    while c.recv_msg() is not None:
+        pass
+    if t >= next_hb:
+        c.mav.heartbeat_send(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                             m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_SAFETY_ARMED, 4,
+                             m.MAV_STATE_ACTIVE)
+        next_hb += 1.0
+    if t >= next_fix:
+        lat = lat0 + math.degrees(2.0 * t / 6378137.0)
+        c.mav.global_position_int_send(int(t * 1000), int(lat * 1e7), int(lon0 * 1e7), 40000, 10000,
+                                       200, 0, 0, 0)
+        c.mav.attitude_send(int(t * 1000), 0, 0, 0, 0, 0, 0)
+        next_fix += 0.1
+    time.sleep(0.01)
+";
+
+#[test]
+fn an_aircraft_that_is_not_hovering_is_refused_before_it_turns() {
+    let Some(python) = support::python() else { return };
+    let mut command = Command::new(&python);
+    command
+        .env("MAVLINK20", "1")
+        .args(["-c", DRIFTING_COPTER])
+        .arg(format!("{},{}", HOME.lat_deg, HOME.lon_deg));
+    let mut copter = Peer::spawn(command);
+    let ready: Value = serde_json::from_str(&copter.wait_for("\"ready\"")).unwrap();
+    let port = ready["ready"].as_u64().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let tx = from_home(0.0, 60.0);
+    let out = rotate(&format!("udpout:127.0.0.1:{port}"), &format!("sim:tx={tx}"), &[], dir.path())
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(stderr.contains("not hovering: the aircraft moved at 2.0 m/s"), "{stderr}");
+    assert!(!stdout.contains("holding still") && !stdout.contains("turning"), "{stdout}");
 }
 
 #[test]

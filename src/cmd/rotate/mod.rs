@@ -89,20 +89,20 @@ pub struct RotateArgs {
     /// Where the transmitter is, LAT,LON [with --radio sim:…, its tx].
     #[arg(long, allow_hyphen_values = true)]
     tx: Option<String>,
-    /// Full turns to record [2].
+    /// Full turns to record.
     #[arg(long, default_value_t = 2.0)]
     turns: f64,
-    /// Yaw rate, degrees per second; negative turns anticlockwise [15].
+    /// Yaw rate, degrees per second; negative turns anticlockwise.
     #[arg(long, default_value_t = 15.0, allow_negative_numbers = true)]
     yaw_rate_deg_s: f64,
-    /// Radio window, s: one sample of the turn per window [0.25].
+    /// Radio window, s: one sample of the turn per window.
     #[arg(long, default_value_t = 0.25)]
     window_s: f64,
-    /// Hold still this long first, s, to measure the noise and its autocorrelation [20].
+    /// Hold still this long first, s, to measure the noise and its autocorrelation.
     #[arg(long, default_value_t = 20.0)]
     still_s: f64,
     /// The hunt's measurement period, s: the noise's autocorrelation is measured between ticks this
-    /// long (power averages of whole windows) [1, fly's default].
+    /// long (power averages of whole windows); fly's is 1 s.
     #[arg(long, default_value_t = 1.0)]
     tick_s: f64,
     /// Raise σ in the written model to give this mistake rate in 120° cones (as calibrate's option).
