@@ -38,34 +38,41 @@ pub struct BenchArgs {
     /// Time budget of the measurements, s, in (0, 60]: 70% for the hunt's ticks, 30% for the radio.
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
-    /// The dongles' sample rate, samples/s, in [1000, 100e6].
-    #[arg(long, default_value_t = 2.4e6)]
-    sample_rate_hz: f64,
-    /// Points per FFT segment, as `observe --fft-size`.
-    #[arg(long, default_value_t = 1024)]
-    fft_size: usize,
-    /// FFT window: hann, hamming, blackman-harris, rect.
-    #[arg(long, default_value = "hann")]
-    window: String,
-    /// Samples analysed per observation, s [the hunt's period, 1 / rate-hz, as `fly` analyses].
-    #[arg(long)]
-    window_s: Option<f64>,
-    /// The channel the carrier is looked for in, kHz [50: ±25 kHz, as `fly` and `observe --freq-mhz`].
-    #[arg(long)]
-    band_khz: Option<f64>,
+    #[command(flatten)]
+    radio: RadioSettings,
     /// What stdout carries.
     #[arg(long, value_enum, default_value_t = Format::Text)]
     format: Format,
 }
 
+/// The radio analysis to time (`doctor` gives its sources' rate and `fly`'s analysis).
+#[derive(Debug, Clone, clap::Args)]
+pub(crate) struct RadioSettings {
+    /// The dongles' sample rate, samples/s, in [1000, 100e6].
+    #[arg(long, default_value_t = 2.4e6)]
+    pub sample_rate_hz: f64,
+    /// Points per FFT segment, as `observe --fft-size`.
+    #[arg(long, default_value_t = 1024)]
+    pub fft_size: usize,
+    /// FFT window: hann, hamming, blackman-harris, rect.
+    #[arg(long, default_value = "hann")]
+    pub window: String,
+    /// Samples analysed per observation, s [the hunt's period, 1 / rate-hz, as `fly` analyses].
+    #[arg(long)]
+    pub window_s: Option<f64>,
+    /// The channel the carrier is looked for in, kHz [50: ±25 kHz, as `fly` and `observe --freq-mhz`].
+    #[arg(long)]
+    pub band_khz: Option<f64>,
+}
+
 /// The load both measurements together may put on the one core: half of it, the rest left for the
 /// autopilot link, the capture threads, the journal and a slower moment in the air.
-const TARGET_LOAD: f64 = 0.5;
+pub(crate) const TARGET_LOAD: f64 = 0.5;
 /// Shares of `--seconds`: ticks vary from tick to tick (a spread belief is the slowest), the radio's
 /// cost hardly at all, so the ticks get most of it.
 const TICK_SHARE: f64 = 0.7;
 /// Below this many ticks the p99 is little more than the slowest tick; the output says so.
-const MIN_TICKS: usize = 100;
+pub(crate) const MIN_TICKS: usize = 100;
 /// A bound on the ticks kept (8 MB of durations), reached only by a tiny hunt in a long budget.
 const MAX_TICKS: usize = 1 << 20;
 /// Synthetic signal analysed over and over, s: enough distinct windows that the samples come from
@@ -84,13 +91,12 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     let (config, preset) = hunt_config(&args)?;
     // Every radio setting is checked, and the signal made, before anything is timed.
-    let mut radio = Radio::new(&args, &config)?;
+    let mut radio = Radio::new(&args.radio, &config)?;
     let budget = Duration::from_secs_f64(args.seconds);
     if args.format == Format::Text {
         eprintln!("measuring for about {} s on one thread...", args.seconds);
     }
-    let ticks = measure_ticks(&config, budget.mul_f64(TICK_SHARE))?;
-    let rtf = radio.measure(budget.mul_f64(1.0 - TICK_SHARE))?;
+    let (ticks, rtf) = measure(&config, &mut radio, budget)?;
     let figures = Figures { ticks, radio: rtf, elapsed_s: started.elapsed().as_secs_f64() };
     match args.format {
         Format::Text => print!("{}", text(&args, &config, preset, &radio, &figures)),
@@ -118,16 +124,28 @@ fn hunt_config(args: &BenchArgs) -> anyhow::Result<(HuntConfig, Preset)> {
     }
 }
 
+/// Both measurements within `budget`, one after the other on this thread: the hunt's ticks for
+/// [`TICK_SHARE`] of it, the radio for the rest. `bench` prints them; `doctor` judges the rate by them.
+pub(crate) fn measure(
+    config: &HuntConfig,
+    radio: &mut Radio,
+    budget: Duration,
+) -> anyhow::Result<(Ticks, RealTime)> {
+    let ticks = measure_ticks(config, budget.mul_f64(TICK_SHARE))?;
+    let rtf = radio.measure(budget.mul_f64(1.0 - TICK_SHARE))?;
+    Ok((ticks, rtf))
+}
+
 /// The durations of `Hunt::step`, and what they were taken over.
-struct Ticks {
+pub(crate) struct Ticks {
     /// Sorted, shortest first.
-    sorted: Vec<Duration>,
+    pub sorted: Vec<Duration>,
     /// Hunts started (the last one is usually cut short by the budget).
-    hunts: usize,
+    pub hunts: usize,
     /// `Hunt::new`: what `fly` spends before its first tick.
     setup: Duration,
     /// Cells of the hunt's belief (the outside ring included) and actions the planner weighs.
-    cells: usize,
+    pub cells: usize,
     actions: usize,
 }
 
@@ -139,11 +157,11 @@ impl Ticks {
         self.sorted[rank - 1].as_secs_f64()
     }
 
-    fn median_s(&self) -> f64 {
+    pub fn median_s(&self) -> f64 {
         self.quantile_s(0.5)
     }
 
-    fn p99_s(&self) -> f64 {
+    pub fn p99_s(&self) -> f64 {
         self.quantile_s(0.99)
     }
 }
@@ -197,7 +215,7 @@ fn measure_ticks(config: &HuntConfig, budget: Duration) -> anyhow::Result<Ticks>
 }
 
 /// The radio's analysis at the user's settings, and synthetic front/rear windows to feed it.
-struct Radio {
+pub(crate) struct Radio {
     observer: Observer,
     /// Distinct front/rear windows, analysed in turn.
     windows: Vec<(Vec<Complex32>, Vec<Complex32>)>,
@@ -206,9 +224,9 @@ struct Radio {
 }
 
 /// How fast the radio analysed.
-struct RealTime {
+pub(crate) struct RealTime {
     /// Seconds of signal (both channels) analysed per second of compute.
-    factor: f64,
+    pub factor: f64,
     /// Windows analysed (timed).
     windows: usize,
 }
@@ -217,7 +235,7 @@ impl Radio {
     /// Checks the radio options and synthesises the signal: a carrier with thermal noise and the
     /// dongles' DC spike, from `foxhunt_sdr`'s simulated antennas, opened and tuned as `fly` opens
     /// its dongles (so the channel is the one `fly` looks in).
-    fn new(args: &BenchArgs, config: &HuntConfig) -> anyhow::Result<Self> {
+    pub fn new(args: &RadioSettings, config: &HuntConfig) -> anyhow::Result<Self> {
         let rate = args.sample_rate_hz;
         if !(1e3..=100e6).contains(&rate) {
             bail!("--sample-rate-hz {rate}: expected a sample rate in [1000, 100e6] samples/s");
@@ -317,17 +335,17 @@ struct Figures {
 
 /// The headroom arithmetic: per second at measurement rate r the hunt loop costs r · p99 and the
 /// radio 1 / RTF (it analyses every second of both channels, whatever the rate).
-struct Headroom {
+pub(crate) struct Headroom {
     /// Fraction of one core the radio takes.
-    radio_load: f64,
+    pub radio_load: f64,
     /// The highest rate within [`TARGET_LOAD`]; `None` when the radio alone exceeds it.
-    max_rate_hz: Option<f64>,
+    pub max_rate_hz: Option<f64>,
     /// Fraction of one core the configured rate takes, radio included.
-    load_at_rate: f64,
+    pub load_at_rate: f64,
 }
 
 impl Headroom {
-    fn new(p99_s: f64, real_time_factor: f64, rate_hz: f64) -> Self {
+    pub fn new(p99_s: f64, real_time_factor: f64, rate_hz: f64) -> Self {
         let radio_load = 1.0 / real_time_factor;
         let spare = TARGET_LOAD - radio_load;
         // A tick under the clock's resolution (1 ns) would read as zero and make the rate infinite.
@@ -336,7 +354,7 @@ impl Headroom {
         Self { radio_load, max_rate_hz, load_at_rate: rate_hz * p99_s + radio_load }
     }
 
-    fn rate_fits(&self) -> bool {
+    pub fn rate_fits(&self) -> bool {
         self.load_at_rate <= TARGET_LOAD
     }
 }
@@ -346,7 +364,7 @@ fn cores() -> usize {
 }
 
 /// A duration in the unit that keeps it readable: µs for the paper's ticks, ms for the product's.
-fn seconds(s: f64) -> String {
+pub(crate) fn seconds(s: f64) -> String {
     match s {
         s if s >= 1.0 => format!("{s:.2} s"),
         s if s >= 1e-3 => format!("{:.2} ms", s * 1e3),
@@ -355,7 +373,7 @@ fn seconds(s: f64) -> String {
 }
 
 /// About three significant figures, never in exponent form (2434, 16.2, 0.874).
-fn three_figures(v: f64) -> String {
+pub(crate) fn three_figures(v: f64) -> String {
     let decimals = 2i32.saturating_sub(v.abs().log10().floor() as i32).clamp(0, 6) as usize;
     format!("{v:.decimals$}")
 }
@@ -409,9 +427,9 @@ fn text(args: &BenchArgs, config: &HuntConfig, preset: Preset, radio: &Radio, f:
         "radio real-time factor: {:.1}x ({} samples/s, {}-point {} FFT, {} s windows, {} kHz channel, two \
          channels; {} windows): {:.1}% of one core\n",
         f.radio.factor,
-        args.sample_rate_hz,
-        args.fft_size,
-        args.window,
+        args.radio.sample_rate_hz,
+        args.radio.fft_size,
+        args.radio.window,
         radio.window_s,
         radio.band_khz,
         f.radio.windows,
@@ -482,9 +500,9 @@ fn json(
             "setup_ms": t.setup.as_secs_f64() * 1e3,
         },
         "radio": {
-            "sample_rate_hz": args.sample_rate_hz,
-            "fft_size": args.fft_size,
-            "window": args.window,
+            "sample_rate_hz": args.radio.sample_rate_hz,
+            "fft_size": args.radio.fft_size,
+            "window": args.radio.window,
             "window_s": radio.window_s,
             "band_khz": radio.band_khz,
             "windows": f.radio.windows,
