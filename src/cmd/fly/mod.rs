@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
-use foxhunt_core::{Preset, Verdict};
+use foxhunt_core::{HuntConfig, Preset, Verdict};
 
 use self::config::{FlyConfig, MavlinkVersion, OnDone};
 use self::flight::{End, Flight};
@@ -117,25 +117,48 @@ pub struct FlyFlags {
 impl FlyArgs {
     /// The hunt and fly settings this run uses: preset, then `--config`'s tables, then the flags.
     pub fn flight(&self) -> anyhow::Result<Flight> {
-        let file = match &self.config {
-            Some(path) => Some((SettingsFile::read(path)?, path.clone())),
-            None => None,
-        };
-        let hunt = match &file {
+        Flight::new(self.hunt_config()?, self.fly_config()?)
+    }
+
+    /// The hunt's settings as `flight` merges them, before fly's own checks (`doctor` reports each
+    /// part on its own line).
+    pub fn hunt_config(&self) -> anyhow::Result<HuntConfig> {
+        match self.settings_file()? {
             Some((file, path)) => {
                 self.hunt.check_single()?;
-                file.hunt_config(&self.hunt, Preset::Product, path)?
+                file.hunt_config(&self.hunt, Preset::Product, &path)
             }
-            None => settings::hunt_config(&self.hunt, None, Preset::Product)?,
-        };
-        let mut fly = match &file {
+            None => settings::hunt_config(&self.hunt, None, Preset::Product),
+        }
+    }
+
+    /// The `[fly]` settings as `flight` merges them, not yet checked (`FlyConfig::validate`).
+    pub fn fly_config(&self) -> anyhow::Result<FlyConfig> {
+        let mut fly = match self.settings_file()? {
             Some((SettingsFile { fly: Some(table), .. }, path)) => {
-                table.clone().try_into::<FlyConfig>().with_context(|| format!("{}: [fly]", path.display()))?
+                table.try_into::<FlyConfig>().with_context(|| format!("{}: [fly]", path.display()))?
             }
             _ => FlyConfig::default(),
         };
         self.fly_overrides(&mut fly);
-        Flight::new(hunt, fly)
+        Ok(fly)
+    }
+
+    /// The antenna model file in force: `--antenna-model`, else `--config`'s `antenna_model_file`.
+    pub fn antenna_model_file(&self) -> anyhow::Result<Option<PathBuf>> {
+        match &self.hunt.antenna_model {
+            Some(path) => Ok(Some(path.clone())),
+            None => Ok(self.settings_file()?.and_then(|(file, _)| file.antenna_model_file)),
+        }
+    }
+
+    /// `--print-config` was given.
+    pub fn print_config(&self) -> bool {
+        self.print_config
+    }
+
+    fn settings_file(&self) -> anyhow::Result<Option<(SettingsFile, PathBuf)>> {
+        self.config.as_ref().map(|path| Ok((SettingsFile::read(path)?, path.clone()))).transpose()
     }
 
     fn fly_overrides(&self, c: &mut FlyConfig) {
