@@ -42,6 +42,10 @@ enum Command {
     /// Before a field day: this board's tick time, radio real-time factor and the highest measurement
     /// rate with 50% headroom, for the configured hunt.
     Bench(Box<cmd::bench::BenchArgs>),
+    /// Before a field day: everything fly depends on (dongles, antenna model, autopilot link, disk,
+    /// clock, tick budget), checked with fly's settings, one OK/WARN/FAIL line each with the fix.
+    /// Exit code 1 on any FAIL.
+    Doctor(Box<cmd::doctor::DoctorArgs>),
     #[command(flatten)]
     Radio(cmd::radio::RadioCommand),
     #[command(flatten)]
@@ -80,6 +84,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export(args) => done(cmd::export::run(*args)),
         Command::SimVehicle(args) => done(cmd::sim_vehicle::run(args)),
         Command::Bench(args) => done(cmd::bench::run(*args)),
+        Command::Doctor(args) => cmd::doctor::run(*args),
         Command::Radio(command) => done(cmd::radio::run(command)),
         Command::Antenna(command) => done(cmd::antenna::run(command)),
     }

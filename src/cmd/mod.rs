@@ -6,6 +6,7 @@ pub mod antenna;
 pub mod bench;
 pub mod dash;
 pub mod demo;
+pub mod doctor;
 pub mod export;
 pub mod fly;
 pub mod output;
