@@ -373,7 +373,7 @@ pub(crate) fn seconds(s: f64) -> String {
 }
 
 /// About three significant figures, never in exponent form (2434, 16.2, 0.874).
-pub(crate) fn three_figures(v: f64) -> String {
+fn three_figures(v: f64) -> String {
     let decimals = 2i32.saturating_sub(v.abs().log10().floor() as i32).clamp(0, 6) as usize;
     format!("{v:.decimals$}")
 }

@@ -320,7 +320,8 @@ fn usb_pair(front: &Selector, rear: &Selector, listed: Option<&Result<Vec<Listed
             return Check::fail(
                 "dongles",
                 format!("cannot list the USB dongles: {e}"),
-                "this user may need USB access: the rtl-sdr udev rule (rtl-sdr.rules), or the plugdev group",
+                "USB access for this user: the rtl-sdr udev rule (rtl-sdr.rules) or the plugdev group; in a container, \
+                 pass the USB bus through",
             );
         }
         None => return Check::fail("dongles", "the USB dongles were not listed", "run it again"),
@@ -448,7 +449,8 @@ fn gain_line(probes: &[Probe; 2]) -> Check {
             "gain",
             format!("front {f} dB, rear {r} dB: the model's channel offset holds for one gain"),
             format!(
-                "the same gain_db on both (the one calibrated at: gain_db={f} on the rear, or re-calibrate)"
+                "the same gain_db in both addresses (gain_db={f} on the rear too, say), the gain the model was \
+                 calibrated at; re-calibrate after changing it"
             ),
         ),
         (Some(g), Some(_)) => {

@@ -10,9 +10,7 @@ use time::OffsetDateTime;
 use time::format_description::well_known::Rfc3339;
 
 use super::{Check, bytes};
-use crate::cmd::bench::{
-    self, Headroom, MIN_TICKS, Radio, RadioSettings, TARGET_LOAD, seconds, three_figures,
-};
+use crate::cmd::bench::{self, Headroom, MIN_TICKS, Radio, RadioSettings, TARGET_LOAD, seconds};
 use crate::cmd::fly::config::FlyConfig;
 use crate::cmd::settings::read_antenna_model;
 
@@ -362,8 +360,13 @@ pub fn tick_budget(
         }
     };
     let h = Headroom::new(ticks.p99_s(), rtf.factor, hunt.rate_hz);
+    let over = if h.rate_fits() {
+        String::new()
+    } else {
+        format!(", over the {:.0}% the hunt loop may take", 100.0 * TARGET_LOAD)
+    };
     let message = format!(
-        "{} Hz takes {:.1}% of one core (tick p99 {} over {} ticks, radio {:.1}% at {} samples/s); {}",
+        "{} Hz takes {:.1}% of one core{over} (tick p99 {} over {} ticks, radio {:.1}% at {} samples/s); {}",
         hunt.rate_hz,
         100.0 * h.load_at_rate,
         seconds(ticks.p99_s()),
@@ -373,7 +376,7 @@ pub fn tick_budget(
         match h.max_rate_hz {
             Some(r) => format!(
                 "up to {} Hz fits with {:.0}% headroom",
-                three_figures(r),
+                suggested_rate(r),
                 100.0 * (1.0 - TARGET_LOAD)
             ),
             None => "no rate fits: the radio alone is over the budget".to_string(),
@@ -398,11 +401,11 @@ pub fn tick_budget(
         _ if h.rate_fits() => Check::ok("tick-budget", message),
         Some(max) => Check::fail(
             "tick-budget",
-            format!("{message}: over the {:.0}% of one core the hunt loop may take", 100.0 * TARGET_LOAD),
+            message,
             format!(
                 "--rate-hz {} or less ([hunt] rate_hz), or cheaper ticks: a smaller --area-m, a coarser \
                  --cell-m, fewer --subcells",
-                three_figures(round_down(max))
+                suggested_rate(max)
             ),
         ),
         None => Check::fail(
@@ -414,9 +417,13 @@ pub fn tick_budget(
     check.with(figures)
 }
 
-/// A rate to suggest: the highest that fits, rounded down to whole Hz (or tenths below 10 Hz).
-fn round_down(rate_hz: f64) -> f64 {
-    if rate_hz >= 10.0 { rate_hz.floor() } else { (rate_hz * 10.0).floor() / 10.0 }
+/// A rate to suggest: the highest that fits, rounded down to whole Hz (tenths below 10 Hz).
+fn suggested_rate(max_hz: f64) -> String {
+    if max_hz >= 10.0 {
+        format!("{:.0}", max_hz.floor())
+    } else {
+        format!("{:.1}", (max_hz * 10.0).floor() / 10.0)
+    }
 }
 
 #[cfg(test)]
@@ -444,6 +451,14 @@ mod tests {
         assert_eq!(undated.status, super::super::Status::Warn);
         assert!(undated.message.contains("no calibration date"));
         assert_eq!(check(Some("2027-02-01T00:00:00Z")).status, super::super::Status::Warn);
+    }
+
+    #[test]
+    fn the_suggested_rate_never_rounds_up() {
+        assert_eq!(
+            (suggested_rate(14.5), suggested_rate(9.87), suggested_rate(0.26)),
+            ("14".into(), "9.8".into(), "0.2".into())
+        );
     }
 
     #[test]
