@@ -50,6 +50,9 @@ cargo fmt --all --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
+echo "== aarch64 cross-build (the companion computers: Raspberry Pi, ODROID, Jetson)"
+scripts/cross-aarch64.sh
+
 echo "== doc tests"
 # nextest does not run doc tests; run them first so the test runner's summary is the last line.
 cargo test --workspace --locked --doc
