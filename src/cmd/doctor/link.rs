@@ -66,7 +66,7 @@ pub fn check(fly: Option<&FlyConfig>, link_s: f64) -> Outcome {
     let Some(fly) = fly else {
         return Outcome::only(Check::skip(
             "link",
-            "the [fly] settings do not read (above)",
+            "the settings do not read (above)",
             "fix the settings first",
         ));
     };

@@ -235,7 +235,7 @@ pub fn run(args: DoctorArgs) -> anyhow::Result<ExitCode> {
     ))?;
     report.add(match &settings.fly {
         Some(fly) => system::journal(fly, settings.hunt.as_ref()),
-        None => Check::skip("journal", "the [fly] settings do not read (above)", "fix the settings first"),
+        None => Check::skip("journal", "the settings do not read (above)", "fix the settings first"),
     })?;
     let fly = settings.fly.clone().unwrap_or_default();
     // The link waits on the autopilot while the radio counts samples: both at once, and neither costs
@@ -260,7 +260,7 @@ pub fn run(args: DoctorArgs) -> anyhow::Result<ExitCode> {
     report.add(system::clock(std::time::SystemTime::now(), system::built_at(), link.autopilot_time))?;
     report.add(match &settings.hunt {
         Some(hunt) => system::tick_budget(hunt, radio.sample_rate_hz, fly.band_khz, args.bench_s),
-        None => Check::skip("tick-budget", "the hunt settings do not read (above)", "fix the settings first"),
+        None => Check::skip("tick-budget", "the settings do not read (above)", "fix the settings first"),
     })?;
     report.finish()
 }
@@ -280,8 +280,7 @@ impl Settings {
     fn merge(args: &FlyArgs) -> Self {
         let (hunt, fly) = (args.hunt_config(), args.fly_config());
         let verdict = match (&hunt, &fly) {
-            (Err(e), _) => Err(format!("the hunt settings do not read: {e:#}")),
-            (_, Err(e)) => Err(format!("the fly settings do not read: {e:#}")),
+            (Err(e), _) | (_, Err(e)) => Err(format!("the settings do not read: {e:#}")),
             (Ok(hunt), Ok(fly)) => Flight::new(hunt.clone(), with_placeholders(fly))
                 .map_err(|e| format!("fly would refuse them: {e:#}")),
         };

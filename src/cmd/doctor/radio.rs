@@ -75,7 +75,7 @@ struct Probe {
 pub fn check(fly: Option<&FlyConfig>, radio_s: f64, report: &mut dyn FnMut(Check)) -> Outcome {
     let none = Outcome { sample_rate_hz: None };
     let Some(fly) = fly else {
-        report(Check::skip("dongles", "the [fly] settings do not read (above)", "fix the settings first"));
+        report(Check::skip("dongles", "the settings do not read (above)", "fix the settings first"));
         return none;
     };
     let (front, rear) = match (&fly.radio, &fly.front, &fly.rear) {

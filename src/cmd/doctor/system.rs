@@ -49,7 +49,7 @@ pub fn model(
             );
         }
         (None, None) => {
-            return Check::skip("model", "the hunt settings do not read (above)", "fix the settings first");
+            return Check::skip("model", "the settings do not read (above)", "fix the settings first");
         }
     };
     dated(&model, &from, file.as_deref(), max_age_days, now)
