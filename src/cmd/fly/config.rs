@@ -251,6 +251,17 @@ impl FlyConfig {
         }
     }
 
+    /// How to talk to the autopilot.
+    pub fn link_options(&self) -> foxhunt_vehicle::LinkOptions {
+        foxhunt_vehicle::LinkOptions {
+            system_id: self.system_id,
+            target_system: self.target_system,
+            version: self.mavlink_version.into(),
+            connect_timeout: std::time::Duration::from_secs_f64(self.wait_s),
+            ..foxhunt_vehicle::LinkOptions::default()
+        }
+    }
+
     /// The live map this flight serves (`None`: `dash = "off"`), checked.
     pub fn dash_config(&self) -> anyhow::Result<Option<foxhunt_dash::DashConfig>> {
         crate::cmd::dash::config(&self.dash, self.dash_token.as_deref(), self.basemap.as_deref())

@@ -20,8 +20,8 @@ use foxhunt_sdr::{
     CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
 use foxhunt_vehicle::{
-    EventKind, FenceConfig, HoldReason, LatLon, Link, LinkOptions, LocalFrame, Plan, RadioState, Streamer,
-    StreamerConfig, SupervisorConfig,
+    EventKind, FenceConfig, HoldReason, LatLon, Link, LocalFrame, Plan, RadioState, Streamer, StreamerConfig,
+    SupervisorConfig,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -109,22 +109,9 @@ impl Flight {
     /// goes to `out`.
     pub fn run(&self, stop: &AtomicBool, out: &mut impl Write) -> anyhow::Result<Outcome> {
         let fly = &self.fly;
-        let address = fly.mavlink.as_deref().context("--mavlink is required")?;
+        let (link, vehicle) = connect(fly, out)?;
+        let address = link.address().to_string();
         let wait = Duration::from_secs_f64(fly.wait_s);
-        let options = LinkOptions {
-            system_id: fly.system_id,
-            target_system: fly.target_system,
-            version: fly.mavlink_version.into(),
-            connect_timeout: wait,
-            ..LinkOptions::default()
-        };
-        let link = Link::open(address, options).with_context(|| format!("--mavlink {address}"))?;
-        let vehicle = link.wait_for_vehicle(wait).with_context(|| format!("--mavlink {address}"))?;
-        writeln!(
-            out,
-            "vehicle: {:?} system {} in {}, MAVLink {}",
-            vehicle.autopilot, vehicle.system_id, vehicle.mode, vehicle.mavlink_version
-        )?;
         if let Some(height_m) = fly.takeoff_m {
             take_off(&link, height_m, wait, out)?;
         }
@@ -435,6 +422,24 @@ fn finish<W: Write>(
     }
     streamer.shutdown();
     log.vehicle_events(link.drain_events())
+}
+
+/// Opens the link `[fly]` names and waits (`wait_s`) for the vehicle; prints what answered. fly's and
+/// rotate's one way in.
+pub fn connect(
+    fly: &FlyConfig,
+    out: &mut impl Write,
+) -> anyhow::Result<(Link, foxhunt_vehicle::VehicleInfo)> {
+    let address = fly.mavlink.as_deref().context("--mavlink is required")?;
+    let link = Link::open(address, fly.link_options()).with_context(|| format!("--mavlink {address}"))?;
+    let wait = Duration::from_secs_f64(fly.wait_s);
+    let vehicle = link.wait_for_vehicle(wait).with_context(|| format!("--mavlink {address}"))?;
+    writeln!(
+        out,
+        "vehicle: {:?} system {} in {}, MAVLink {}",
+        vehicle.autopilot, vehicle.system_id, vehicle.mode, vehicle.mavlink_version
+    )?;
+    Ok((link, vehicle))
 }
 
 /// `--wait-for-mode`: until the vehicle reports GUIDED/OFFBOARD (or Ctrl-C), printing what the link

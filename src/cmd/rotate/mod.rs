@@ -30,8 +30,8 @@ use foxhunt_sdr::{
     CaptureConfig, CaptureEvent, DualCapture, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
 use foxhunt_vehicle::{
-    EventKind, FenceConfig, FlightMode, LatLon, Link, LinkOptions, LocalFrame, Plan, RadioState, Streamer,
-    StreamerConfig, SupervisorConfig,
+    EventKind, FenceConfig, FlightMode, LatLon, Link, LocalFrame, Plan, RadioState, Streamer, StreamerConfig,
+    SupervisorConfig,
 };
 use serde::Serialize;
 
@@ -369,22 +369,9 @@ impl Settings {
     /// Connects, flies the still part and the turns, and lets go. Prints as it goes.
     fn fly(&self, stop: &AtomicBool, out: &mut impl Write) -> anyhow::Result<End> {
         let fly = &self.fly;
-        let address = fly.mavlink.as_deref().context("--mavlink is required")?;
+        let (link, vehicle) = crate::cmd::fly::flight::connect(fly, out)?;
+        let address = link.address().to_string();
         let wait = Duration::from_secs_f64(fly.wait_s);
-        let options = LinkOptions {
-            system_id: fly.system_id,
-            target_system: fly.target_system,
-            version: fly.mavlink_version.into(),
-            connect_timeout: wait,
-            ..LinkOptions::default()
-        };
-        let link = Link::open(address, options).with_context(|| format!("--mavlink {address}"))?;
-        let vehicle = link.wait_for_vehicle(wait).with_context(|| format!("--mavlink {address}"))?;
-        writeln!(
-            out,
-            "vehicle: {:?} system {} in {}, MAVLink {}",
-            vehicle.autopilot, vehicle.system_id, vehicle.mode, vehicle.mavlink_version
-        )?;
         let first_fix = link.wait_for_position(wait).with_context(|| format!("--mavlink {address}"))?;
         let frame = LocalFrame::new(first_fix.lat_lon, Ne::new(HOLD_BOX_M / 2.0, HOLD_BOX_M / 2.0));
         let tx_ne = frame.to_ne(self.tx);
