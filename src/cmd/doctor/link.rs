@@ -140,7 +140,7 @@ fn listen(fly: &FlyConfig, address: &str, link_s: f64) -> Result<Heard, Box<Chec
             tracing::warn!("asking for message {id}: {e}");
         }
     }
-    let (mut heartbeats_s, mut positions_s) = (vec![locked_s], Vec::new());
+    let (mut heartbeats_s, mut positions_s) = (Vec::new(), Vec::new());
     let started = Instant::now();
     loop {
         let until = match positions_s.first() {
@@ -197,7 +197,8 @@ fn open_fix(address: &str) -> String {
 /// The heartbeat: who answered, in which version, how often.
 fn link_line(address: &str, heard: &Heard) -> Check {
     let v = &heard.vehicle;
-    let rate_hz = rate_hz(&heard.heartbeats_s, heard.span_s);
+    let hb = &heard.heartbeats_s;
+    let rate_hz = rate_hz(hb, hb.last().zip(hb.first()).map_or(0.0, |(last, first)| last - first));
     let message = format!(
         "{address}: {:?} system {} component {}, MAVLink {}, heartbeats {rate_hz:.1} Hz",
         v.autopilot, v.system_id, v.component_id, v.mavlink_version

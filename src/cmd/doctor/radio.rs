@@ -132,7 +132,9 @@ pub fn check(fly: Option<&FlyConfig>, radio_s: f64, report: &mut dyn FnMut(Check
     }
     // Both channels at once, as in flight: one USB bus or one network carries both.
     let duration = Duration::from_secs_f64(radio_s);
-    let measured: Vec<(&Probe, Option<Sustained>, f64, String)> = std::thread::scope(|scope| {
+    // `None`: not live, nothing measured; `Some(None)`: the measuring thread panicked.
+    type Measured<'a> = (&'a Probe, Option<Option<Sustained>>, f64, String);
+    let measured: Vec<Measured> = std::thread::scope(|scope| {
         let running: Vec<_> = opened
             .into_iter()
             .map(|(p, mut source)| {
@@ -143,12 +145,13 @@ pub fn check(fly: Option<&FlyConfig>, radio_s: f64, report: &mut dyn FnMut(Check
             .collect();
         running
             .into_iter()
-            .map(|(p, h, rate, describe)| (p, h.and_then(|h| h.join().ok()), rate, describe))
+            .map(|(p, h, rate, describe)| (p, h.map(|h| h.join().ok()), rate, describe))
             .collect()
     });
     for (p, sustained, rate, describe) in measured {
         report(match sustained {
-            Some(s) => judge(p, rate, &s),
+            Some(Some(s)) => judge(p, rate, &s),
+            Some(None) => Check::fail(p.channel, "the measurement stopped unexpectedly", "run it again"),
             None => Check::skip(
                 p.channel,
                 format!(
