@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use foxhunt_vehicle::{Autopilot, Link, LinkOptions, Snapshot, Telemetry, VehicleInfo};
+use foxhunt_vehicle::{Autopilot, Link, Snapshot, Telemetry, VehicleInfo};
 
 use super::Check;
 use super::system::AutopilotTime;
@@ -101,18 +101,11 @@ pub fn check(fly: Option<&FlyConfig>, link_s: f64) -> Outcome {
     Outcome { checks, autopilot_time }
 }
 
-/// Opens the link as fly does, waits for the vehicle (fly's `wait_s`), asks for GPS_RAW_INT and
+/// Opens the link as fly does (`FlyConfig::link_options`), waits for the vehicle (fly's `wait_s`), asks for GPS_RAW_INT and
 /// SYSTEM_TIME, and listens for `link_s` after the first position.
 fn listen(fly: &FlyConfig, address: &str, link_s: f64) -> Result<Heard, Box<Check>> {
     let wait = Duration::from_secs_f64(fly.wait_s);
-    let options = LinkOptions {
-        system_id: fly.system_id,
-        target_system: fly.target_system,
-        version: fly.mavlink_version.into(),
-        connect_timeout: wait,
-        ..LinkOptions::default()
-    };
-    let link = Link::open(address, options).map_err(|e| {
+    let link = Link::open(address, fly.link_options()).map_err(|e| {
         Box::new(
             Check::fail("link", format!("{e}"), open_fix(address))
                 .with(serde_json::json!({ "address": address })),
