@@ -212,8 +212,7 @@ fn a_ready_aircraft_passes_with_only_the_warnings_it_should() {
         ("tuning", "ok"),
         ("link", "ok"),
         ("mode", "ok"),
-        // sim-vehicle sends no GPS_RAW_INT (the pymavlink autopilot below does).
-        ("gps", "warn"),
+        ("gps", "ok"),
         ("clock", "ok"),
     ] {
         assert_eq!(r.status(check), status, "{check}:\n{summary}");
@@ -228,6 +227,8 @@ fn a_ready_aircraft_passes_with_only_the_warnings_it_should() {
     );
     assert!(r.message("dongles").contains("R820T (29 gain steps)"), "{summary}");
     assert!(r.message("mode").starts_with("GUIDED, armed"), "{summary}");
+    assert_eq!(r.message("gps"), "3D fix, 12 satellites, HDOP 0.8", "{summary}");
+    assert!(r.message("clock").contains("from the autopilot's GPS time"), "{summary}");
     assert!(r.check("front")["figures"]["configured_hz"] == 240e3, "{summary}");
     assert!(!journal.exists(), "the journal probe leaves nothing behind");
 }

@@ -163,7 +163,7 @@ fn set_message_interval_and_request_data_stream_change_the_rates() {
         MavResult::MAV_RESULT_ACCEPTED
     );
     assert_eq!(
-        sim.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [24.0, 1e5, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        sim.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [147.0, 1e5, 0.0, 0.0, 0.0, 0.0, 0.0]),
         MavResult::MAV_RESULT_UNSUPPORTED
     );
     let msgs = sim.run(9.98);

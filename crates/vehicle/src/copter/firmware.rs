@@ -20,6 +20,7 @@ use mavlink::MavHeader;
 #[allow(deprecated)]
 use mavlink::dialects::ardupilotmega::{
     ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA, COMMAND_LONG_DATA, GLOBAL_POSITION_INT_DATA,
+    GPS_RAW_INT_DATA, GpsFixType, SYSTEM_TIME_DATA,
     HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, MESSAGE_INTERVAL_DATA, MavAutopilot, MavCmd, MavDataStream,
     MavFrame, MavMessage, MavModeFlag, MavProtocolCapability, MavResult, MavState, MavType,
     PositionTargetTypemask, REQUEST_DATA_STREAM_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
@@ -53,19 +54,27 @@ enum Telemetry {
     GlobalPositionInt,
     Attitude,
     LocalPositionNed,
+    /// GPS_RAW_INT: a steady 3D fix (what `foxhunt doctor` reads for the GPS line).
+    GpsRawInt,
+    /// SYSTEM_TIME: this machine's UTC, as ArduPilot sends its GPS time.
+    SystemTime,
 }
 
 impl Telemetry {
-    const ALL: [Telemetry; 4] = [
+    const ALL: [Telemetry; 6] = [
         Telemetry::Heartbeat,
         Telemetry::GlobalPositionInt,
         Telemetry::Attitude,
         Telemetry::LocalPositionNed,
+        Telemetry::GpsRawInt,
+        Telemetry::SystemTime,
     ];
 
     fn msg_id(self) -> u32 {
         match self {
             Telemetry::Heartbeat => 0,
+            Telemetry::SystemTime => 2,
+            Telemetry::GpsRawInt => 24,
             Telemetry::Attitude => 30,
             Telemetry::LocalPositionNed => 32,
             Telemetry::GlobalPositionInt => 33,
@@ -74,7 +83,7 @@ impl Telemetry {
 
     fn default_interval_s(self) -> f64 {
         match self {
-            Telemetry::Heartbeat => 1.0,
+            Telemetry::Heartbeat | Telemetry::GpsRawInt | Telemetry::SystemTime => 1.0,
             _ => 0.1,
         }
     }
@@ -139,7 +148,7 @@ pub struct Firmware {
     custom_mode: u32,
     armed: bool,
     rtl: RtlPhase,
-    streams: [Stream; 4],
+    streams: [Stream; 6],
 }
 
 impl Firmware {
@@ -265,6 +274,28 @@ impl Firmware {
                         yawspeed: state.yaw_rate_deg_s.to_radians() as f32,
                     })
                 }
+                Telemetry::GpsRawInt => {
+                    let (lat, lon) = self.frame.to_lat_lon(fix.pos_ne).to_e7();
+                    MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                        time_usec: u64::from(time_boot_ms) * 1000,
+                        lat,
+                        lon,
+                        alt: (fix.alt_m * 1e3).round() as i32,
+                        // HDOP 0.8 and 12 satellites: a good fix in open sky.
+                        eph: 80,
+                        epv: 120,
+                        vel: u16::MAX,
+                        cog: u16::MAX,
+                        fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+                        satellites_visible: 12,
+                    })
+                }
+                Telemetry::SystemTime => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+                    time_unix_usec: std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0, |d| d.as_micros() as u64),
+                    time_boot_ms,
+                }),
                 Telemetry::LocalPositionNed => MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
                     time_boot_ms,
                     x: fix.pos_ne.north_m as f32,
