@@ -20,10 +20,10 @@ use mavlink::MavHeader;
 #[allow(deprecated)]
 use mavlink::dialects::ardupilotmega::{
     ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA, COMMAND_LONG_DATA, GLOBAL_POSITION_INT_DATA,
-    GPS_RAW_INT_DATA, GpsFixType, SYSTEM_TIME_DATA,
-    HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, MESSAGE_INTERVAL_DATA, MavAutopilot, MavCmd, MavDataStream,
-    MavFrame, MavMessage, MavModeFlag, MavProtocolCapability, MavResult, MavState, MavType,
-    PositionTargetTypemask, REQUEST_DATA_STREAM_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    GPS_RAW_INT_DATA, GpsFixType, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, MESSAGE_INTERVAL_DATA,
+    MavAutopilot, MavCmd, MavDataStream, MavFrame, MavMessage, MavModeFlag, MavProtocolCapability, MavResult,
+    MavState, MavType, PositionTargetTypemask, REQUEST_DATA_STREAM_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    SYSTEM_TIME_DATA,
 };
 use rand::Rng;
 use tracing::{debug, info, warn};
