@@ -5,12 +5,10 @@
 //! invalid, undated or old antenna model, a journal folder where nothing can be written, a tick budget
 //! that cannot fit, and (from a pymavlink autopilot that sends them) no GPS fix and a clock that is off.
 
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::net::{TcpListener, UdpSocket};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc::{self, Receiver};
-use std::time::Duration;
+use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
@@ -29,50 +27,12 @@ const QUICK: [(&str, &str); 4] =
 /// at its light 240 kS/s.
 const VIRTUAL: &str = "sim:tx=37.428,-122.169";
 
+#[path = "support/peer.rs"]
+mod peer;
+use peer::Peer;
+
 fn foxhunt() -> Command {
     Command::new(env!("CARGO_BIN_EXE_foxhunt"))
-}
-
-/// A child process whose stdout lines arrive on a channel; killed when dropped.
-struct Peer {
-    child: Child,
-    lines: Receiver<String>,
-}
-
-impl Peer {
-    fn spawn(mut command: Command) -> Peer {
-        let mut child = command.stdout(Stdio::piped()).stderr(Stdio::null()).spawn().expect("starts");
-        let stdout = child.stdout.take().expect("piped stdout");
-        let (tx, lines) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    return;
-                }
-            }
-        });
-        Peer { child, lines }
-    }
-
-    /// The first line containing `needle`.
-    fn wait_for(&self, needle: &str) -> String {
-        loop {
-            let line = self
-                .lines
-                .recv_timeout(Duration::from_secs(30))
-                .unwrap_or_else(|_| panic!("never printed {needle:?}"));
-            if line.contains(needle) {
-                return line;
-            }
-        }
-    }
-}
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 /// `foxhunt sim-vehicle` on a port of its own, and the address to reach it.
@@ -87,7 +47,7 @@ fn sim_vehicle(airborne_m: &str) -> (Peer, String) {
         "--airborne-m",
         airborne_m,
     ]);
-    let copter = Peer::spawn(command);
+    let mut copter = Peer::spawn(command, Stdio::null());
     let line = copter.wait_for("connect with");
     let address = line.split("connect with ").nth(1).and_then(|s| s.split(';').next()).expect("an address");
     (copter, address.to_string())
@@ -98,7 +58,7 @@ fn sim_vehicle(airborne_m: &str) -> (Peer, String) {
 fn rtltcp_serve(source: &str) -> (Peer, String) {
     let mut command = foxhunt();
     command.args(["rtltcp-serve", "--listen", "127.0.0.1:0", "--source", source]);
-    let server = Peer::spawn(command);
+    let mut server = Peer::spawn(command, Stdio::null());
     let line = server.wait_for("rtl_tcp listening on ");
     let peer = line.trim().trim_start_matches("rtl_tcp listening on ").to_string();
     (server, format!("rtltcp:{peer}?{RATE}"))
@@ -444,7 +404,7 @@ fn a_tick_budget_that_cannot_fit_fails_naming_the_rate_that_would() {
 fn pymavlink_autopilot(python: &Path, args: &[&str]) -> (Peer, String) {
     let mut command = Command::new(python);
     command.arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/doctor_autopilot.py")).args(args);
-    let peer = Peer::spawn(command);
+    let mut peer = Peer::spawn(command, Stdio::null());
     let ready: Value = serde_json::from_str(&peer.wait_for("\"ready\"")).unwrap();
     let port = ready["port"].as_u64().unwrap();
     (peer, format!("udpout:127.0.0.1:{port}"))

@@ -3,10 +3,8 @@
 //! a pilot takeover and a telemetry cut on its schedule) and against `foxhunt sim-vehicle`; the
 //! merged configuration; and bad settings.
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::mpsc::{self, Receiver};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use foxhunt_core::Ne;
@@ -22,61 +20,16 @@ const HOME: LatLon = LatLon { lat_deg: 37.4275, lon_deg: -122.1697 };
 /// The virtual transmitter, metres north and east of where the hunt starts (the area's centre).
 const TX_FROM_CENTRE: Ne = Ne::new(55.0, -45.0);
 
+#[path = "support/peer.rs"]
+mod peer;
+use peer::Peer;
+
 fn foxhunt() -> Command {
     Command::new(env!("CARGO_BIN_EXE_foxhunt"))
 }
 
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
-}
-
-/// A child process whose stdout lines arrive on a channel; killed when dropped.
-struct Peer {
-    child: Child,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-}
-
-impl Peer {
-    fn spawn(mut command: Command) -> Peer {
-        let mut child = command.stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().expect("starts");
-        let stdout = child.stdout.take().expect("piped stdout");
-        let (tx, lines) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    return;
-                }
-            }
-        });
-        Peer { child, lines, seen: Vec::new() }
-    }
-
-    /// The first line containing `needle`, waiting at most `timeout`.
-    fn wait_for(&mut self, needle: &str, timeout: Duration) -> String {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            let line = self.lines.recv_timeout(left).unwrap_or_else(|_| panic!("never printed {needle:?}"));
-            self.seen.push(line.clone());
-            if line.contains(needle) {
-                return line;
-            }
-        }
-    }
-
-    /// Everything printed so far.
-    fn drain(&mut self) -> Vec<String> {
-        self.seen.extend(self.lines.try_iter());
-        self.seen.clone()
-    }
-}
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 fn fake_ardupilot(python: &Path, mavlink: u8, schedule: &str) -> (Peer, u16) {
@@ -91,9 +44,8 @@ fn fake_autopilot(python: &Path, args: &[&str]) -> (Peer, u16) {
         .args(["--connect", "udpin:127.0.0.1:0", "--duration", "150"])
         .args(["--home", &format!("{},{}", HOME.lat_deg, HOME.lon_deg)])
         .args(args);
-    let mut peer = Peer::spawn(command);
-    let ready: Value =
-        serde_json::from_str(&peer.wait_for("\"ready\"", Duration::from_secs(20))).expect("JSON");
+    let mut peer = Peer::spawn(command, Stdio::inherit());
+    let ready: Value = serde_json::from_str(&peer.wait_for("\"ready\"")).expect("JSON");
     let port = ready["port"].as_u64().expect("the fake's port") as u16;
     (peer, port)
 }
@@ -260,8 +212,8 @@ fn hunt_against_the_built_in_sim_vehicle_in_wind() {
         "--gps-sd-m",
         "0.5",
     ]);
-    let mut copter = Peer::spawn(command);
-    let line = copter.wait_for("connect with", Duration::from_secs(20));
+    let mut copter = Peer::spawn(command, Stdio::inherit());
+    let line = copter.wait_for("connect with");
     let address = line.split("connect with ").nth(1).and_then(|s| s.split(';').next()).expect("an address");
     let dir = tempfile::tempdir().unwrap();
     let out = fly(address, &["--max-time-s", "120"], dir.path());
@@ -381,11 +333,11 @@ fn sigterm_mid_hunt_sends_zero_velocity_then_lets_go() {
         .args(["fly", "--mavlink", &format!("udpout:127.0.0.1:{port}"), "--radio", &format!("sim:tx={tx}")])
         .args(["--dash", "127.0.0.1:0", "--journal"])
         .arg(dir.path());
-    let mut flying = Peer::spawn(command);
+    let mut flying = Peer::spawn(command, Stdio::inherit());
     // A few decisions in: it is moving.
-    flying.wait_for("foxhunt is commanding", Duration::from_secs(20));
-    flying.wait_for(" d=", Duration::from_secs(20));
-    flying.wait_for(" d=", Duration::from_secs(20));
+    flying.wait_for("foxhunt is commanding");
+    flying.wait_for(" d=");
+    flying.wait_for(" d=");
     let pid = flying.child.id().to_string();
     assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
     let status = flying.child.wait().unwrap();
@@ -406,9 +358,7 @@ fn sigterm_mid_hunt_sends_zero_velocity_then_lets_go() {
         if zeros >= 5 || Instant::now() > deadline {
             break (speeds, zeros);
         }
-        if let Ok(line) = peer.lines.recv_timeout(Duration::from_millis(200)) {
-            peer.seen.push(line);
-        }
+        peer.next_line(Duration::from_millis(200));
     };
     assert!((5..=15).contains(&zeros), "{zeros} zero-velocity setpoints after the last move ({speeds:?})");
 }

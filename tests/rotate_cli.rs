@@ -4,11 +4,8 @@
 //! the middle of the turn; and the refusals (too close, too far for the SNR, not hovering, settings
 //! that cannot give a rotation).
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::mpsc::{self, Receiver};
-use std::time::Duration;
+use std::process::{Command, Output, Stdio};
 
 use foxhunt_core::Ne;
 use foxhunt_core::antenna::AntennaModel;
@@ -23,6 +20,10 @@ const HOME: LatLon = LatLon { lat_deg: 37.4275, lon_deg: -122.1697 };
 /// model's −0.15 dB, so that a fit that ignored the data would be caught.
 const TRUE_OFFSET_DB: f64 = 2.5;
 
+#[path = "support/peer.rs"]
+mod peer;
+use peer::Peer;
+
 fn foxhunt() -> Command {
     Command::new(env!("CARGO_BIN_EXE_foxhunt"))
 }
@@ -36,72 +37,13 @@ fn from_home(north_m: f64, east_m: f64) -> LatLon {
     LocalFrame::new(HOME, Ne::default()).to_lat_lon(Ne::new(north_m, east_m))
 }
 
-/// A child whose stdout lines arrive on a channel; killed when dropped.
-struct Peer {
-    child: Child,
-    lines: Receiver<String>,
-    seen: Vec<String>,
-}
-
-impl Peer {
-    fn spawn(mut command: Command) -> Peer {
-        let mut child = command.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("starts");
-        let stdout = child.stdout.take().expect("piped stdout");
-        let (tx, lines) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    return;
-                }
-            }
-        });
-        Peer { child, lines, seen: Vec::new() }
-    }
-
-    /// The first line containing `needle`; panics with everything seen if the output ends without it
-    /// (the deadline only ends a hang, nothing is timed by it).
-    fn wait_for(&mut self, needle: &str) -> String {
-        loop {
-            let Ok(line) = self.lines.recv_timeout(Duration::from_secs(60)) else {
-                panic!("never printed {needle:?}:\n{}", self.seen.join("\n"));
-            };
-            self.seen.push(line.clone());
-            if line.contains(needle) {
-                return line;
-            }
-        }
-    }
-
-    /// Waits for the process to exit; its status, everything it printed, and its stderr.
-    fn finish(mut self) -> (std::process::ExitStatus, String, String) {
-        let status = self.child.wait().expect("waits");
-        self.seen.extend(self.lines.try_iter());
-        // The reader thread ends with the process: take what it still had.
-        while let Ok(line) = self.lines.recv_timeout(Duration::from_secs(5)) {
-            self.seen.push(line);
-        }
-        let mut stderr = String::new();
-        if let Some(mut e) = self.child.stderr.take() {
-            std::io::Read::read_to_string(&mut e, &mut stderr).expect("stderr");
-        }
-        (status, self.seen.join("\n"), stderr)
-    }
-}
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
 /// `foxhunt sim-vehicle` hovering at HOME in GUIDED, and the address to fly it with.
 fn sim_vehicle() -> (Peer, String) {
     let mut command = foxhunt();
     command
         .args(["sim-vehicle", "--listen", "udpin:127.0.0.1:0", "--airborne-m", "10", "--home"])
         .arg(HOME.to_string());
-    let mut copter = Peer::spawn(command);
+    let mut copter = Peer::spawn(command, Stdio::piped());
     let line = copter.wait_for("connect with");
     let address = line.split("connect with ").nth(1).and_then(|s| s.split(';').next()).expect("an address");
     (copter, address.to_string())
@@ -191,14 +133,14 @@ fn a_pilot_takeover_mid_turn_stops_the_commands_and_ends_the_rotation() {
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/vehicle/tests/py/fake_ardupilot.py"))
         .args(["--connect", "udpin:127.0.0.1:0", "--duration", "120", "--home"])
         .arg(format!("{},{}", HOME.lat_deg, HOME.lon_deg));
-    let mut copter = Peer::spawn(command);
+    let mut copter = Peer::spawn(command, Stdio::piped());
     let ready: Value = serde_json::from_str(&copter.wait_for("\"ready\"")).unwrap();
     let port = ready["port"].as_u64().unwrap();
     let dir = tempfile::tempdir().unwrap();
     let tx = from_home(50.0, 0.0);
     let mut command = rotate(&format!("udpout:127.0.0.1:{port}"), &format!("sim:tx={tx}"), &[], dir.path());
     command.args(["--yaw-rate-deg-s", "30", "--window-s", "0.1", "--still-s", "1.6", "--tick-s", "0.2"]);
-    let mut flying = Peer::spawn(command);
+    let mut flying = Peer::spawn(command, Stdio::piped());
     flying.wait_for("turning 2 turns");
     flying.wait_for("90°");
     // The pilot's ground station switches to LOITER (custom mode 5), as the pilot's mode switch would.
@@ -227,8 +169,7 @@ fn a_pilot_takeover_mid_turn_stops_the_commands_and_ends_the_rotation() {
 
     // What the aircraft received: the turn (zero velocity, 30 deg/s), and after the switch nothing
     // but what was already on its way: no zero-velocity hold, no more turning.
-    copter.seen.extend(copter.lines.try_iter());
-    let log: Vec<Value> = copter.seen.iter().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let log: Vec<Value> = copter.drain().iter().filter_map(|l| serde_json::from_str(l).ok()).collect();
     let switched = log.iter().find(|v| v["ev"] == "mode" && v["mode"] == "LOITER").expect("LOITER");
     let t_switch = switched["t"].as_f64().unwrap();
     let setpoints: Vec<&Value> = log.iter().filter(|v| v["ev"] == "setpoint").collect();
@@ -280,7 +221,7 @@ fn an_aircraft_that_is_not_hovering_is_refused_before_it_turns() {
         .env("MAVLINK20", "1")
         .args(["-c", DRIFTING_COPTER])
         .arg(format!("{},{}", HOME.lat_deg, HOME.lon_deg));
-    let mut copter = Peer::spawn(command);
+    let mut copter = Peer::spawn(command, Stdio::piped());
     let ready: Value = serde_json::from_str(&copter.wait_for("\"ready\"")).unwrap();
     let port = ready["ready"].as_u64().unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -301,7 +242,7 @@ fn sigterm_mid_turn_sends_zero_velocity_then_lets_go_and_writes_nothing() {
     let tx = from_home(0.0, 60.0);
     let mut command = rotate(&address, &format!("sim:tx={tx}"), &[], dir.path());
     command.args(["--yaw-rate-deg-s", "30", "--window-s", "0.1", "--still-s", "1.6", "--tick-s", "0.2"]);
-    let mut flying = Peer::spawn(command);
+    let mut flying = Peer::spawn(command, Stdio::piped());
     flying.wait_for("90°");
     let pid = flying.child.id().to_string();
     assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
