@@ -117,24 +117,34 @@ pub struct FlyFlags {
 impl FlyArgs {
     /// The hunt and fly settings this run uses: preset, then `--config`'s tables, then the flags.
     pub fn flight(&self) -> anyhow::Result<Flight> {
-        Flight::new(self.hunt_config()?, self.fly_config()?)
+        // The file is read once for both tables.
+        let file = self.settings_file()?;
+        Flight::new(self.hunt_from(file.as_ref())?, self.fly_from(file)?)
     }
 
     /// The hunt's settings as `flight` merges them, before fly's own checks (`doctor` reports each
     /// part on its own line).
     pub fn hunt_config(&self) -> anyhow::Result<HuntConfig> {
-        match self.settings_file()? {
+        self.hunt_from(self.settings_file()?.as_ref())
+    }
+
+    /// The `[fly]` settings as `flight` merges them, not yet checked (`FlyConfig::validate`).
+    pub fn fly_config(&self) -> anyhow::Result<FlyConfig> {
+        self.fly_from(self.settings_file()?)
+    }
+
+    fn hunt_from(&self, file: Option<&(SettingsFile, PathBuf)>) -> anyhow::Result<HuntConfig> {
+        match file {
             Some((file, path)) => {
                 self.hunt.check_single()?;
-                file.hunt_config(&self.hunt, Preset::Product, &path)
+                file.hunt_config(&self.hunt, Preset::Product, path)
             }
             None => settings::hunt_config(&self.hunt, None, Preset::Product),
         }
     }
 
-    /// The `[fly]` settings as `flight` merges them, not yet checked (`FlyConfig::validate`).
-    pub fn fly_config(&self) -> anyhow::Result<FlyConfig> {
-        let mut fly = match self.settings_file()? {
+    fn fly_from(&self, file: Option<(SettingsFile, PathBuf)>) -> anyhow::Result<FlyConfig> {
+        let mut fly = match file {
             Some((SettingsFile { fly: Some(table), .. }, path)) => {
                 table.try_into::<FlyConfig>().with_context(|| format!("{}: [fly]", path.display()))?
             }
