@@ -204,15 +204,11 @@ impl Flight {
             if stop.load(Ordering::SeqCst) {
                 break;
             }
-            let (record, stalled) = match event {
-                CaptureEvent::Window { t_s, front, rear } => (observer.observe(t_s, &front, &rear)?, false),
-                CaptureEvent::Stalled { t_s, channel, silent_s } => {
-                    (RadioRecord::none(t_s, NoObservation::Stalled { channel, silent_s }), true)
-                }
-                CaptureEvent::Ended { channel, error, .. } => {
-                    let why = error.map_or_else(|| "the source ended".to_string(), |e| format!("{e:#}"));
+            let (record, stalled) = match listen(&mut observer, event)? {
+                Heard::Record { record, stalled } => (record, stalled),
+                Heard::Ended(failed) => {
                     let t_s = clock.now_s() - t0;
-                    log.event(t_s, "radio_failed", format!("the {channel} radio channel failed: {why}"))?;
+                    log.event(t_s, "radio_failed", failed)?;
                     end = End::RadioFailed;
                     break;
                 }
@@ -422,6 +418,32 @@ fn finish<W: Write>(
     }
     streamer.shutdown();
     log.vehicle_events(link.drain_events())
+}
+
+/// One capture event as fly and rotate take it. (Returned once a window and matched at once, never
+/// stored: boxing the record would only add an allocation a window.)
+#[allow(clippy::large_enum_variant)]
+pub enum Heard {
+    /// A window's record (`stalled`: a channel went silent, so the record says so and holds no reading).
+    Record { record: RadioRecord, stalled: bool },
+    /// A channel failed or ended: nothing more can be heard. The sentence to print.
+    Ended(String),
+}
+
+pub fn listen(observer: &mut Observer, event: CaptureEvent) -> anyhow::Result<Heard> {
+    Ok(match event {
+        CaptureEvent::Window { t_s, front, rear } => {
+            Heard::Record { record: observer.observe(t_s, &front, &rear)?, stalled: false }
+        }
+        CaptureEvent::Stalled { t_s, channel, silent_s } => Heard::Record {
+            record: RadioRecord::none(t_s, NoObservation::Stalled { channel, silent_s }),
+            stalled: true,
+        },
+        CaptureEvent::Ended { channel, error, .. } => {
+            let why = error.map_or_else(|| "the source ended".to_string(), |e| format!("{e:#}"));
+            Heard::Ended(format!("the {channel} radio channel failed: {why}"))
+        }
+    })
 }
 
 /// Opens the link `[fly]` names and waits (`wait_s`) for the vehicle; prints what answered. fly's and

@@ -26,9 +26,7 @@ use foxhunt_core::geometry::wrap_180;
 use foxhunt_core::rotation::MAX_GAP_DEG;
 use foxhunt_core::{Action, Geofence, Ne};
 use foxhunt_dsp::{BandSpec, PairConfig};
-use foxhunt_sdr::{
-    CaptureConfig, CaptureEvent, DualCapture, NoObservation, Observer, ObserverConfig, RadioRecord,
-};
+use foxhunt_sdr::{CaptureConfig, DualCapture, Observer, ObserverConfig, RadioRecord};
 use foxhunt_vehicle::{
     EventKind, FenceConfig, FlightMode, LatLon, Link, LocalFrame, Plan, RadioState, Streamer, StreamerConfig,
     SupervisorConfig,
@@ -38,6 +36,7 @@ use serde::Serialize;
 use self::noise::StillNoise;
 use self::record::Sample;
 use crate::cmd::fly::config::{FlyConfig, MavlinkVersion, RadioSpec};
+use crate::cmd::fly::flight::{Heard, listen};
 
 /// Closer than this the bearing is swamped: by the near field of the antennas, and by GPS error
 /// (3 m of it is 9° at 20 m).
@@ -498,15 +497,9 @@ impl Settings {
                     _ => {}
                 }
             }
-            let (record, stalled) = match event {
-                CaptureEvent::Window { t_s, front, rear } => (observer.observe(t_s, &front, &rear)?, false),
-                CaptureEvent::Stalled { t_s, channel, silent_s } => {
-                    (RadioRecord::none(t_s, NoObservation::Stalled { channel, silent_s }), true)
-                }
-                CaptureEvent::Ended { channel, error, .. } => {
-                    let why = error.map_or_else(|| "the source ended".to_string(), |e| format!("{e:#}"));
-                    bail!("the {channel} radio channel failed: {why}");
-                }
+            let (record, stalled) = match listen(&mut observer, event)? {
+                Heard::Record { record, stalled } => (record, stalled),
+                Heard::Ended(failed) => bail!("{failed}"),
             };
             let radio = match (record.z, stalled) {
                 (Some(_), _) => RadioState::Observation,
