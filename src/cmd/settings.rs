@@ -61,6 +61,9 @@ pub struct HuntFlags {
     /// Localized when the belief max-norm reaches this [0.5].
     #[arg(long)]
     pub threshold: Option<f64>,
+    /// A verdict stands once its claim has held for this many more observations [0].
+    #[arg(long)]
+    pub confirm_observations: Option<u32>,
     /// Hunts still running at this time stop as capped, s [2000].
     #[arg(long)]
     pub max_time_s: Option<f64>,
@@ -79,6 +82,9 @@ pub struct HuntFlags {
     /// Prior probability of that hypothesis [paper 0; product 0.05].
     #[arg(long)]
     pub outside_prior: Option<f64>,
+    /// Share of the outside prior on far directions beyond the ring [paper 0; product 0.5].
+    #[arg(long)]
+    pub far_prior_share: Option<f64>,
     /// The planner keeps the vehicle within the area grown by this margin, m [paper: anywhere;
     /// product 50].
     #[arg(long)]
@@ -86,6 +92,21 @@ pub struct HuntFlags {
     /// Filter: prior deviation of the soft sensor's residual channel offset, marginalised, dB [0].
     #[arg(long)]
     pub offset_prior_sd_db: Option<f64>,
+    /// Filter: scales of the noise σ it weighs, equally likely (comma-separated) [product 1,1.6].
+    #[arg(long, value_delimiter = ',')]
+    pub sd_scale_hypotheses: Option<Vec<f64>>,
+    /// Filter: AR(1) correlations of the soft noise it weighs, equally likely [none: white].
+    #[arg(long, value_delimiter = ',')]
+    pub rho_hypotheses: Option<Vec<f64>>,
+    /// Filter: mistake rates of the cone model it weighs, equally likely [none: --mistake-rate].
+    #[arg(long, value_delimiter = ',')]
+    pub mistake_rate_hypotheses: Option<Vec<f64>>,
+    /// Filter: share of readings that say nothing (the robust likelihood's uniform part) [0].
+    #[arg(long)]
+    pub outlier_fraction: Option<f64>,
+    /// Filter: standard deviation of the pose's horizontal error, m [0].
+    #[arg(long)]
+    pub assumed_pose_sd_m: Option<f64>,
 }
 
 impl HuntFlags {
@@ -105,6 +126,16 @@ impl HuntFlags {
         }
         set!(sensor, planner, area_m, cell_m, bearing_sd_deg, speed_mps, rotation_s, threshold, max_time_s);
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
+        set!(outlier_fraction, assumed_pose_sd_m, far_prior_share, confirm_observations);
+        for (list, field) in [
+            (&self.sd_scale_hypotheses, &mut c.sd_scale_hypotheses),
+            (&self.rho_hypotheses, &mut c.rho_hypotheses),
+            (&self.mistake_rate_hypotheses, &mut c.mistake_rate_hypotheses),
+        ] {
+            if let Some(v) = list {
+                field.clone_from(v);
+            }
+        }
         if self.geofence_margin_m.is_some() {
             c.geofence_margin_m = self.geofence_margin_m;
         }

@@ -102,14 +102,9 @@ pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
 /// The most channel-offset hypotheses the soft sensor's filter may weigh (`offset_prior_sd_db`).
 pub const MAX_OFFSET_HYPOTHESES: i64 = 121;
 
-/// Half the number of offset hypotheses (`Hunt`'s mixture over the soft sensor's unknown channel
-/// offset) for a prior deviation `sd_db` with noise σ `sigma_db`: they are spaced
-/// `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·`sd_db`. `None` for a known offset (`sd_db` 0).
-pub(crate) fn offset_half_span(sd_db: f64, sigma_db: f64) -> Option<i64> {
-    use crate::hunt::{OFFSET_SPAN_SD, OFFSET_STEP_SD};
-    let half = (OFFSET_SPAN_SD * sd_db / (OFFSET_STEP_SD * sigma_db)).ceil();
-    (sd_db.is_finite() && sd_db > 0.0 && half.is_finite()).then(|| half.min(i64::MAX as f64 / 4.0) as i64)
-}
+/// The most values each other model-hypothesis list may hold (`sd_scale_hypotheses`, `rho_hypotheses`,
+/// `mistake_rate_hypotheses`).
+pub const MAX_LIST_HYPOTHESES: usize = 16;
 
 /// The most cells the filter may hold (the outside ring and the sub-cells included): 2048², 32 MiB
 /// per buffer of the belief, far more than any search area needs at metre resolution.
@@ -150,6 +145,9 @@ pub struct HuntConfig {
     pub rotation_s: f64,
     /// Localized when one cell's belief (the max-norm) reaches this [0.5].
     pub threshold: f64,
+    /// A verdict stands only once the same claim (cell, or outside) has held for this many more
+    /// observations: one reading far in the tail cannot end a hunt [paper 0; product 0].
+    pub confirm_observations: u32,
     /// A hunt not concluded by this time stops with the verdict "capped", s [2000].
     pub max_time_s: f64,
     /// Noise σ of the front-minus-rear difference (`soft`, `fov-calibrated`), dB [5].
@@ -166,12 +164,30 @@ pub struct HuntConfig {
     pub outside_margin_m: f64,
     /// Prior probability that the transmitter is in that ring [paper 0; product 0.05].
     pub outside_prior: f64,
+    /// Share of that prior on the ring's outer layer read as far directions (`far_field`): a
+    /// transmitter beyond the ring (0: none) [paper 0; product 0.5].
+    pub far_prior_share: f64,
     /// The planner keeps the vehicle within the search area grown by this margin, m (none: it may
     /// fly anywhere, as in the paper's simulation) [paper none; product 50].
     pub geofence_margin_m: Option<f64>,
     /// Prior standard deviation of the soft sensor's residual channel offset, dB, marginalised by the
     /// filter (0: the calibrated offset is exact) [0].
     pub offset_prior_sd_db: f64,
+    /// Scales of the noise σ the filter weighs, equally likely a priori (`hypotheses`; empty: σ is
+    /// `soft_sd_db` exactly) [none].
+    pub sd_scale_hypotheses: Vec<f64>,
+    /// AR(1) correlations of the soft noise from one period to the next that the filter weighs,
+    /// equally likely a priori (empty: white noise) [none].
+    pub rho_hypotheses: Vec<f64>,
+    /// Mistake rates of the cone model the filter weighs, equally likely a priori (empty: exactly
+    /// `mistake_rate`) [none].
+    pub mistake_rate_hypotheses: Vec<f64>,
+    /// Share of soft readings (and calibrated bits) that carry no information about the transmitter:
+    /// the robust likelihood's uniform part ε [0].
+    pub outlier_fraction: f64,
+    /// Standard deviation of the error on each horizontal axis of the pose the filter is given, m: it
+    /// widens the soft likelihood of cells near the vehicle, whose bearing it makes uncertain [0].
+    pub assumed_pose_sd_m: f64,
 }
 
 impl Default for HuntConfig {
@@ -192,14 +208,21 @@ impl Default for HuntConfig {
             approach_nats: 0.0,
             rotation_s: 24.0,
             threshold: 0.5,
+            confirm_observations: 0,
             max_time_s: 2000.0,
             soft_sd_db: 5.0,
             antenna_model: None,
             subcells: 1,
             outside_margin_m: 0.0,
             outside_prior: 0.0,
+            far_prior_share: 0.0,
             geofence_margin_m: None,
             offset_prior_sd_db: 0.0,
+            sd_scale_hypotheses: Vec::new(),
+            rho_hypotheses: Vec::new(),
+            mistake_rate_hypotheses: Vec::new(),
+            outlier_fraction: 0.0,
+            assumed_pose_sd_m: 0.0,
         }
     }
 }
@@ -279,10 +302,59 @@ impl HuntConfig {
     /// The largest offset prior deviation whose hypotheses fit the bounds, dB (for the error that
     /// refuses a larger one).
     fn max_offset_prior_sd_db(&self, sigma_db: f64, filter_cells: f64) -> f64 {
-        use crate::hunt::{OFFSET_SPAN_SD, OFFSET_STEP_SD};
+        use crate::hypotheses::{OFFSET_SPAN_SD, OFFSET_STEP_SD};
         let by_cells = ((MAX_FILTER_CELLS as f64 * 16.0 / filter_cells).floor() as i64 - 1) / 2;
         let half = ((MAX_OFFSET_HYPOTHESES - 1) / 2).min(by_cells).max(0);
         half as f64 * OFFSET_STEP_SD * sigma_db / OFFSET_SPAN_SD
+    }
+
+    /// The model-hypothesis lists (`hypotheses`): each value in range, and not so many hypotheses that
+    /// their beliefs (one per combination, `filter_cells` each) outgrow the filter's bound.
+    fn check_hypotheses(&self, filter_cells: f64) -> Result<(), ConfigError> {
+        let (sd_min, sd_max) = crate::antenna::SIGMA_RANGE_DB;
+        check_list(
+            "sd-scale-hypotheses",
+            &self.sd_scale_hypotheses,
+            "scales of soft-sd-db that keep σ within the antenna model's bounds",
+            |s| (sd_min..=sd_max).contains(&(s * self.soft_sd_db)),
+        )?;
+        check_list("rho-hypotheses", &self.rho_hypotheses, "correlations in [0, 1)", |r| {
+            (0.0..1.0).contains(&r)
+        })?;
+        check_list(
+            "mistake-rate-hypotheses",
+            &self.mistake_rate_hypotheses,
+            "probabilities in [0, 0.5)",
+            |m| (0.0..0.5).contains(&m),
+        )?;
+        if !(0.0..0.5).contains(&self.outlier_fraction) {
+            return Err(ConfigError::new("outlier-fraction", "a share in [0, 0.5)", self.outlier_fraction));
+        }
+        if !(self.assumed_pose_sd_m.is_finite() && self.assumed_pose_sd_m >= 0.0) {
+            return Err(ConfigError::new("assumed-pose-sd-m", "a deviation >= 0 m", self.assumed_pose_sd_m));
+        }
+        let count = |l: &[f64]| l.len().max(1) as f64;
+        let total = match self.sensor {
+            SensorKind::Soft => {
+                let offsets = crate::hypotheses::offset_half_span(self.offset_prior_sd_db, self.soft_sd_db)
+                    .map_or(1.0, |h| (2 * h + 1) as f64);
+                offsets * count(&self.sd_scale_hypotheses) * count(&self.rho_hypotheses)
+            }
+            SensorKind::FovCalibrated => count(&self.sd_scale_hypotheses),
+            SensorKind::Fov => count(&self.mistake_rate_hypotheses),
+            SensorKind::Ib | SensorKind::Rfb => 1.0,
+        };
+        if total * filter_cells > MAX_FILTER_CELLS as f64 * 16.0 {
+            return Err(ConfigError::new(
+                "sd-scale-hypotheses",
+                format!(
+                    "fewer model hypotheses: {total} of {filter_cells} fine cells each is more than {} cells",
+                    MAX_FILTER_CELLS * 16
+                ),
+                format!("{:?}", self.sd_scale_hypotheses),
+            ));
+        }
+        Ok(())
     }
 
     /// Checks every field, naming the option of the first one out of range.
@@ -334,6 +406,13 @@ impl HuntConfig {
                 self.outside_prior,
             ));
         }
+        if !((0.0..1.0).contains(&self.far_prior_share) && (self.far_prior_share == 0.0 || margin > 0.0)) {
+            return Err(ConfigError::new(
+                "far-prior-share",
+                "a share in [0, 1), 0 without an outside ring",
+                self.far_prior_share,
+            ));
+        }
         if !(1..=16).contains(&self.subcells) {
             return Err(ConfigError::new("subcells", "1 to 16 samples per cell side", self.subcells));
         }
@@ -356,7 +435,7 @@ impl HuntConfig {
         }
         let pattern = self.pattern()?;
         if self.sensor == SensorKind::Soft
-            && let Some(half) = offset_half_span(self.offset_prior_sd_db, pattern.sd_db())
+            && let Some(half) = crate::hypotheses::offset_half_span(self.offset_prior_sd_db, pattern.sd_db())
         {
             let hypotheses = 2 * half + 1;
             if hypotheses > MAX_OFFSET_HYPOTHESES
@@ -375,6 +454,7 @@ impl HuntConfig {
                 ));
             }
         }
+        self.check_hypotheses(filter_cells)?;
         let fov = self.fov_sensor()?;
         let mode = if self.bearing_density { BearingLikelihood::Density } else { BearingLikelihood::Binned };
         let bearing = BearingSensor::new(self.bearing_sd_deg, mode)?;
@@ -434,6 +514,22 @@ impl HuntConfig {
             SensorKind::Ib | SensorKind::Rfb => SensorModel::Bearing(bearing),
         };
         Ok(Built { area, grid, sensor, actions })
+    }
+}
+
+/// A model-hypothesis list: at most `MAX_LIST_HYPOTHESES` values, each one `ok`.
+fn check_list(
+    name: &'static str,
+    list: &[f64],
+    expected: &str,
+    ok: impl Fn(f64) -> bool,
+) -> Result<(), ConfigError> {
+    if list.len() > MAX_LIST_HYPOTHESES {
+        return Err(ConfigError::new(name, format!("at most {MAX_LIST_HYPOTHESES} values"), list.len()));
+    }
+    match list.iter().find(|&&v| !ok(v)) {
+        Some(bad) => Err(ConfigError::new(name, expected, bad)),
+        None => Ok(()),
     }
 }
 

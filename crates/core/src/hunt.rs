@@ -10,9 +10,11 @@ use crate::action::{Action, ActionSet};
 use crate::belief::Belief;
 use crate::config::{HuntConfig, SensorKind};
 use crate::error::{ConfigError, UpdateError};
+use crate::far_field::FarField;
 use crate::geofence::Geofence;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
+use crate::hypotheses::{self, NoiseHypothesis, PreviousReading};
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
@@ -92,28 +94,44 @@ pub struct Hunt {
     /// loop does not allocate.
     likelihood: Vec<f64>,
     means: Vec<f64>,
+    /// The soft reading before this one and its per-cell means, for AR(1) hypotheses; and the
+    /// variance the pose's uncertainty adds per cell (`assumed_pose_sd_m`).
+    previous: Option<(f64, f64)>,
+    previous_means: Vec<f64>,
+    pose_var: Vec<f64>,
+    /// The robust likelihood's outlier share ε and the width W it spreads over, dB.
+    outliers: (f64, f64),
+    /// The ring's outer layer read as far directions (`far_prior_share`).
+    far_field: Option<FarField>,
+    /// The claim the belief last supported (verdict and cell) and for how many observations since
+    /// it first did (`confirm_observations`).
+    streak: Option<((Verdict, usize), u32)>,
 }
 
-/// Beliefs on a grid `n` times finer than the hunt's, one per channel-offset hypothesis, weighted by
-/// their posterior probabilities; the reported belief is their weighted sum, aggregated.
+/// Beliefs on a grid `n` times finer than the hunt's, one per model hypothesis (`hypotheses`),
+/// weighted by their posterior probabilities; the reported belief is their weighted sum, aggregated.
 #[derive(Debug, Clone)]
 struct FineBelief {
     n: usize,
-    hypotheses: Vec<OffsetHypothesis>,
+    hypotheses: Vec<Hypothesis>,
+    /// The hypotheses' mixture on the fine grid, for the cone model's planner (`next_action`).
+    mixture: Option<Belief>,
 }
 
-/// "The difference still carries an uncalibrated offset of `offset_db`": the belief over the
-/// transmitter given that, and the log of its posterior weight (up to a constant).
+/// "The sensor's noise is `noise`": the belief over the transmitter given that, the sensor model that
+/// computes its likelihood where it is not the soft sensor's (computed in `hypotheses`), and the log of
+/// its posterior weight (up to a constant).
 #[derive(Debug, Clone)]
-struct OffsetHypothesis {
-    offset_db: f64,
+struct Hypothesis {
+    noise: NoiseHypothesis,
+    model: SensorModel,
     belief: Belief,
     log_weight: f64,
 }
 
 impl FineBelief {
     /// The filter layer a hunt needs, built once from its prior, or `None` when the reported cells
-    /// are the filter (one sample per cell, a known offset).
+    /// are the filter (one sample per cell, the configured model exactly).
     ///
     /// Sub-cells (`subcells` = n > 1): the transmitter's position within each cell is tracked on an
     /// n × n finer grid, and the belief the hunt reports (and plans on) is that one summed back into
@@ -124,36 +142,30 @@ impl FineBelief {
     /// evidence pointed to; a finer filter grid keeps that, and is exact as n grows. Planning stays on
     /// the coarse cells, which is all a heuristic needs.
     ///
-    /// Offset hypotheses (`offset_prior_sd_db` > 0, soft sensor only): the soft sensor's channel
-    /// offset is unknown, with a Gaussian prior of that deviation about the calibrated value, and is
-    /// marginalised: one belief per hypothesis (`offset_hypotheses_db`), weighted by how well each
-    /// explains the observations. A dongle whose gain has drifted since `foxhunt calibrate` then makes
-    /// the hunt slower instead of confidently wrong.
-    fn new(
-        prior: &Belief,
-        sensor: &SensorModel,
-        subcells: usize,
-        offset_prior_sd_db: f64,
-    ) -> Result<Option<Self>, ConfigError> {
-        let offsets = offset_hypotheses_db(sensor, offset_prior_sd_db);
-        if subcells <= 1 && offsets.len() <= 1 {
+    /// Model hypotheses (`hypotheses`): what calibration cannot pin down — a residual channel offset,
+    /// σ, the noise's correlation, the cone model's mistake rate — is marginalised: one belief per
+    /// hypothesis, weighted by how well each explains the observations. A dongle whose gain has
+    /// drifted, or a noisier sky than the bench's, then makes the hunt slower instead of confidently
+    /// wrong.
+    fn new(prior: &Belief, sensor: &SensorModel, config: &HuntConfig) -> Result<Option<Self>, ConfigError> {
+        let set = hypotheses::hypotheses(config, sensor);
+        let subcells = config.subcells;
+        let robust = config.outlier_fraction > 0.0 || config.assumed_pose_sd_m > 0.0;
+        if subcells <= 1 && set.len() <= 1 && !robust {
             return Ok(None);
         }
         let n = subcells.max(1);
         let belief = if n == 1 { prior.clone() } else { finer(prior, n)? };
-        let hypotheses = if offsets.is_empty() {
-            vec![OffsetHypothesis { offset_db: 0.0, belief, log_weight: 0.0 }]
-        } else {
-            offsets
-                .into_iter()
-                .map(|(offset_db, log_weight)| OffsetHypothesis {
-                    offset_db,
-                    belief: belief.clone(),
-                    log_weight,
-                })
-                .collect()
-        };
-        Ok(Some(Self { n, hypotheses }))
+        let hypotheses = set
+            .into_iter()
+            .map(|noise| Hypothesis {
+                noise,
+                model: hypotheses::sensor_for(sensor, &noise, config.outlier_fraction),
+                belief: belief.clone(),
+                log_weight: noise.log_prior,
+            })
+            .collect();
+        Ok(Some(Self { n, hypotheses, mixture: None }))
     }
 
     /// Posterior weights of the hypotheses, summing to 1.
@@ -163,13 +175,28 @@ impl FineBelief {
         let total: f64 = w.iter().sum();
         w.into_iter().map(|x| x / total).collect()
     }
+
+    /// Posterior mean and standard deviation of `f` over the hypotheses.
+    fn moments(&self, f: impl Fn(&NoiseHypothesis) -> f64) -> (f64, f64) {
+        let w = self.weights();
+        let mean: f64 = self.hypotheses.iter().zip(&w).map(|(h, w)| w * f(&h.noise)).sum();
+        let var: f64 = self.hypotheses.iter().zip(&w).map(|(h, w)| w * (f(&h.noise) - mean).powi(2)).sum();
+        (mean, var.sqrt())
+    }
 }
 
-/// The offset hypotheses' spacing as a fraction of the soft noise σ: a hunt of a few dozen
-/// observations pins the offset to about σ/5 at best, so finer steps add cost and nothing else.
-pub const OFFSET_STEP_SD: f64 = 0.1;
-/// The hypotheses span ± this many prior standard deviations.
-pub const OFFSET_SPAN_SD: f64 = 3.0;
+/// What the filter has learnt of its sensor's noise: posterior means (and for the offset its
+/// deviation) over the model hypotheses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NoiseEstimate {
+    pub offset_db: f64,
+    pub offset_sd_db: f64,
+    pub sd_db: f64,
+    pub rho: f64,
+    pub mistake_rate: f64,
+    /// How many hypotheses are weighed.
+    pub hypotheses: usize,
+}
 
 /// `prior` on cells `n` times finer, each fine cell holding its coarse cell's mass spread evenly.
 fn finer(prior: &Belief, n: usize) -> Result<Belief, ConfigError> {
@@ -190,26 +217,6 @@ fn finer(prior: &Belief, n: usize) -> Result<Belief, ConfigError> {
         .collect();
     Belief::from_weights(fine_grid, weights)
         .map_err(|_| ConfigError::new("subcells", "a prior with mass in some cell", n))
-}
-
-/// The channel-offset hypotheses of the soft sensor, (offset dB, log prior weight), spaced
-/// `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·`sd_db`; none for a known offset or another sensor.
-/// `HuntConfig` bounds how many there are (`offset_hypotheses`).
-fn offset_hypotheses_db(sensor: &SensorModel, sd_db: f64) -> Vec<(f64, f64)> {
-    let SensorModel::Soft(soft) = sensor else {
-        return Vec::new();
-    };
-    let Some(half) = crate::config::offset_half_span(sd_db, soft.pattern().sd_db()) else {
-        return Vec::new();
-    };
-    let step_db = OFFSET_STEP_SD * soft.pattern().sd_db();
-    (-half..=half)
-        .map(|k| {
-            let offset_db = k as f64 * step_db;
-            let z = offset_db / sd_db;
-            (offset_db, -0.5 * z * z)
-        })
-        .collect()
 }
 
 impl Hunt {
@@ -234,14 +241,38 @@ impl Hunt {
             (SensorModel::Bearing(bearing), SensorKind::Rfb) => Some(RfbPlanner::new(&built.grid, bearing)),
             _ => None,
         };
-        let fine = FineBelief::new(&prior, &built.sensor, config.subcells, config.offset_prior_sd_db)?;
-        let n = fine.as_ref().map_or(prior.grid().len(), |f| f.hypotheses[0].belief.grid().len());
-        // The soft sensor's per-cell means are kept for the offset hypotheses and the sub-cells
-        // (`observe`): made here, so the first tick does not pay for the allocation.
-        let means = match (&fine, &built.sensor) {
-            (Some(_), SensorModel::Soft(_)) => vec![0.0; n],
-            _ => Vec::new(),
+        let mut prior = prior;
+        let mut fine = FineBelief::new(&prior, &built.sensor, config)?;
+        let far_field = if config.far_prior_share > 0.0 {
+            // The far cells are the outer layer of the filter's own grid, fine or not.
+            let filter_grid = fine.as_ref().map_or(prior.grid(), |f| f.hypotheses[0].belief.grid()).clone();
+            let far = FarField::new(&filter_grid, built.area.centre_of_area());
+            let filter_in_area: Vec<bool> =
+                (0..filter_grid.len()).map(|i| built.area.contains(filter_grid.centre(i))).collect();
+            match &mut fine {
+                Some(f) => {
+                    let start =
+                        far.reweighted(&f.hypotheses[0].belief, &filter_in_area, config.far_prior_share)?;
+                    prior.assign_aggregate(&start, f.n);
+                    for h in &mut f.hypotheses {
+                        h.belief = start.clone();
+                    }
+                }
+                None => prior = far.reweighted(&prior, &filter_in_area, config.far_prior_share)?,
+            }
+            Some(far)
+        } else {
+            None
         };
+        let n = fine.as_ref().map_or(prior.grid().len(), |f| f.hypotheses[0].belief.grid().len());
+        // The soft sensor's per-cell means are kept for the hypotheses and the sub-cells (`observe`):
+        // made here, so the first tick does not pay for the allocation.
+        let soft_filter = fine.is_some() && matches!(built.sensor, SensorModel::Soft(_));
+        let means = if soft_filter { vec![0.0; n] } else { Vec::new() };
+        let ar1 = soft_filter && config.rho_hypotheses.iter().any(|&r| r > 0.0);
+        let previous_means = if ar1 { vec![0.0; n] } else { Vec::new() };
+        let pose_var = if soft_filter && config.assumed_pose_sd_m > 0.0 { vec![0.0; n] } else { Vec::new() };
+        let outliers = (config.outlier_fraction, hypotheses::outlier_width_db(&built.sensor));
         Ok(Self {
             config: config.clone(),
             area: built.area,
@@ -257,16 +288,34 @@ impl Hunt {
             fine,
             likelihood: vec![0.0; n],
             means,
+            previous: None,
+            previous_means,
+            pose_var,
+            outliers,
+            far_field,
+            streak: None,
         })
     }
 
     /// Posterior mean and standard deviation of the channel offset, dB, when it is being estimated.
     pub fn offset_estimate_db(&self) -> Option<(f64, f64)> {
+        let fine = self.fine.as_ref()?;
+        let first = fine.hypotheses.first()?.noise.offset_db;
+        fine.hypotheses.iter().any(|h| h.noise.offset_db != first).then(|| fine.moments(|h| h.offset_db))
+    }
+
+    /// What the filter has learnt of its sensor's noise, when it weighs more than one hypothesis.
+    pub fn noise_estimate(&self) -> Option<NoiseEstimate> {
         let fine = self.fine.as_ref().filter(|f| f.hypotheses.len() > 1)?;
-        let w = fine.weights();
-        let mean: f64 = fine.hypotheses.iter().zip(&w).map(|(h, w)| w * h.offset_db).sum();
-        let var: f64 = fine.hypotheses.iter().zip(&w).map(|(h, w)| w * (h.offset_db - mean).powi(2)).sum();
-        Some((mean, var.sqrt()))
+        let (offset_db, offset_sd_db) = fine.moments(|h| h.offset_db);
+        Some(NoiseEstimate {
+            offset_db,
+            offset_sd_db,
+            sd_db: fine.moments(|h| h.sd_db).0,
+            rho: fine.moments(|h| h.rho).0,
+            mistake_rate: fine.moments(|h| h.mistake_rate).0,
+            hypotheses: fine.hypotheses.len(),
+        })
     }
 
     /// The belief over the hunt's cells (with `with_subcells`, the fine belief summed into them).
@@ -302,10 +351,11 @@ impl Hunt {
     /// the belief stays as it was), decides whether the hunt has concluded, and if not, what to do
     /// next. `rng` drives the random planner only.
     pub fn step(&mut self, t_s: f64, pose: &Pose, obs: Option<&Observation>, rng: &mut impl Rng) -> Step {
-        let refused = obs.and_then(|o| self.observe(pose, o).err());
+        let refused = obs.and_then(|o| self.observe(t_s, pose, o).err());
         let done =
             |verdict| Step { verdict: Some(verdict), command: Command::Hold, refused: refused.clone() };
-        if let Some(v) = self.verdict() {
+        let fresh = obs.is_some() && refused.is_none();
+        if let Some(v) = self.conclude(fresh) {
             return done(v);
         }
         // The hunt stops when its next observation would end after the cap, so that a capped hunt has
@@ -331,77 +381,145 @@ impl Hunt {
         Step { verdict: None, command, refused }
     }
 
-    /// The verdict the belief supports now, if any: located when a cell inside the area reaches the
-    /// threshold; outside when the outside ring's cell does, or the ring holds
-    /// `OUTSIDE_DECISION_MASS` of the belief.
+    /// The verdict the belief supports now, if any (`claim`), once it has held for
+    /// `confirm_observations` observations after the one that first made it; `fresh`: this step
+    /// folded in an observation (a tick without one confirms nothing).
+    fn conclude(&mut self, fresh: bool) -> Option<Verdict> {
+        let Some(claim) = self.claim() else {
+            self.streak = None;
+            return None;
+        };
+        let held = match self.streak {
+            Some((c, k)) if c == claim => k + u32::from(fresh),
+            _ => 0,
+        };
+        self.streak = Some((claim, held));
+        (held >= self.config.confirm_observations).then_some(claim.0)
+    }
+
+    /// The verdict the hunt has reached, if any (after confirmation, as `step` returned it).
     pub fn verdict(&self) -> Option<Verdict> {
+        self.streak.filter(|&(_, k)| k >= self.config.confirm_observations).map(|(c, _)| c.0)
+    }
+
+    /// The verdict the belief supports now, with the cell that supports it (`usize::MAX` for the
+    /// ring's mass as a whole): located when a cell inside the area reaches the threshold; outside when
+    /// a cell of the outside ring does, or the ring holds `OUTSIDE_DECISION_MASS` of the belief.
+    fn claim(&self) -> Option<(Verdict, usize)> {
         let belief = &self.belief;
         let best = belief.argmax();
         if belief.mass()[best] >= self.config.threshold {
-            return Some(if self.in_area[best] { Verdict::Located } else { Verdict::Outside });
+            return Some((if self.in_area[best] { Verdict::Located } else { Verdict::Outside }, best));
         }
         if self.config.outside_margin_m > 0.0 {
             let outside: f64 =
                 belief.mass().iter().zip(&self.in_area).filter(|&(_, &inside)| !inside).map(|(m, _)| m).sum();
             if outside >= OUTSIDE_DECISION_MASS {
-                return Some(Verdict::Outside);
+                return Some((Verdict::Outside, usize::MAX));
             }
         }
         None
     }
 
-    /// Folds in one observation taken at `pose`. A refused observation leaves the belief unchanged.
-    fn observe(&mut self, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
-        match &mut self.fine {
-            None => {
-                self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
-                self.belief.update(&self.likelihood).map(|_| ())
+    /// Folds in one observation taken at `pose` at `t_s`. A refused observation leaves the belief
+    /// unchanged.
+    fn observe(&mut self, t_s: f64, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
+        let Some(fine) = &mut self.fine else {
+            self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
+            if let Some(far) = &self.far_field {
+                far.set_likelihood(&self.sensor, pose, obs, &mut self.likelihood);
             }
-            Some(fine) => {
-                // A refused update leaves its belief unchanged (`Belief::update`), and a wrong or
-                // non-finite observation is refused before the loop, so an observation no hypothesis
-                // can explain leaves the whole filter as it was.
-                let mut log_evidence = Vec::with_capacity(fine.hypotheses.len());
-                let mut last_error = UpdateError::Degenerate;
-                let grid = fine.hypotheses[0].belief.grid();
-                // Offset hypotheses exist only for the soft sensor. Its m(b) per cell does not depend
-                // on the reading, so it is computed once and each hypothesis costs one exp per cell;
-                // any other observation has one likelihood for all (the single) hypotheses.
-                let soft_reading = match (&self.sensor, *obs) {
-                    (SensorModel::Soft(soft), Observation::Soft { diff_db }) if diff_db.is_finite() => {
-                        self.means.resize(grid.len(), 0.0);
-                        soft.mean_db_per_cell(pose, grid, &mut self.means);
-                        Some((soft, diff_db))
-                    }
-                    _ => {
-                        self.sensor.likelihood(pose, obs, grid, &mut self.likelihood)?;
-                        None
-                    }
-                };
-                for h in fine.hypotheses.iter_mut() {
-                    if let Some((soft, diff_db)) = soft_reading {
-                        soft.likelihood_from_means(diff_db - h.offset_db, &self.means, &mut self.likelihood);
-                    }
-                    match h.belief.update(&self.likelihood) {
-                        Ok(evidence) => log_evidence.push(evidence.ln()),
-                        Err(e) => {
-                            last_error = e;
-                            // This offset cannot explain the observation at all.
-                            log_evidence.push(f64::NEG_INFINITY);
-                        }
+            return self.belief.update(&self.likelihood).map(|_| ());
+        };
+        // A refused update leaves its belief unchanged (`Belief::update`), and a wrong or non-finite
+        // observation is refused before the loop, so an observation no hypothesis can explain leaves
+        // the whole filter as it was.
+        let mut log_evidence = Vec::with_capacity(fine.hypotheses.len());
+        let mut last_error = UpdateError::Degenerate;
+        let grid = fine.hypotheses[0].belief.grid();
+        // The soft sensor's m(b) per cell does not depend on the reading or the hypothesis, so it is
+        // computed once and each hypothesis costs one exp per cell; the other sensors' hypotheses each
+        // have their own model (a mistake rate, a σ) and compute their likelihood in full.
+        let soft_reading = match (&self.sensor, *obs) {
+            (SensorModel::Soft(soft), Observation::Soft { diff_db }) => {
+                if !diff_db.is_finite() {
+                    return Err(UpdateError::NotFinite(diff_db));
+                }
+                self.means.resize(grid.len(), 0.0);
+                soft.mean_db_per_cell(pose, grid, &mut self.means);
+                if !self.pose_var.is_empty() {
+                    soft.pose_variance_per_cell(
+                        pose,
+                        grid,
+                        self.config.assumed_pose_sd_m,
+                        &mut self.pose_var,
+                    );
+                }
+                if let Some(far) = &self.far_field {
+                    far.set_means(&self.sensor, pose, &mut self.means, &mut self.pose_var);
+                }
+                Some(diff_db)
+            }
+            (SensorModel::Soft(_), _) => {
+                return Err(UpdateError::WrongObservation {
+                    sensor: self.sensor.name(),
+                    observation: obs.to_string(),
+                });
+            }
+            _ => None,
+        };
+        let dt_s = self.config.dt_s();
+        let previous = match self.previous {
+            Some((diff_db, at_s)) if !self.previous_means.is_empty() => Some(PreviousReading {
+                diff_db,
+                means_db: &self.previous_means,
+                periods_ago: ((t_s - at_s) / dt_s).round().max(1.0),
+            }),
+            _ => None,
+        };
+        let pose_var = (!self.pose_var.is_empty()).then_some(self.pose_var.as_slice());
+        for h in fine.hypotheses.iter_mut() {
+            match soft_reading {
+                Some(diff_db) => hypotheses::soft_likelihood(
+                    &h.noise,
+                    diff_db,
+                    &self.means,
+                    previous.as_ref(),
+                    pose_var,
+                    self.outliers,
+                    &mut self.likelihood,
+                ),
+                None => {
+                    h.model.likelihood(pose, obs, h.belief.grid(), &mut self.likelihood)?;
+                    if let Some(far) = &self.far_field {
+                        far.set_likelihood(&h.model, pose, obs, &mut self.likelihood);
                     }
                 }
-                if log_evidence.iter().all(|&l| l == f64::NEG_INFINITY) {
-                    return Err(last_error);
+            }
+            match h.belief.update(&self.likelihood) {
+                Ok(evidence) => log_evidence.push(evidence.ln()),
+                Err(e) => {
+                    last_error = e;
+                    // This hypothesis cannot explain the observation at all.
+                    log_evidence.push(f64::NEG_INFINITY);
                 }
-                for (h, l) in fine.hypotheses.iter_mut().zip(log_evidence) {
-                    h.log_weight += l;
-                }
-                let weights = fine.weights();
-                self.belief.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), fine.n);
-                Ok(())
             }
         }
+        if log_evidence.iter().all(|&l| l == f64::NEG_INFINITY) {
+            return Err(last_error);
+        }
+        for (h, l) in fine.hypotheses.iter_mut().zip(log_evidence) {
+            h.log_weight += l;
+        }
+        let weights = fine.weights();
+        self.belief.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), fine.n);
+        if let Some(diff_db) = soft_reading
+            && !self.previous_means.is_empty()
+        {
+            std::mem::swap(&mut self.means, &mut self.previous_means);
+            self.previous = Some((diff_db, t_s));
+        }
+        Ok(())
     }
 
     /// The action to hold for the next `dt_s` seconds.
@@ -410,8 +528,15 @@ impl Hunt {
         // on any grid, and a coarse view of a fine belief misleads it (it keeps cutting between cell
         // centres that the fine belief has already told apart). Sensors with a per-cell bearing lookup
         // plan on the coarse cells, which keeps them fast and works well.
-        let plan_on = match (&self.fine, &self.sensor) {
+        let plan_on = match (&mut self.fine, &self.sensor) {
             (Some(fine), SensorModel::Fov(_)) if fine.hypotheses.len() == 1 => &fine.hypotheses[0].belief,
+            (Some(fine), SensorModel::Fov(_)) => {
+                // Several mistake rates: their mixture on the fine grid.
+                let weights = fine.weights();
+                let mixture = fine.mixture.get_or_insert_with(|| fine.hypotheses[0].belief.clone());
+                mixture.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), 1);
+                &*mixture
+            }
             _ => &self.belief,
         };
         let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));

@@ -20,6 +20,9 @@ pub struct VariantSummary {
     pub mean_max_norm: Option<f64>,
     pub cred95_coverage: Option<f64>,
     pub mean_error_m: Option<f64>,
+    /// The worst error of a hunt that claimed a location, m.
+    #[serde(default)]
+    pub max_located_error_m: Option<f64>,
     pub capped: usize,
     pub outside: usize,
     pub trials: usize,
@@ -49,6 +52,7 @@ pub fn compare(result: &StudyResult) -> Vec<VariantSummary> {
                 mean_max_norm: m.mean_max_norm,
                 cred95_coverage: m.cred95_coverage,
                 mean_error_m: m.mean_error_m,
+                max_located_error_m: m.max_located_error_m,
                 capped: m.capped,
                 outside: m.outside,
                 trials: m.trials,

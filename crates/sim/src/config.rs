@@ -34,7 +34,21 @@ pub struct TruthConfig {
     pub noise_rho: f64,
     /// Put the transmitter this far (uniformly up to it) outside the search area instead of inside, m.
     pub target_outside_m: Option<f64>,
+    /// With `target_outside_m`: no nearer to the area than this, m [0].
+    pub target_outside_min_m: f64,
+    /// Gusts: the vehicle's ground velocity differs from the command by a gust error, each horizontal
+    /// axis a Gauss–Markov process of deviation `GUST_SHARE` × this and time constant `GUST_TAU_S`
+    /// (what a multirotor's velocity loop leaves of a wind this strong), m/s [0].
+    pub wind_mps: f64,
+    /// The pose the filter is given is the true one plus GPS error of this deviation on each
+    /// horizontal axis, independent from tick to tick, m [0].
+    pub pose_sd_m: f64,
 }
+
+/// The share of the wind speed left as the standard deviation of the gust velocity error.
+pub const GUST_SHARE: f64 = 1.0 / 3.0;
+/// The gust velocity error's correlation time, s.
+pub const GUST_TAU_S: f64 = 2.0;
 
 impl Default for TruthConfig {
     fn default() -> Self {
@@ -45,6 +59,9 @@ impl Default for TruthConfig {
             offset_error_db: 0.0,
             noise_rho: 0.0,
             target_outside_m: None,
+            target_outside_min_m: 0.0,
+            wind_mps: 0.0,
+            pose_sd_m: 0.0,
         }
     }
 }
@@ -100,6 +117,21 @@ impl SimConfig {
                 format!("a band of {} to {} m", TARGET_OUTSIDE_M.start(), TARGET_OUTSIDE_M.end()),
                 d,
             ));
+        }
+        let max_m = t.target_outside_m.unwrap_or(0.0);
+        if !(t.target_outside_min_m >= 0.0
+            && (t.target_outside_min_m == 0.0 || t.target_outside_min_m < max_m))
+        {
+            return Err(ConfigError::new(
+                "target-outside-min-m",
+                "a distance >= 0 m, below target-outside-m when it is given",
+                t.target_outside_min_m,
+            ));
+        }
+        for (name, v) in [("wind-mps", t.wind_mps), ("pose-sd-m", t.pose_sd_m)] {
+            if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
+                return Err(ConfigError::new(name, "a value from 0 to 100", v));
+            }
         }
         Ok(Scenario { config: self.clone(), hunt, pattern: h.pattern()?, fov: h.fov_sensor()? })
     }

@@ -47,6 +47,9 @@ pub struct TrialStreams {
     pub target: ChaCha8Rng,
     pub observations: ChaCha8Rng,
     pub policy: ChaCha8Rng,
+    /// Gusts and GPS error (`TruthConfig::wind_mps`, `pose_sd_m`), apart from the observations so
+    /// that a world with them keeps the same observation noise.
+    pub world: ChaCha8Rng,
 }
 
 /// SplitMix64: spreads (seed, trial, purpose) over the seed space so streams never overlap.
@@ -64,6 +67,7 @@ impl TrialStreams {
             target: ChaCha8Rng::seed_from_u64(mix(base ^ 1)),
             observations: ChaCha8Rng::seed_from_u64(mix(base ^ 2)),
             policy: ChaCha8Rng::seed_from_u64(mix(base ^ 3)),
+            world: ChaCha8Rng::seed_from_u64(mix(base ^ 4)),
         }
     }
 }
@@ -77,6 +81,14 @@ pub fn draw_target(scenario: &Scenario, rng: &mut impl Rng) -> Ne {
     let Some(band_m) = scenario.config.truth.target_outside_m else {
         return inside;
     };
+    let min_m = scenario.config.truth.target_outside_min_m;
+    // Outside the area by at least `min_m` on the nearer axis: beyond the area grown by it.
+    let beyond_min = |p: Ne| {
+        p.north_m < lo.north_m - min_m
+            || p.north_m > hi.north_m + min_m
+            || p.east_m < lo.east_m - min_m
+            || p.east_m > hi.east_m + min_m
+    };
     // Rejection sampling from the enlarged square; the draw count is random but the stream is the
     // trial's own, so it stays reproducible.
     loop {
@@ -84,7 +96,7 @@ pub fn draw_target(scenario: &Scenario, rng: &mut impl Rng) -> Ne {
             rng.random_range(lo.north_m - band_m..hi.north_m + band_m),
             rng.random_range(lo.east_m - band_m..hi.east_m + band_m),
         );
-        if !area.contains(p) {
+        if !area.contains(p) && (min_m == 0.0 || beyond_min(p)) {
             return p;
         }
     }
@@ -152,15 +164,20 @@ pub fn run_trial(
         time_s = if rotate_for_bearing { time_s + cfg.rotation_s } else { (observations + 1) as f64 * dt_s };
         let obs = world.observe(scenario, hunt.sensor(), &pose, target, &mut streams.observations);
         observations += 1;
+        // The filter is told where the vehicle is by its GPS, with its error.
+        let told = world.reported_pose(&pose, &mut streams.world);
         // A refused update (a contradiction under a zero mistake rate) leaves the belief as it was;
         // the observation still cost its time.
-        let step = hunt.step(time_s, &pose, Some(&obs), &mut streams.policy);
-        observer.on_step(time_s, &pose, &obs, &step, hunt.belief());
+        let step = hunt.step(time_s, &told, Some(&obs), &mut streams.policy);
+        observer.on_step(time_s, &told, &obs, &step, hunt.belief());
         if let Some(v) = step.verdict {
             return outcome(hunt.belief(), target, time_s, v, observations);
         }
         match step.command {
-            Command::Move(action) => pose = action.apply(&pose, dt_s),
+            Command::Move(action) => {
+                pose = action.apply(&pose, dt_s);
+                pose.pos = world.gust(pose.pos, dt_s, &mut streams.world);
+            }
             Command::MeasureAt { at } => {
                 time_s += pose.pos.distance_m(at) / cfg.speed_mps;
                 pose = Pose::new(at, pose.heading_deg);

@@ -26,6 +26,10 @@ pub struct Summary {
     pub cred95_coverage: Option<f64>,
     /// Mean distance from the most probable cell's centre to the truth, m.
     pub mean_error_m: Option<f64>,
+    /// The largest of those distances among the hunts that claimed a location (verdict located), m:
+    /// how wrong a claim can be.
+    #[serde(default)]
+    pub max_located_error_m: Option<f64>,
 }
 
 pub fn mean(x: &[f64]) -> Option<f64> {
@@ -86,6 +90,11 @@ impl Summary {
             mean_max_norm: mean(&outcomes.iter().map(|o| o.max_norm).collect::<Vec<_>>()),
             cred95_coverage: frac(|o| o.in_cred95),
             mean_error_m: mean(&outcomes.iter().map(|o| o.error_m).collect::<Vec<_>>()),
+            max_located_error_m: outcomes
+                .iter()
+                .filter(|o| o.verdict == foxhunt_core::Verdict::Located)
+                .map(|o| o.error_m)
+                .max_by(f64::total_cmp),
         }
     }
 }
@@ -111,5 +120,6 @@ mod tests {
         assert_eq!((mean(&[3.0]), median(&[3.0]), stderr(&[3.0])), (Some(3.0), Some(3.0), None));
         let none = Summary::of(&[]);
         assert_eq!((none.trials, none.hit_rate, none.mean_error_m), (0, None, None));
+        assert_eq!(none.max_located_error_m, None);
     }
 }

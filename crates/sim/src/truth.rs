@@ -8,7 +8,7 @@ use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel, normal_cdf};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::config::Scenario;
+use crate::config::{GUST_SHARE, GUST_TAU_S, Scenario};
 
 /// Generates one hunt's observations, carrying the AR(1) noise state from tick to tick.
 pub struct World {
@@ -16,11 +16,47 @@ pub struct World {
     rho: f64,
     /// Standard-normal AR(1) state: g_t = ρ g_{t−1} + √(1−ρ²) w_t, so every g_t is N(0, 1).
     state: Option<f64>,
+    /// The gust velocity error now, m/s north and east, and its stationary deviation.
+    gust_mps: Ne,
+    gust_sd_mps: f64,
+    pose_sd_m: f64,
 }
 
 impl World {
     pub fn new(scenario: &Scenario) -> Self {
-        Self { sensor: scenario.config.hunt.sensor, rho: scenario.config.truth.noise_rho, state: None }
+        let truth = &scenario.config.truth;
+        Self {
+            sensor: scenario.config.hunt.sensor,
+            rho: truth.noise_rho,
+            state: None,
+            gust_mps: Ne::new(0.0, 0.0),
+            gust_sd_mps: GUST_SHARE * truth.wind_mps,
+            pose_sd_m: truth.pose_sd_m,
+        }
+    }
+
+    /// Where the vehicle ends up after flying `dt_s` from `pos` on its command: the command's
+    /// displacement (already in `pos`) plus what the gust error adds. The error is a Gauss–Markov
+    /// process, advanced exactly over the step and held over it.
+    pub fn gust(&mut self, pos: Ne, dt_s: f64, rng: &mut impl Rng) -> Ne {
+        if self.gust_sd_mps == 0.0 {
+            return pos;
+        }
+        let a = (-dt_s / GUST_TAU_S).exp();
+        let kick = self.gust_sd_mps * (1.0 - a * a).sqrt();
+        let (wn, we): (f64, f64) = (StandardNormal.sample(rng), StandardNormal.sample(rng));
+        self.gust_mps = Ne::new(a * self.gust_mps.north_m + kick * wn, a * self.gust_mps.east_m + kick * we);
+        Ne::new(pos.north_m + self.gust_mps.north_m * dt_s, pos.east_m + self.gust_mps.east_m * dt_s)
+    }
+
+    /// The pose the filter is given for the true `pose`: the GPS error added to its position.
+    pub fn reported_pose(&self, pose: &Pose, rng: &mut impl Rng) -> Pose {
+        if self.pose_sd_m == 0.0 {
+            return *pose;
+        }
+        let (en, ee): (f64, f64) = (StandardNormal.sample(rng), StandardNormal.sample(rng));
+        let pos = Ne::new(pose.pos.north_m + self.pose_sd_m * en, pose.pos.east_m + self.pose_sd_m * ee);
+        Pose::new(pos, pose.heading_deg)
     }
 
     fn next_normal(&mut self, rng: &mut impl Rng) -> f64 {

@@ -147,6 +147,15 @@ struct WorldArgs {
     /// World: put the transmitter up to this far outside the search area, m.
     #[arg(long)]
     target_outside_m: Option<f64>,
+    /// World: with --target-outside-m, no nearer to the area than this, m.
+    #[arg(long)]
+    target_outside_min_m: Option<f64>,
+    /// World: wind, m/s; the vehicle's velocity is off its command by gusts of a third of it.
+    #[arg(long)]
+    wind_mps: Option<f64>,
+    /// World: GPS error on the pose the filter is given, m (each axis, independent per tick).
+    #[arg(long)]
+    pose_sd_m: Option<f64>,
 }
 
 impl ModelArgs {
@@ -169,6 +178,15 @@ impl ModelArgs {
         }
         if w.target_outside_m.is_some() {
             t.target_outside_m = w.target_outside_m;
+        }
+        for (v, field) in [
+            (w.target_outside_min_m, &mut t.target_outside_min_m),
+            (w.wind_mps, &mut t.wind_mps),
+            (w.pose_sd_m, &mut t.pose_sd_m),
+        ] {
+            if let Some(v) = v {
+                *field = v;
+            }
         }
         c.validate()?;
         Ok(c)
@@ -396,7 +414,7 @@ fn compare_text(result: &StudyResult) -> String {
         result.seed, result.trials
     );
     s.push_str(&format!(
-        "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>6} {:>7}\n",
+        "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7}\n",
         "variant",
         "mean s",
         "± se",
@@ -406,12 +424,13 @@ fn compare_text(result: &StudyResult) -> String {
         "max-norm",
         "cred95",
         "err m",
+        "worst m",
         "capped",
         "outside"
     ));
     for v in foxhunt_sim::compare::compare(result) {
         s.push_str(&format!(
-            "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>6} {:>7}\n",
+            "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7}\n",
             v.name,
             fixed(v.mean_s, 2),
             fixed(v.stderr_s, 2),
@@ -421,6 +440,7 @@ fn compare_text(result: &StudyResult) -> String {
             fixed(v.mean_max_norm, 3),
             fixed(v.cred95_coverage, 3),
             fixed(v.mean_error_m, 1),
+            fixed(v.max_located_error_m, 1),
             v.capped,
             v.outside
         ));

@@ -63,8 +63,16 @@ impl Pattern {
     }
 
     /// Range of m(b) over a turn.
-    fn mean_range_db(&self) -> (f64, f64) {
+    pub fn mean_range_db(&self) -> (f64, f64) {
         self.range_db
+    }
+
+    /// dm/db at a relative bearing, dB per degree (the table's slope there).
+    #[inline]
+    fn slope_db_per_deg(&self, rel_bearing_deg: f64) -> f64 {
+        let pos = wrap_360(rel_bearing_deg) * STEPS_PER_DEG as f64;
+        let k = (pos as usize).min(TABLE_LEN - 1);
+        (self.mean_db[k + 1] - self.mean_db[k]) * STEPS_PER_DEG as f64
     }
 
     /// Calls `f(index, m(b))` for every cell seen from `pose`.
@@ -84,7 +92,15 @@ pub struct CalibratedFov {
 
 impl CalibratedFov {
     pub fn new(pattern: Pattern) -> Self {
-        let p_front: Vec<f64> = pattern.mean_db.iter().map(|m| normal_cdf(m / pattern.sd_db)).collect();
+        Self::with_outliers(pattern, 0.0)
+    }
+
+    /// The calibrated bit when a share `outlier_fraction` ε of bits say nothing about the transmitter
+    /// (a fair coin): P(z = 1 | b) = (1 − ε) Φ(m(b)/σ) + ε/2.
+    pub fn with_outliers(pattern: Pattern, outlier_fraction: f64) -> Self {
+        let eps = outlier_fraction;
+        let p_front: Vec<f64> =
+            pattern.mean_db.iter().map(|m| (1.0 - eps) * normal_cdf(m / pattern.sd_db) + 0.5 * eps).collect();
         let entropy_nats = p_front.iter().map(|&p| binary_entropy_nats(p)).collect();
         Self { pattern, p_front, entropy_nats }
     }
@@ -283,6 +299,28 @@ impl SoftSensor {
     /// reading, so several readings (offset hypotheses) can share its trigonometry.
     pub fn mean_db_per_cell(&self, pose: &Pose, grid: &Grid, out: &mut [f64]) {
         self.pattern.for_each_cell(pose, grid, |i, m| out[i] = m);
+    }
+
+    /// What an error of `pose_sd_m` (each horizontal axis) in the vehicle's position adds to the variance
+    /// of every cell's m(b), dB²: the bearing to a cell at distance r is off by about s/r radians, so its
+    /// mean by m'(b)·s/r; within s of the vehicle the bearing is anyone's, and the variance is capped at
+    /// that of m over a turn, (range/2)².
+    pub fn pose_variance_per_cell(&self, pose: &Pose, grid: &Grid, pose_sd_m: f64, out: &mut [f64]) {
+        let (lo, hi) = self.pattern.range_db;
+        let cap = 0.25 * (hi - lo) * (hi - lo);
+        let ne = grid.n_east();
+        let (east, north) = (grid.centres_east_m(), grid.centres_north_m());
+        let mut row = vec![0.0; ne];
+        for (r, &north_m) in north.iter().enumerate() {
+            let dn = north_m - pose.pos.north_m;
+            row_bearings_deg(dn, pose.pos.east_m, east, &mut row);
+            for (c, &b) in row.iter().enumerate() {
+                let de = east[c] - pose.pos.east_m;
+                let dist_m = (dn * dn + de * de).sqrt().max(pose_sd_m);
+                let slope = self.pattern.slope_db_per_deg(b - pose.heading_deg) * pose_sd_m / dist_m;
+                out[r * ne + c] = (slope * slope * (180.0 / std::f64::consts::PI).powi(2)).min(cap);
+            }
+        }
     }
 
     /// The likelihood of `diff_db` from the per-cell means of `mean_db_per_cell`, the same values

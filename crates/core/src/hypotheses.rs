@@ -1,0 +1,294 @@
+//! What the filter does not know about its own sensor, weighed as a small set of hypotheses.
+//!
+//! Calibration pins the antenna pattern down, but not everything a flight meets: a dongle's gain drifts
+//! (a residual channel offset), the noise is wider in the air than on the bench (σ), it is correlated
+//! from one period to the next when the aircraft moves slowly through multipath (AR(1) ρ), the bit's
+//! mistake rate is not the one assumed (μ), and now and then a reading is simply wrong (an outlier).
+//! A filter that assumes one value of each is confidently wrong whenever the world has another. This
+//! filter keeps one belief per hypothesis — a combination of offset × σ × ρ for the soft sensor, a
+//! mistake rate for the cone model — weighted by how well each explains the readings (its evidence),
+//! and reports their mixture. Outliers are part of every hypothesis's likelihood instead: a
+//! Gaussian–uniform mixture, so no single reading can decide a hunt.
+//!
+//! Every likelihood here is a normalised density (or probability), because hypotheses of different σ
+//! are compared through their evidence, where a constant factor is not a constant any more.
+
+use crate::config::HuntConfig;
+use crate::sensor::{CalibratedFov, FovSensor, SensorModel};
+
+/// One hypothesis about the sensor's noise. Fields that do not apply to the sensor keep the
+/// configured value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseHypothesis {
+    /// Residual channel offset still in the soft differences, dB.
+    pub offset_db: f64,
+    /// σ of the noise on the front-minus-rear difference (its marginal deviation), dB.
+    pub sd_db: f64,
+    /// AR(1) correlation of that noise from one period to the next.
+    pub rho: f64,
+    /// Mistake rate of the paper's cone model.
+    pub mistake_rate: f64,
+    /// Log of the prior weight, up to a constant.
+    pub log_prior: f64,
+}
+
+/// Width of the uniform part of the robust soft likelihood, dB: the span of differences a reading can
+/// take (the pattern's range with 4σ on each side), over which a wrong reading is spread evenly.
+pub fn outlier_width_db(sensor: &SensorModel) -> f64 {
+    match sensor {
+        SensorModel::Soft(s) => {
+            let (lo, hi) = s.pattern().mean_range_db();
+            (hi - lo) + 8.0 * s.pattern().sd_db()
+        }
+        _ => 1.0,
+    }
+}
+
+/// The hypotheses `config` asks the filter to weigh, with their log prior weights: the product of
+/// the offset, σ-scale and ρ lists for the soft sensor, the σ scales for the calibrated bit, the
+/// mistake rates for the cone model; one hypothesis (the configured model) otherwise.
+pub fn hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothesis> {
+    let nominal = NoiseHypothesis {
+        offset_db: 0.0,
+        sd_db: config.soft_sd_db,
+        rho: 0.0,
+        mistake_rate: config.mistake_rate,
+        log_prior: 0.0,
+    };
+    let scales = list_or(&config.sd_scale_hypotheses, 1.0);
+    match sensor {
+        SensorModel::Soft(soft) => {
+            let sd_db = soft.pattern().sd_db();
+            let offsets = offset_hypotheses_db(sd_db, config.offset_prior_sd_db);
+            let rhos = list_or(&config.rho_hypotheses, 0.0);
+            let mut out = Vec::with_capacity(offsets.len() * scales.len() * rhos.len());
+            for &(offset_db, log_prior) in &offsets {
+                for &scale in &scales {
+                    for &rho in &rhos {
+                        out.push(NoiseHypothesis {
+                            offset_db,
+                            sd_db: scale * sd_db,
+                            rho,
+                            log_prior,
+                            ..nominal
+                        });
+                    }
+                }
+            }
+            out
+        }
+        SensorModel::FovCalibrated(fov) => {
+            scales.iter().map(|&s| NoiseHypothesis { sd_db: s * fov.pattern().sd_db(), ..nominal }).collect()
+        }
+        SensorModel::Fov(_) => list_or(&config.mistake_rate_hypotheses, config.mistake_rate)
+            .into_iter()
+            .map(|mistake_rate| NoiseHypothesis { mistake_rate, ..nominal })
+            .collect(),
+        SensorModel::Bearing(_) => vec![nominal],
+    }
+}
+
+fn list_or(list: &[f64], default: f64) -> Vec<f64> {
+    if list.is_empty() { vec![default] } else { list.to_vec() }
+}
+
+/// The offset hypotheses' spacing as a fraction of the soft noise σ: a hunt of a few dozen
+/// observations pins the offset to about σ/5 at best, so finer steps add cost and nothing else.
+pub const OFFSET_STEP_SD: f64 = 0.2;
+/// The hypotheses span ± this many prior standard deviations.
+pub const OFFSET_SPAN_SD: f64 = 3.0;
+
+/// Half the number of offset hypotheses for a prior deviation `sd_db` with noise σ `sigma_db`: they
+/// are spaced `OFFSET_STEP_SD`·σ over ±`OFFSET_SPAN_SD`·`sd_db`. `None` for a known offset (`sd_db` 0).
+pub(crate) fn offset_half_span(sd_db: f64, sigma_db: f64) -> Option<i64> {
+    let half = (OFFSET_SPAN_SD * sd_db / (OFFSET_STEP_SD * sigma_db)).ceil();
+    (sd_db.is_finite() && sd_db > 0.0 && half.is_finite()).then(|| half.min(i64::MAX as f64 / 4.0) as i64)
+}
+
+/// The channel-offset hypotheses, (offset dB, log prior weight) under a Gaussian prior of deviation
+/// `sd_db`; one, at 0, for a known offset.
+fn offset_hypotheses_db(sigma_db: f64, sd_db: f64) -> Vec<(f64, f64)> {
+    let Some(half) = offset_half_span(sd_db, sigma_db) else {
+        return vec![(0.0, 0.0)];
+    };
+    let step_db = OFFSET_STEP_SD * sigma_db;
+    (-half..=half)
+        .map(|k| {
+            let offset_db = k as f64 * step_db;
+            let z = offset_db / sd_db;
+            (offset_db, -0.5 * z * z)
+        })
+        .collect()
+}
+
+/// The sensor model hypothesis `h` describes, for the sensors whose likelihood is not computed here
+/// (the bit, cone or calibrated); the configured sensor when nothing differs.
+pub fn sensor_for(sensor: &SensorModel, h: &NoiseHypothesis, outlier_fraction: f64) -> SensorModel {
+    match sensor {
+        SensorModel::Fov(f) => {
+            SensorModel::Fov(FovSensor::new(f.cone_width_deg(), h.mistake_rate).unwrap_or(*f))
+        }
+        SensorModel::FovCalibrated(f) => {
+            let pattern = crate::sensor::Pattern::new(f.pattern().model(), Some(h.sd_db))
+                .unwrap_or_else(|_| f.pattern().clone());
+            SensorModel::FovCalibrated(CalibratedFov::with_outliers(pattern, outlier_fraction))
+        }
+        other => other.clone(),
+    }
+}
+
+/// The soft reading before this one, for the AR(1) innovation: its difference, the per-cell means it
+/// was compared with, and how many periods ago it was taken.
+pub struct PreviousReading<'a> {
+    pub diff_db: f64,
+    pub means_db: &'a [f64],
+    pub periods_ago: f64,
+}
+
+/// The robust soft likelihood of `diff_db` under `h` for every cell, from the cells' means m(b)
+/// (`SoftSensor::mean_db_per_cell`) and, where the pose is uncertain, the variance that uncertainty
+/// adds to each cell's mean (`pose_var_db2`):
+///
+/// L = (1 − ε) · N(u; 0, v) + ε / W,
+///
+/// where u is the reading's residual r = d − offset − m (or, under AR(1) noise with a previous
+/// reading k periods ago, the innovation r − ρᵏ r_prev, whose variance is σ²(1 − ρ²ᵏ)), v that
+/// variance plus the pose's, ε `outlier_fraction` and W `width_db`.
+pub fn soft_likelihood(
+    h: &NoiseHypothesis,
+    diff_db: f64,
+    means_db: &[f64],
+    previous: Option<&PreviousReading>,
+    pose_var_db2: Option<&[f64]>,
+    (outlier_fraction, width_db): (f64, f64),
+    out: &mut [f64],
+) {
+    let uniform = outlier_fraction / width_db;
+    let gauss = (1.0 - outlier_fraction) / (2.0 * std::f64::consts::PI).sqrt();
+    let (rho_k, prev) = match previous {
+        Some(p) if h.rho > 0.0 && p.periods_ago.is_finite() => (h.rho.powf(p.periods_ago), Some(p)),
+        _ => (0.0, None),
+    };
+    let noise_var = h.sd_db * h.sd_db * (1.0 - rho_k * rho_k);
+    let r_now = diff_db - h.offset_db;
+    let residual = |i: usize| match prev {
+        Some(p) => (r_now - means_db[i]) - rho_k * (p.diff_db - h.offset_db - p.means_db[i]),
+        None => r_now - means_db[i],
+    };
+    match pose_var_db2 {
+        None => {
+            let (inv_var, norm) = (1.0 / noise_var, gauss / noise_var.sqrt());
+            for (i, o) in out.iter_mut().enumerate() {
+                let u = residual(i);
+                *o = norm * (-0.5 * u * u * inv_var).exp() + uniform;
+            }
+        }
+        Some(pose_var) => {
+            for (i, o) in out.iter_mut().enumerate() {
+                let u = residual(i);
+                let v = noise_var + pose_var[i];
+                *o = gauss / v.sqrt() * (-0.5 * u * u / v).exp() + uniform;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Preset;
+
+    fn soft_config(f: impl FnOnce(&mut HuntConfig)) -> (HuntConfig, SensorModel) {
+        let mut c = HuntConfig::preset(Preset::Product);
+        f(&mut c);
+        let sensor = c.build().unwrap().sensor;
+        (c, sensor)
+    }
+
+    #[test]
+    fn the_soft_set_is_the_product_of_its_lists() {
+        let (c, s) = soft_config(|c| {
+            c.offset_prior_sd_db = 1.0;
+            c.sd_scale_hypotheses = vec![1.0, 1.6];
+            c.rho_hypotheses = vec![0.0, 0.7];
+        });
+        let h = hypotheses(&c, &s);
+        // ±3 dB in steps of 1 dB (0.2 σ): 7 offsets, × 2 σ × 2 ρ.
+        assert_eq!(h.len(), 28);
+        assert!(h.iter().any(|h| h.offset_db == -3.0 && h.sd_db == 8.0 && h.rho == 0.7));
+        let centre = h.iter().find(|h| h.offset_db == 0.0).unwrap();
+        assert_eq!(centre.log_prior, 0.0);
+        let edge = h.iter().find(|h| h.offset_db == 3.0).unwrap();
+        assert!((edge.log_prior + 4.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn without_lists_there_is_one_hypothesis_the_configured_model() {
+        let (c, s) = soft_config(|_| ());
+        let h = hypotheses(&c, &s);
+        assert_eq!(h.len(), 1);
+        assert_eq!((h[0].offset_db, h[0].sd_db, h[0].rho), (0.0, c.soft_sd_db, 0.0));
+        let (mut c, _) = soft_config(|_| ());
+        c.sensor = crate::SensorKind::Fov;
+        c.mistake_rate_hypotheses = vec![0.1, 0.2, 0.3];
+        let s = c.build().unwrap().sensor;
+        let mu: Vec<f64> = hypotheses(&c, &s).iter().map(|h| h.mistake_rate).collect();
+        assert_eq!(mu, [0.1, 0.2, 0.3]);
+    }
+
+    #[test]
+    fn the_soft_likelihood_is_a_normalised_density() {
+        let h = NoiseHypothesis { offset_db: 0.5, sd_db: 4.0, rho: 0.0, mistake_rate: 0.1, log_prior: 0.0 };
+        // Integrate over the reading for one cell of mean 2 dB: the density sums to 1 over the
+        // Gaussian part and the uniform part over its width.
+        let (eps, width) = (0.05, 80.0);
+        let step = 0.01;
+        let mut total = 0.0;
+        let mut out = [0.0];
+        let mut d = -38.0;
+        while d < 42.0 {
+            soft_likelihood(&h, d, &[2.0], None, None, (eps, width), &mut out);
+            total += out[0] * step;
+            d += step;
+        }
+        assert!((total - 1.0).abs() < 1e-3, "{total}");
+        // At the mean, the Gaussian's peak (1 − ε)/(σ√2π) plus ε/W.
+        soft_likelihood(&h, 2.5, &[2.0], None, None, (eps, width), &mut out);
+        let peak = 0.95 / (4.0 * (2.0 * std::f64::consts::PI).sqrt()) + eps / width;
+        assert!((out[0] - peak).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_ar1_likelihood_scores_the_innovation() {
+        let h = NoiseHypothesis { offset_db: 0.0, sd_db: 5.0, rho: 0.8, mistake_rate: 0.1, log_prior: 0.0 };
+        // A cell whose mean was 1 dB and is 3 dB; readings 6 dB then 7 dB: residuals 5 and 4, the
+        // innovation 4 − 0.8·5 = 0, with variance 25·(1 − 0.64) = 9.
+        let prev = PreviousReading { diff_db: 6.0, means_db: &[1.0], periods_ago: 1.0 };
+        let mut out = [0.0];
+        soft_likelihood(&h, 7.0, &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
+        let expected = 1.0 / (3.0 * (2.0 * std::f64::consts::PI).sqrt());
+        assert!((out[0] - expected).abs() < 1e-12, "{}", out[0]);
+        // Two periods ago the correlation is ρ² = 0.64: innovation 4 − 3.2 = 0.8, variance 25·(1 − 0.4096).
+        let prev = PreviousReading { periods_ago: 2.0, ..prev };
+        soft_likelihood(&h, 7.0, &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
+        let v: f64 = 25.0 * (1.0 - 0.4096);
+        let expected = (-0.5 * 0.64 / v).exp() / (v.sqrt() * (2.0 * std::f64::consts::PI).sqrt());
+        assert!((out[0] - expected).abs() < 1e-12);
+        // Under ρ = 0 the previous reading is ignored.
+        let white = NoiseHypothesis { rho: 0.0, ..h };
+        soft_likelihood(&white, 7.0, &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
+        let expected = (-0.5 * 16.0 / 25.0f64).exp() / (5.0 * (2.0 * std::f64::consts::PI).sqrt());
+        assert!((out[0] - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_outlier_costs_a_bounded_factor() {
+        // A 10σ reading: the Gaussian alone would make the cell e^-50 times less likely than one at the
+        // mean; with ε = 0.02 over 60 dB the ratio is bounded near ε/W against the peak.
+        let h = NoiseHypothesis { offset_db: 0.0, sd_db: 5.0, rho: 0.0, mistake_rate: 0.1, log_prior: 0.0 };
+        let mut out = [0.0; 2];
+        soft_likelihood(&h, 50.0, &[0.0, 50.0], None, None, (0.02, 60.0), &mut out);
+        let ratio = out[0] / out[1];
+        assert!(ratio > 4e-3 && ratio < 5e-3, "{ratio}");
+    }
+}
