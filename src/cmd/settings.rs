@@ -43,6 +43,9 @@ pub struct HuntFlags {
     /// Use the exact Gaussian density for bearings instead of the paper's 10° bin mass.
     #[arg(long)]
     pub bearing_density: bool,
+    /// Flight directions the planner chooses among [paper 8].
+    #[arg(long)]
+    pub directions: Option<usize>,
     /// Cruise speed, m/s [5].
     #[arg(long)]
     pub speed_mps: Option<f64>,
@@ -61,7 +64,8 @@ pub struct HuntFlags {
     /// Localized when the belief max-norm reaches this [0.5].
     #[arg(long)]
     pub threshold: Option<f64>,
-    /// A verdict stands once its claim has held for this many more observations [0].
+    /// A contested verdict stands once its claim has held for this many more observations [paper 0;
+    /// product 1].
     #[arg(long)]
     pub confirm_observations: Option<u32>,
     /// Hunts still running at this time stop as capped, s [2000].
@@ -82,9 +86,6 @@ pub struct HuntFlags {
     /// Prior probability of that hypothesis [paper 0; product 0.05].
     #[arg(long)]
     pub outside_prior: Option<f64>,
-    /// Share of the outside prior on far directions beyond the ring [paper 0; product 0.5].
-    #[arg(long)]
-    pub far_prior_share: Option<f64>,
     /// The planner keeps the vehicle within the area grown by this margin, m [paper: anywhere;
     /// product 50].
     #[arg(long)]
@@ -95,6 +96,9 @@ pub struct HuntFlags {
     /// Filter: scales of the noise σ it weighs, equally likely (comma-separated) [product 1,1.6].
     #[arg(long, value_delimiter = ',')]
     pub sd_scale_hypotheses: Option<Vec<f64>>,
+    /// Filter: prior weights of those scales, relative [product 3,1].
+    #[arg(long, value_delimiter = ',')]
+    pub sd_scale_weights: Option<Vec<f64>>,
     /// Filter: AR(1) correlations of the soft noise it weighs, equally likely [none: white].
     #[arg(long, value_delimiter = ',')]
     pub rho_hypotheses: Option<Vec<f64>>,
@@ -126,9 +130,14 @@ impl HuntFlags {
         }
         set!(sensor, planner, area_m, cell_m, bearing_sd_deg, speed_mps, rotation_s, threshold, max_time_s);
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
-        set!(outlier_fraction, assumed_pose_sd_m, far_prior_share, confirm_observations);
+        set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions);
+        // Weights belong to their list: a new list without weights is weighed equally.
+        if self.sd_scale_hypotheses.is_some() && self.sd_scale_weights.is_none() {
+            c.sd_scale_weights.clear();
+        }
         for (list, field) in [
             (&self.sd_scale_hypotheses, &mut c.sd_scale_hypotheses),
+            (&self.sd_scale_weights, &mut c.sd_scale_weights),
             (&self.rho_hypotheses, &mut c.rho_hypotheses),
             (&self.mistake_rate_hypotheses, &mut c.mistake_rate_hypotheses),
         ] {

@@ -134,6 +134,8 @@ pub struct HuntConfig {
     pub rate_hz: f64,
     /// Cruise speed, m/s [5].
     pub speed_mps: f64,
+    /// Flight directions the planner chooses among, evenly spaced from north [paper 8].
+    pub directions: usize,
     /// Yaw-rate magnitudes, each used in both directions, deg/s [paper 0,10; product 0,10,30,60].
     pub yaw_rates_deg_s: Vec<f64>,
     /// Add the hover actions (speed 0) to the action set [false].
@@ -146,7 +148,7 @@ pub struct HuntConfig {
     /// Localized when one cell's belief (the max-norm) reaches this [0.5].
     pub threshold: f64,
     /// A verdict stands only once the same claim (cell, or outside) has held for this many more
-    /// observations: one reading far in the tail cannot end a hunt [paper 0; product 0].
+    /// observations, where it is contested (`hunt::CONTESTED_OUTSIDE_MASS`) [paper 0; product 1].
     pub confirm_observations: u32,
     /// A hunt not concluded by this time stops with the verdict "capped", s [2000].
     pub max_time_s: f64,
@@ -164,9 +166,6 @@ pub struct HuntConfig {
     pub outside_margin_m: f64,
     /// Prior probability that the transmitter is in that ring [paper 0; product 0.05].
     pub outside_prior: f64,
-    /// Share of that prior on the ring's outer layer read as far directions (`far_field`): a
-    /// transmitter beyond the ring (0: none) [paper 0; product 0.5].
-    pub far_prior_share: f64,
     /// The planner keeps the vehicle within the search area grown by this margin, m (none: it may
     /// fly anywhere, as in the paper's simulation) [paper none; product 50].
     pub geofence_margin_m: Option<f64>,
@@ -174,8 +173,10 @@ pub struct HuntConfig {
     /// filter (0: the calibrated offset is exact) [0].
     pub offset_prior_sd_db: f64,
     /// Scales of the noise σ the filter weighs, equally likely a priori (`hypotheses`; empty: σ is
-    /// `soft_sd_db` exactly) [none].
+    /// `soft_sd_db` exactly) [paper none; product 1,1.6].
     pub sd_scale_hypotheses: Vec<f64>,
+    /// Prior weights of those scales, relative, one per scale (empty: equal) [product 3,1].
+    pub sd_scale_weights: Vec<f64>,
     /// AR(1) correlations of the soft noise from one period to the next that the filter weighs,
     /// equally likely a priori (empty: white noise) [none].
     pub rho_hypotheses: Vec<f64>,
@@ -203,6 +204,7 @@ impl Default for HuntConfig {
             bearing_density: false,
             rate_hz: 1.0,
             speed_mps: 5.0,
+            directions: 8,
             yaw_rates_deg_s: vec![0.0, 10.0],
             hover: false,
             approach_nats: 0.0,
@@ -215,10 +217,10 @@ impl Default for HuntConfig {
             subcells: 1,
             outside_margin_m: 0.0,
             outside_prior: 0.0,
-            far_prior_share: 0.0,
             geofence_margin_m: None,
             offset_prior_sd_db: 0.0,
             sd_scale_hypotheses: Vec::new(),
+            sd_scale_weights: Vec::new(),
             rho_hypotheses: Vec::new(),
             mistake_rate_hypotheses: Vec::new(),
             outlier_fraction: 0.0,
@@ -240,6 +242,12 @@ impl HuntConfig {
                 outside_margin_m: 50.0,
                 outside_prior: 0.05,
                 geofence_margin_m: Some(50.0),
+                // Honest when the sky is noisier than the bench (issue 14): σ or 1.6 σ, 3 : 1.
+                sd_scale_hypotheses: vec![1.0, 1.6],
+                sd_scale_weights: vec![3.0, 1.0],
+                // A location claimed while the outside hypothesis still holds 1% must hold for one
+                // more observation.
+                confirm_observations: 1,
                 ..Self::default()
             },
         }
@@ -255,6 +263,10 @@ impl HuntConfig {
     /// `base` with the fields of `patch` replaced, checked.
     pub fn from_table_over(base: &HuntConfig, patch: toml::Table) -> Result<Self, ConfigFileError> {
         let mut table = toml::Table::try_from(base).map_err(|e| ConfigFileError::Write(e.to_string()))?;
+        // Weights belong to their list: a new list without weights is weighed equally.
+        if patch.contains_key("sd_scale_hypotheses") && !patch.contains_key("sd_scale_weights") {
+            table.remove("sd_scale_weights");
+        }
         for (key, value) in patch {
             table.insert(key, value);
         }
@@ -327,6 +339,17 @@ impl HuntConfig {
             "probabilities in [0, 0.5)",
             |m| (0.0..0.5).contains(&m),
         )?;
+        let weights = &self.sd_scale_weights;
+        if !weights.is_empty()
+            && (weights.len() != self.sd_scale_hypotheses.len()
+                || weights.iter().any(|w| !(w.is_finite() && *w > 0.0)))
+        {
+            return Err(ConfigError::new(
+                "sd-scale-weights",
+                format!("{} weights > 0, one per sd-scale-hypotheses value", self.sd_scale_hypotheses.len()),
+                format!("{weights:?}"),
+            ));
+        }
         if !(0.0..0.5).contains(&self.outlier_fraction) {
             return Err(ConfigError::new("outlier-fraction", "a share in [0, 0.5)", self.outlier_fraction));
         }
@@ -406,13 +429,6 @@ impl HuntConfig {
                 self.outside_prior,
             ));
         }
-        if !((0.0..1.0).contains(&self.far_prior_share) && (self.far_prior_share == 0.0 || margin > 0.0)) {
-            return Err(ConfigError::new(
-                "far-prior-share",
-                "a share in [0, 1), 0 without an outside ring",
-                self.far_prior_share,
-            ));
-        }
         if !(1..=16).contains(&self.subcells) {
             return Err(ConfigError::new("subcells", "1 to 16 samples per cell side", self.subcells));
         }
@@ -461,7 +477,7 @@ impl HuntConfig {
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return Err(ConfigError::new("rate-hz", "a rate in (0, 1000] Hz", self.rate_hz));
         }
-        let actions = ActionSet::new(self.speed_mps, 8, &self.yaw_rates_deg_s, self.hover)?;
+        let actions = ActionSet::new(self.speed_mps, self.directions, &self.yaw_rates_deg_s, self.hover)?;
         if let Some(m) = self.geofence_margin_m
             && !(m.is_finite() && m >= 0.0)
         {

@@ -10,7 +10,6 @@ use crate::action::{Action, ActionSet};
 use crate::belief::Belief;
 use crate::config::{HuntConfig, SensorKind};
 use crate::error::{ConfigError, UpdateError};
-use crate::far_field::FarField;
 use crate::geofence::Geofence;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
@@ -67,6 +66,10 @@ pub struct Step {
 /// Declared outside once this much of the belief is in the outside ring.
 pub const OUTSIDE_DECISION_MASS: f64 = 0.95;
 
+/// A location claimed while the outside ring still holds this much of the belief is contested, and
+/// must hold for `confirm_observations` more observations before it stands.
+pub const CONTESTED_OUTSIDE_MASS: f64 = 0.01;
+
 /// A hunt in progress.
 #[derive(Debug, Clone)]
 pub struct Hunt {
@@ -101,8 +104,6 @@ pub struct Hunt {
     pose_var: Vec<f64>,
     /// The robust likelihood's outlier share ε and the width W it spreads over, dB.
     outliers: (f64, f64),
-    /// The ring's outer layer read as far directions (`far_prior_share`).
-    far_field: Option<FarField>,
     /// The claim the belief last supported (verdict and cell) and for how many observations since
     /// it first did (`confirm_observations`).
     streak: Option<((Verdict, usize), u32)>,
@@ -241,29 +242,7 @@ impl Hunt {
             (SensorModel::Bearing(bearing), SensorKind::Rfb) => Some(RfbPlanner::new(&built.grid, bearing)),
             _ => None,
         };
-        let mut prior = prior;
-        let mut fine = FineBelief::new(&prior, &built.sensor, config)?;
-        let far_field = if config.far_prior_share > 0.0 {
-            // The far cells are the outer layer of the filter's own grid, fine or not.
-            let filter_grid = fine.as_ref().map_or(prior.grid(), |f| f.hypotheses[0].belief.grid()).clone();
-            let far = FarField::new(&filter_grid, built.area.centre_of_area());
-            let filter_in_area: Vec<bool> =
-                (0..filter_grid.len()).map(|i| built.area.contains(filter_grid.centre(i))).collect();
-            match &mut fine {
-                Some(f) => {
-                    let start =
-                        far.reweighted(&f.hypotheses[0].belief, &filter_in_area, config.far_prior_share)?;
-                    prior.assign_aggregate(&start, f.n);
-                    for h in &mut f.hypotheses {
-                        h.belief = start.clone();
-                    }
-                }
-                None => prior = far.reweighted(&prior, &filter_in_area, config.far_prior_share)?,
-            }
-            Some(far)
-        } else {
-            None
-        };
+        let fine = FineBelief::new(&prior, &built.sensor, config)?;
         let n = fine.as_ref().map_or(prior.grid().len(), |f| f.hypotheses[0].belief.grid().len());
         // The soft sensor's per-cell means are kept for the hypotheses and the sub-cells (`observe`):
         // made here, so the first tick does not pay for the allocation.
@@ -292,7 +271,6 @@ impl Hunt {
             previous_means,
             pose_var,
             outliers,
-            far_field,
             streak: None,
         })
     }
@@ -393,8 +371,21 @@ impl Hunt {
             Some((c, k)) if c == claim => k + u32::from(fresh),
             _ => 0,
         };
+        // Only a contested claim waits: a location while the outside hypothesis still holds
+        // `CONTESTED_OUTSIDE_MASS`, or an outside verdict. An uncontested location (every nominal
+        // hunt, nearly) stands at once, so the rule costs the hunts it is not for almost nothing.
+        let held = if claim.0 == Verdict::Located && self.outside_mass() < CONTESTED_OUTSIDE_MASS {
+            held.max(self.config.confirm_observations)
+        } else {
+            held
+        };
         self.streak = Some((claim, held));
         (held >= self.config.confirm_observations).then_some(claim.0)
+    }
+
+    /// The belief's mass outside the search area (in the ring).
+    fn outside_mass(&self) -> f64 {
+        self.belief.mass().iter().zip(&self.in_area).filter(|&(_, &inside)| !inside).map(|(m, _)| m).sum()
     }
 
     /// The verdict the hunt has reached, if any (after confirmation, as `step` returned it).
@@ -412,9 +403,7 @@ impl Hunt {
             return Some((if self.in_area[best] { Verdict::Located } else { Verdict::Outside }, best));
         }
         if self.config.outside_margin_m > 0.0 {
-            let outside: f64 =
-                belief.mass().iter().zip(&self.in_area).filter(|&(_, &inside)| !inside).map(|(m, _)| m).sum();
-            if outside >= OUTSIDE_DECISION_MASS {
+            if self.outside_mass() >= OUTSIDE_DECISION_MASS {
                 return Some((Verdict::Outside, usize::MAX));
             }
         }
@@ -426,9 +415,6 @@ impl Hunt {
     fn observe(&mut self, t_s: f64, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
         let Some(fine) = &mut self.fine else {
             self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
-            if let Some(far) = &self.far_field {
-                far.set_likelihood(&self.sensor, pose, obs, &mut self.likelihood);
-            }
             return self.belief.update(&self.likelihood).map(|_| ());
         };
         // A refused update leaves its belief unchanged (`Belief::update`), and a wrong or non-finite
@@ -454,9 +440,6 @@ impl Hunt {
                         self.config.assumed_pose_sd_m,
                         &mut self.pose_var,
                     );
-                }
-                if let Some(far) = &self.far_field {
-                    far.set_means(&self.sensor, pose, &mut self.means, &mut self.pose_var);
                 }
                 Some(diff_db)
             }
@@ -489,12 +472,7 @@ impl Hunt {
                     self.outliers,
                     &mut self.likelihood,
                 ),
-                None => {
-                    h.model.likelihood(pose, obs, h.belief.grid(), &mut self.likelihood)?;
-                    if let Some(far) = &self.far_field {
-                        far.set_likelihood(&h.model, pose, obs, &mut self.likelihood);
-                    }
-                }
+                None => h.model.likelihood(pose, obs, h.belief.grid(), &mut self.likelihood)?,
             }
             match h.belief.update(&self.likelihood) {
                 Ok(evidence) => log_evidence.push(evidence.ln()),

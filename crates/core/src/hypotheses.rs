@@ -56,15 +56,24 @@ pub fn hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothe
         log_prior: 0.0,
     };
     let scales = list_or(&config.sd_scale_hypotheses, 1.0);
+    // Prior weights of the scales, relative (`sd_scale_weights`; equal when not given), as logs.
+    let scale_log_prior: Vec<f64> = match config.sd_scale_weights.len() {
+        n if n == scales.len() => {
+            let total: f64 = config.sd_scale_weights.iter().sum();
+            config.sd_scale_weights.iter().map(|w| (w / total).ln()).collect()
+        }
+        _ => vec![0.0; scales.len()],
+    };
     match sensor {
         SensorModel::Soft(soft) => {
             let sd_db = soft.pattern().sd_db();
             let offsets = offset_hypotheses_db(sd_db, config.offset_prior_sd_db);
             let rhos = list_or(&config.rho_hypotheses, 0.0);
             let mut out = Vec::with_capacity(offsets.len() * scales.len() * rhos.len());
-            for &(offset_db, log_prior) in &offsets {
-                for &scale in &scales {
+            for &(offset_db, offset_log_prior) in &offsets {
+                for (&scale, &scale_log_prior) in scales.iter().zip(&scale_log_prior) {
                     for &rho in &rhos {
+                        let log_prior = offset_log_prior + scale_log_prior;
                         out.push(NoiseHypothesis {
                             offset_db,
                             sd_db: scale * sd_db,
@@ -77,9 +86,15 @@ pub fn hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothe
             }
             out
         }
-        SensorModel::FovCalibrated(fov) => {
-            scales.iter().map(|&s| NoiseHypothesis { sd_db: s * fov.pattern().sd_db(), ..nominal }).collect()
-        }
+        SensorModel::FovCalibrated(fov) => scales
+            .iter()
+            .zip(&scale_log_prior)
+            .map(|(&s, &log_prior)| NoiseHypothesis {
+                sd_db: s * fov.pattern().sd_db(),
+                log_prior,
+                ..nominal
+            })
+            .collect(),
         SensorModel::Fov(_) => list_or(&config.mistake_rate_hypotheses, config.mistake_rate)
             .into_iter()
             .map(|mistake_rate| NoiseHypothesis { mistake_rate, ..nominal })
@@ -210,6 +225,7 @@ mod tests {
         let (c, s) = soft_config(|c| {
             c.offset_prior_sd_db = 1.0;
             c.sd_scale_hypotheses = vec![1.0, 1.6];
+            c.sd_scale_weights = Vec::new();
             c.rho_hypotheses = vec![0.0, 0.7];
         });
         let h = hypotheses(&c, &s);
@@ -223,12 +239,28 @@ mod tests {
     }
 
     #[test]
+    fn scale_weights_set_the_prior() {
+        let (c, s) = soft_config(|c| {
+            c.sd_scale_hypotheses = vec![1.0, 1.6];
+            c.sd_scale_weights = vec![3.0, 1.0];
+        });
+        let h = hypotheses(&c, &s);
+        assert!(
+            (h[0].log_prior - 0.75f64.ln()).abs() < 1e-12 && (h[1].log_prior - 0.25f64.ln()).abs() < 1e-12
+        );
+    }
+
+    #[test]
     fn without_lists_there_is_one_hypothesis_the_configured_model() {
-        let (c, s) = soft_config(|_| ());
+        let unweighed = |c: &mut HuntConfig| {
+            c.sd_scale_hypotheses.clear();
+            c.sd_scale_weights.clear();
+        };
+        let (c, s) = soft_config(unweighed);
         let h = hypotheses(&c, &s);
         assert_eq!(h.len(), 1);
         assert_eq!((h[0].offset_db, h[0].sd_db, h[0].rho), (0.0, c.soft_sd_db, 0.0));
-        let (mut c, _) = soft_config(|_| ());
+        let (mut c, _) = soft_config(unweighed);
         c.sensor = crate::SensorKind::Fov;
         c.mistake_rate_hypotheses = vec![0.1, 0.2, 0.3];
         let s = c.build().unwrap().sensor;

@@ -8,7 +8,6 @@ pub mod antenna;
 pub mod belief;
 pub mod config;
 pub mod error;
-pub mod far_field;
 pub mod geodesy;
 pub mod geofence;
 pub mod geometry;

@@ -3,7 +3,7 @@
 //! standard errors of the paired difference. The 1000-trial figures are in the README's robustness
 //! table (`foxhunt sim compare`).
 
-use foxhunt_core::{Preset, SensorKind};
+use foxhunt_core::{Preset, SensorKind, Verdict};
 use foxhunt_sim::runner::TrialOutcome;
 use foxhunt_sim::{Case, SimConfig, Study, StudyKind};
 
@@ -42,18 +42,20 @@ fn product(f: impl FnOnce(&mut SimConfig)) -> SimConfig {
 #[test]
 fn sigma_hypotheses_keep_a_noisier_world_honest() {
     // The world's σ is 8 dB where the model says 5: a filter sure of 5 dB covers the truth in about
-    // half of the hunts (0.51 at 200 trials); weighing σ × {1, 1.6} brings it to 0.95.
+    // half of the hunts (0.51 at 200 trials); weighing σ × {1, 1.6} brings it to about 0.95.
     let fixed = product(|c| {
         c.truth.soft_sd_db = Some(8.0);
         c.hunt.sd_scale_hypotheses = Vec::new();
+        c.hunt.sd_scale_weights = Vec::new();
     });
-    let weighed = product(|c| {
-        c.truth.soft_sd_db = Some(8.0);
-        c.hunt.sd_scale_hypotheses = vec![1.0, 1.6];
-    });
+    // The product's own set: σ or 1.6 σ, 3 : 1.
+    let weighed = product(|c| c.truth.soft_sd_db = Some(8.0));
+    assert_eq!(weighed.hunt.sd_scale_hypotheses, [1.0, 1.6]);
     let r = run(5, 80, vec![case("fixed", fixed), case("weighed", weighed)]);
     let (before, after, z) = coverage_gain(&r[0], &r[1]);
-    assert!(z > 3.0 && after >= 0.85 && before < 0.75, "coverage {before} -> {after}, {z:.1} se");
+    eprintln!("coverage {before} -> {after}, {z:.1} se");
+    // 0.91 at 1000 trials; 80 trials' binomial se there is 0.032, and 0.8 is three of them below 0.9.
+    assert!(z > 3.0 && after >= 0.8 && before < 0.7, "coverage {before} -> {after}, {z:.1} se");
 }
 
 #[test]
@@ -71,6 +73,7 @@ fn mistake_rate_hypotheses_keep_a_worse_bit_honest() {
     });
     let r = run(5, 80, vec![case("fixed", fixed), case("weighed", weighed)]);
     let (before, after, z) = coverage_gain(&r[0], &r[1]);
+    eprintln!("coverage {before} -> {after}, {z:.1} se");
     assert!(z > 3.0 && after >= 0.9, "coverage {before} -> {after}, {z:.1} se");
 }
 
@@ -85,5 +88,57 @@ fn rho_hypotheses_keep_correlated_noise_honest() {
     });
     let r = run(5, 160, vec![case("fixed", fixed), case("weighed", weighed)]);
     let (before, after, z) = coverage_gain(&r[0], &r[1]);
+    eprintln!("coverage {before} -> {after}, {z:.1} se");
     assert!(z > 3.0 && after >= 0.9, "coverage {before} -> {after}, {z:.1} se");
+}
+
+#[test]
+fn a_contested_claim_must_hold_one_more_observation() {
+    // Every transmitter 20–100 m outside the area: without the rule 183 of 200 hunts say "not found"
+    // and the rest claim a cell 25–280 m off; with it, 194 (seed 1). Here: the rule's gain in
+    // "not found" over the same trials, more than three standard errors of the paired difference.
+    let world = |c: &mut SimConfig| {
+        c.truth.target_outside_m = Some(100.0);
+        c.truth.target_outside_min_m = 20.0;
+    };
+    let at_once = product(|c| {
+        world(c);
+        c.hunt.confirm_observations = 0;
+    });
+    let confirmed = product(world);
+    assert_eq!(confirmed.hunt.confirm_observations, 1);
+    let r = run(3, 300, vec![case("at-once", at_once), case("confirmed", confirmed)]);
+    let not_found = |o: &[TrialOutcome]| {
+        o.iter().map(|t| f64::from(u8::from(t.verdict == Verdict::Outside))).collect::<Vec<_>>()
+    };
+    let (a, b) = (not_found(&r[0]), not_found(&r[1]));
+    let d: Vec<f64> = b.iter().zip(&a).map(|(y, x)| y - x).collect();
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let se = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    assert!(
+        mean > 3.0 * se,
+        "not found: {} -> {} of {n}, gain {mean:.3} ± {se:.3}",
+        a.iter().sum::<f64>(),
+        b.iter().sum::<f64>()
+    );
+}
+
+#[test]
+fn the_pose_blur_keeps_gps_error_honest() {
+    // Gusts of a 3 m/s wind and 1.5 m of GPS error on the pose the filter is given: coverage 0.91 at
+    // 200 trials; telling the filter the pose's deviation (`assumed_pose_sd_m`) brings it to 0.975.
+    let world = |c: &mut SimConfig| {
+        c.truth.wind_mps = 3.0;
+        c.truth.pose_sd_m = 1.5;
+    };
+    let blind = product(world);
+    let told = product(|c| {
+        world(c);
+        c.hunt.assumed_pose_sd_m = 1.5;
+    });
+    let r = run(5, 400, vec![case("blind", blind), case("told", told)]);
+    let (before, after, z) = coverage_gain(&r[0], &r[1]);
+    eprintln!("coverage {before} -> {after}, {z:.1} se");
+    assert!(z > 3.0 && after >= 0.93, "coverage {before} -> {after}, {z:.1} se");
 }

@@ -81,6 +81,8 @@ pub struct Outcome {
     pub run_dir: PathBuf,
     /// The live map, still serving the final state (`None` with `dash = "off"`).
     pub dash: Option<foxhunt_dash::Dashboard>,
+    /// What the filter learnt of its sensor's noise, in words, when it weighed model hypotheses.
+    pub noise: Option<String>,
 }
 
 impl Flight {
@@ -290,7 +292,8 @@ impl Flight {
         export::export(&journal, &[(export::Format::GeoJson, map.as_path())])?;
         finish(&link, streamer, fly.on_done, end, stop, &mut log)?;
         let dash = log.take_dash();
-        Ok(Outcome { end, time_s, belief, area: hunt.area().clone(), estimate, ticks, run_dir, dash })
+        let noise = hunt.noise_estimate().map(|n| super::report::noise_note(&n, hunt.config().sensor));
+        Ok(Outcome { end, time_s, belief, area: hunt.area().clone(), estimate, ticks, run_dir, dash, noise })
     }
 }
 

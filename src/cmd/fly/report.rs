@@ -1,12 +1,40 @@
 //! The hunt's result in words: the closing line. (Its map, `estimate.geojson`, is exported from the
 //! journal: `foxhunt_journal::export`.)
 
-use foxhunt_core::Verdict;
+use foxhunt_core::{NoiseEstimate, SensorKind, Verdict};
 
 use super::flight::{End, Outcome};
 
-/// The closing line: what the hunt concluded, honestly.
+/// The filter's estimate of its own sensor's noise (issue 14's model hypotheses), in words: σ, and the
+/// offset and correlation where they were weighed, for the dB sensors; the mistake rate for the cone
+/// model.
+pub fn noise_note(n: &NoiseEstimate, sensor: SensorKind) -> String {
+    let what = match sensor {
+        SensorKind::Fov => format!("mistake rate {:.2}", n.mistake_rate),
+        _ => {
+            let mut s = format!("σ {:.1} dB", n.sd_db);
+            if n.offset_sd_db > 0.0 {
+                s.push_str(&format!(", residual offset {:+.1} ± {:.1} dB", n.offset_db, n.offset_sd_db));
+            }
+            if n.rho > 0.0 {
+                s.push_str(&format!(", correlation {:.2}", n.rho));
+            }
+            s
+        }
+    };
+    format!("the filter's noise estimate over {} hypotheses: {what}", n.hypotheses)
+}
+
+/// The closing line: what the hunt concluded, honestly (and what the filter learnt of its noise).
 pub fn summary(outcome: &Outcome) -> String {
+    let line = verdict_line(outcome);
+    match &outcome.noise {
+        Some(note) => format!("{line}\n{note}"),
+        None => line,
+    }
+}
+
+fn verdict_line(outcome: &Outcome) -> String {
     let e = &outcome.estimate;
     let t = outcome.time_s;
     match outcome.end {
