@@ -402,10 +402,8 @@ impl Hunt {
         if belief.mass()[best] >= self.config.threshold {
             return Some((if self.in_area[best] { Verdict::Located } else { Verdict::Outside }, best));
         }
-        if self.config.outside_margin_m > 0.0 {
-            if self.outside_mass() >= OUTSIDE_DECISION_MASS {
-                return Some((Verdict::Outside, usize::MAX));
-            }
+        if self.config.outside_margin_m > 0.0 && self.outside_mass() >= OUTSIDE_DECISION_MASS {
+            return Some((Verdict::Outside, usize::MAX));
         }
         None
     }
