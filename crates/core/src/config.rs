@@ -102,6 +102,9 @@ pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
 /// The most channel-offset hypotheses the soft sensor's filter may weigh (`offset_prior_sd_db`).
 pub const MAX_OFFSET_HYPOTHESES: i64 = 121;
 
+/// The most flight directions the planner may choose among (a degree apart).
+pub const MAX_DIRECTIONS: usize = 360;
+
 /// The most values each other model-hypothesis list may hold (`sd_scale_hypotheses`, `rho_hypotheses`,
 /// `mistake_rate_hypotheses`).
 pub const MAX_LIST_HYPOTHESES: usize = 16;
@@ -476,6 +479,13 @@ impl HuntConfig {
         let bearing = BearingSensor::new(self.bearing_sd_deg, mode)?;
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
             return Err(ConfigError::new("rate-hz", "a rate in (0, 1000] Hz", self.rate_hz));
+        }
+        if !(1..=MAX_DIRECTIONS).contains(&self.directions) {
+            return Err(ConfigError::new(
+                "directions",
+                format!("1 to {MAX_DIRECTIONS} directions"),
+                self.directions,
+            ));
         }
         let actions = ActionSet::new(self.speed_mps, self.directions, &self.yaw_rates_deg_s, self.hover)?;
         if let Some(m) = self.geofence_margin_m
