@@ -110,6 +110,21 @@ fn issue_10_bad_inputs_are_refused_by_name() {
         vec!["sim", "compare", "--variant", "a=", "--offset-prior-sd-db", "1e6"],
         "offset-prior-sd-db",
     ));
+    // Issue 14's world and filter options, each refused by name out of range.
+    for (flag, value) in [
+        ("--wind-mps", "1000"),
+        ("--pose-sd-m", "1e308"),
+        ("--target-outside-min-m", "nan"),
+        ("--sd-scale-hypotheses", "1,0"),
+        ("--sd-scale-weights", "1,2,3"),
+        ("--rho-hypotheses", "0,1"),
+        ("--mistake-rate-hypotheses", "0.5"),
+        ("--outlier-fraction", "0.9"),
+        ("--assumed-pose-sd-m", "nan"),
+        ("--directions", "100000000000"),
+    ] {
+        table.push(("14", vec!["sim", "compare", "--variant", "a=", flag, value], &flag[2..]));
+    }
     for (item, args, problem) in &table {
         eprintln!("item {item}: {args:?}");
         refused(args, problem);

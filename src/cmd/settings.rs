@@ -325,13 +325,18 @@ mod tests {
     /// The keys an error about `key` may name instead: the settings checked together with it.
     fn partners(key: &str) -> &'static [&'static str] {
         match key {
-            "outside_margin_m" => &["outside-prior"],
+            // A bigger ring or finer cells can make too many fine cells, or too many for the
+            // model hypotheses' beliefs (named by the σ list, which every soft hunt of the product has).
+            "outside_margin_m" => &["outside-prior", "subcells", "sd-scale-hypotheses"],
             "outside_prior" => &["outside-margin-m"],
             "rate_hz" => &["max-time-s"],
             "sensor" => &["planner", "max-time-s"],
             "planner" => &["sensor"],
-            "cell_m" => &["area-m", "outside-margin-m", "subcells"],
-            "area_m" => &["cell-m", "outside-margin-m", "subcells"],
+            "cell_m" => &["area-m", "outside-margin-m", "subcells", "sd-scale-hypotheses"],
+            "area_m" => &["cell-m", "outside-margin-m", "subcells", "sd-scale-hypotheses"],
+            "subcells" | "rho_hypotheses" | "offset_prior_sd_db" => &["sd-scale-hypotheses"],
+            // σ scales are checked against σ.
+            "soft_sd_db" => &["sd-scale-hypotheses", "offset-prior-sd-db"],
             _ => &[],
         }
     }

@@ -119,13 +119,14 @@ struct FineBelief {
     mixture: Option<Belief>,
 }
 
-/// "The sensor's noise is `noise`": the belief over the transmitter given that, the sensor model that
-/// computes its likelihood where it is not the soft sensor's (computed in `hypotheses`), and the log of
-/// its posterior weight (up to a constant).
+/// "The sensor's noise is `noise`": the belief over the transmitter given that, the bit sensors' model
+/// under it (the soft sensor's likelihood is computed in `hypotheses`), and the log of its posterior
+/// weight (up to a constant).
 #[derive(Debug, Clone)]
 struct Hypothesis {
     noise: NoiseHypothesis,
-    model: SensorModel,
+    /// The bit sensors' model under this hypothesis; `None`: the hunt's own sensor.
+    model: Option<SensorModel>,
     belief: Belief,
     log_weight: f64,
 }
@@ -470,7 +471,10 @@ impl Hunt {
                     self.outliers,
                     &mut self.likelihood,
                 ),
-                None => h.model.likelihood(pose, obs, h.belief.grid(), &mut self.likelihood)?,
+                None => {
+                    let model = h.model.as_ref().unwrap_or(&self.sensor);
+                    model.likelihood(pose, obs, h.belief.grid(), &mut self.likelihood)?;
+                }
             }
             match h.belief.update(&self.likelihood) {
                 Ok(evidence) => log_evidence.push(evidence.ln()),

@@ -136,19 +136,20 @@ fn offset_hypotheses_db(sigma_db: f64, sd_db: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// The sensor model hypothesis `h` describes, for the sensors whose likelihood is not computed here
-/// (the bit, cone or calibrated); the configured sensor when nothing differs.
-pub fn sensor_for(sensor: &SensorModel, h: &NoiseHypothesis, outlier_fraction: f64) -> SensorModel {
+/// The sensor model hypothesis `h` describes, for the bit sensors (cone or calibrated), whose
+/// likelihood is not computed here; `None` for the soft sensor (`soft_likelihood`) and the bearing
+/// sensors (the configured model), which then need no copy of their tables per hypothesis.
+pub fn sensor_for(sensor: &SensorModel, h: &NoiseHypothesis, outlier_fraction: f64) -> Option<SensorModel> {
     match sensor {
         SensorModel::Fov(f) => {
-            SensorModel::Fov(FovSensor::new(f.cone_width_deg(), h.mistake_rate).unwrap_or(*f))
+            Some(SensorModel::Fov(FovSensor::new(f.cone_width_deg(), h.mistake_rate).unwrap_or(*f)))
         }
         SensorModel::FovCalibrated(f) => {
             let pattern = crate::sensor::Pattern::new(f.pattern().model(), Some(h.sd_db))
                 .unwrap_or_else(|_| f.pattern().clone());
-            SensorModel::FovCalibrated(CalibratedFov::with_outliers(pattern, outlier_fraction))
+            Some(SensorModel::FovCalibrated(CalibratedFov::with_outliers(pattern, outlier_fraction)))
         }
-        other => other.clone(),
+        SensorModel::Soft(_) | SensorModel::Bearing(_) => None,
     }
 }
 
