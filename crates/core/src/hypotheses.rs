@@ -181,16 +181,17 @@ pub fn soft_likelihood(
 ) {
     let uniform = outlier_fraction / width_db;
     let gauss = (1.0 - outlier_fraction) / (2.0 * std::f64::consts::PI).sqrt();
-    let (rho_k, prev) = match previous {
-        Some(p) if h.rho > 0.0 && p.periods_ago.is_finite() => (h.rho.powf(p.periods_ago), Some(p)),
-        _ => (0.0, None),
+    // Without a previous reading (or under white noise) the innovation is the residual itself: ρᵏ = 0
+    // times the current cells' own residual, so one loop serves both and the cell loop has no branch.
+    let (rho_k, prev_r, prev_means) = match previous {
+        Some(p) if h.rho > 0.0 && p.periods_ago.is_finite() => {
+            (h.rho.powf(p.periods_ago), p.diff_db - h.offset_db, p.means_db)
+        }
+        _ => (0.0, 0.0, means_db),
     };
     let noise_var = h.sd_db * h.sd_db * (1.0 - rho_k * rho_k);
     let r_now = diff_db - h.offset_db;
-    let residual = |i: usize| match prev {
-        Some(p) => (r_now - means_db[i]) - rho_k * (p.diff_db - h.offset_db - p.means_db[i]),
-        None => r_now - means_db[i],
-    };
+    let residual = |i: usize| (r_now - means_db[i]) - rho_k * (prev_r - prev_means[i]);
     match pose_var_db2 {
         None => {
             let (inv_var, norm) = (1.0 / noise_var, gauss / noise_var.sqrt());

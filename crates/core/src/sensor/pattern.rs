@@ -310,12 +310,11 @@ impl SoftSensor {
         let cap = 0.25 * (hi - lo) * (hi - lo);
         let ne = grid.n_east();
         let (east, north) = (grid.centres_east_m(), grid.centres_north_m());
-        let mut row = vec![0.0; ne];
         for (r, &north_m) in north.iter().enumerate() {
             let dn = north_m - pose.pos.north_m;
-            row_bearings_deg(dn, pose.pos.east_m, east, &mut row);
-            for (c, &b) in row.iter().enumerate() {
-                let de = east[c] - pose.pos.east_m;
+            for (c, &east_m) in east.iter().enumerate() {
+                let de = east_m - pose.pos.east_m;
+                let b = atan2_deg(de, dn);
                 let dist_m = (dn * dn + de * de).sqrt().max(pose_sd_m);
                 let slope = self.pattern.slope_db_per_deg(b - pose.heading_deg) * pose_sd_m / dist_m;
                 out[r * ne + c] = (slope * slope * (180.0 / std::f64::consts::PI).powi(2)).min(cap);
