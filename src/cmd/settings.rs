@@ -131,10 +131,7 @@ impl HuntFlags {
         set!(sensor, planner, area_m, cell_m, bearing_sd_deg, speed_mps, rotation_s, threshold, max_time_s);
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
         set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions);
-        // Weights belong to their list: a new list without weights is weighed equally.
-        if self.sd_scale_hypotheses.is_some() && self.sd_scale_weights.is_none() {
-            c.sd_scale_weights.clear();
-        }
+        c.weights_follow_scales(self.sd_scale_hypotheses.is_some(), self.sd_scale_weights.is_some());
         for (list, field) in [
             (&self.sd_scale_hypotheses, &mut c.sd_scale_hypotheses),
             (&self.sd_scale_weights, &mut c.sd_scale_weights),

@@ -266,16 +266,22 @@ impl HuntConfig {
     /// `base` with the fields of `patch` replaced, checked.
     pub fn from_table_over(base: &HuntConfig, patch: toml::Table) -> Result<Self, ConfigFileError> {
         let mut table = toml::Table::try_from(base).map_err(|e| ConfigFileError::Write(e.to_string()))?;
-        // Weights belong to their list: a new list without weights is weighed equally.
-        if patch.contains_key("sd_scale_hypotheses") && !patch.contains_key("sd_scale_weights") {
-            table.remove("sd_scale_weights");
-        }
+        let given = (patch.contains_key("sd_scale_hypotheses"), patch.contains_key("sd_scale_weights"));
         for (key, value) in patch {
             table.insert(key, value);
         }
-        let config: HuntConfig = table.try_into()?;
+        let mut config: HuntConfig = table.try_into()?;
+        config.weights_follow_scales(given.0, given.1);
         config.validate()?;
         Ok(config)
+    }
+
+    /// Weights belong to their list: new `sd_scale_hypotheses` given without `sd_scale_weights` are
+    /// weighed equally, not by the weights of the list they replace (flags and files alike).
+    pub fn weights_follow_scales(&mut self, scales_given: bool, weights_given: bool) {
+        if scales_given && !weights_given {
+            self.sd_scale_weights.clear();
+        }
     }
 
     /// The TOML text `from_toml_over` reads back (every field; `None`s left out).
@@ -323,9 +329,9 @@ impl HuntConfig {
         half as f64 * OFFSET_STEP_SD * sigma_db / OFFSET_SPAN_SD
     }
 
-    /// The model-hypothesis lists (`hypotheses`): each value in range, and not so many hypotheses that
-    /// their beliefs (one per combination, `filter_cells` each) outgrow the filter's bound.
-    fn check_hypotheses(&self, filter_cells: f64) -> Result<(), ConfigError> {
+    /// The model-hypothesis lists (`hypotheses`): each value in range, at most `MAX_LIST_HYPOTHESES`
+    /// long; their product is bounded in `build`, on the set the filter will weigh.
+    fn check_hypothesis_lists(&self) -> Result<(), ConfigError> {
         let (sd_min, sd_max) = crate::antenna::SIGMA_RANGE_DB;
         check_list(
             "sd-scale-hypotheses",
@@ -358,27 +364,6 @@ impl HuntConfig {
         }
         if !(self.assumed_pose_sd_m.is_finite() && self.assumed_pose_sd_m >= 0.0) {
             return Err(ConfigError::new("assumed-pose-sd-m", "a deviation >= 0 m", self.assumed_pose_sd_m));
-        }
-        let count = |l: &[f64]| l.len().max(1) as f64;
-        let total = match self.sensor {
-            SensorKind::Soft => {
-                let offsets = crate::hypotheses::offset_half_span(self.offset_prior_sd_db, self.soft_sd_db)
-                    .map_or(1.0, |h| (2 * h + 1) as f64);
-                offsets * count(&self.sd_scale_hypotheses) * count(&self.rho_hypotheses)
-            }
-            SensorKind::FovCalibrated => count(&self.sd_scale_hypotheses),
-            SensorKind::Fov => count(&self.mistake_rate_hypotheses),
-            SensorKind::Ib | SensorKind::Rfb => 1.0,
-        };
-        if total * filter_cells > MAX_FILTER_CELLS as f64 * 16.0 {
-            return Err(ConfigError::new(
-                "sd-scale-hypotheses",
-                format!(
-                    "fewer model hypotheses: {total} of {filter_cells} fine cells each is more than {} cells",
-                    MAX_FILTER_CELLS * 16
-                ),
-                format!("{:?}", self.sd_scale_hypotheses),
-            ));
         }
         Ok(())
     }
@@ -473,7 +458,7 @@ impl HuntConfig {
                 ));
             }
         }
-        self.check_hypotheses(filter_cells)?;
+        self.check_hypothesis_lists()?;
         let fov = self.fov_sensor()?;
         let mode = if self.bearing_density { BearingLikelihood::Density } else { BearingLikelihood::Binned };
         let bearing = BearingSensor::new(self.bearing_sd_deg, mode)?;
@@ -539,6 +524,19 @@ impl HuntConfig {
             SensorKind::Soft => SensorModel::Soft(SoftSensor::new(pattern.clone())),
             SensorKind::Ib | SensorKind::Rfb => SensorModel::Bearing(bearing),
         };
+        // Counted from the set the filter will weigh, so that this bound and the filter cannot drift
+        // apart when a list is added to one of them.
+        let total = crate::hypotheses::hypotheses(self, &sensor).len() as f64;
+        if total * filter_cells > MAX_FILTER_CELLS as f64 * 16.0 {
+            return Err(ConfigError::new(
+                "sd-scale-hypotheses",
+                format!(
+                    "fewer model hypotheses: {total} of {filter_cells} fine cells each is more than {} cells",
+                    MAX_FILTER_CELLS * 16
+                ),
+                format!("{:?}", self.sd_scale_hypotheses),
+            ));
+        }
         Ok(Built { area, grid, sensor, actions })
     }
 }
@@ -664,5 +662,23 @@ mod tests {
         assert!(
             HuntConfig { offset_prior_sd_db: 1e6, sensor: SensorKind::Fov, ..product }.validate().is_ok()
         );
+    }
+
+    #[test]
+    fn the_bound_on_hypotheses_counts_the_set_the_filter_weighs() {
+        // 16 σ scales × 16 ρ × 60² cells × 16² sub-cells: 236 M cells of belief, over the 67 M bound.
+        let lists = HuntConfig {
+            subcells: 16,
+            sd_scale_hypotheses: (1..=16).map(|k| 1.0 + 0.02 * k as f64).collect(),
+            sd_scale_weights: Vec::new(),
+            rho_hypotheses: (0..16).map(|k| 0.05 * k as f64).collect(),
+            ..HuntConfig::preset(Preset::Product)
+        };
+        let e = lists.validate().unwrap_err();
+        assert!(e.name == "sd-scale-hypotheses" && e.expected.contains("256 of"), "{e}");
+        // The same lists on a bearing sensor, which weighs none of them: one belief, accepted.
+        assert!(HuntConfig { sensor: SensorKind::Ib, ..lists.clone() }.validate().is_ok());
+        // The cone model weighs its mistake rates only: 16 σ scales and 16 ρ are one hypothesis to it.
+        assert!(HuntConfig { sensor: SensorKind::Fov, ..lists }.validate().is_ok());
     }
 }

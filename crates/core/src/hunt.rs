@@ -276,13 +276,6 @@ impl Hunt {
         })
     }
 
-    /// Posterior mean and standard deviation of the channel offset, dB, when it is being estimated.
-    pub fn offset_estimate_db(&self) -> Option<(f64, f64)> {
-        let fine = self.fine.as_ref()?;
-        let first = fine.hypotheses.first()?.noise.offset_db;
-        fine.hypotheses.iter().any(|h| h.noise.offset_db != first).then(|| fine.moments(|h| h.offset_db))
-    }
-
     /// What the filter has learnt of its sensor's noise, when it weighs more than one hypothesis.
     pub fn noise_estimate(&self) -> Option<NoiseEstimate> {
         let fine = self.fine.as_ref().filter(|f| f.hypotheses.len() > 1)?;

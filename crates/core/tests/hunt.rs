@@ -65,6 +65,12 @@ fn circle_of_observations(offset_db: f64, target: Ne, n: usize) -> Vec<(Pose, Ob
         .collect()
 }
 
+/// The filter's posterior mean and deviation of the channel offset, dB.
+fn offset_estimate_db(hunt: &Hunt) -> (f64, f64) {
+    let e = hunt.noise_estimate().expect("several offset hypotheses");
+    (e.offset_db, e.offset_sd_db)
+}
+
 /// Folds every observation in; the hunt may conclude on the way, which changes nothing here.
 fn feed(hunt: &mut Hunt, observations: &[(Pose, Observation)]) {
     for (k, (pose, obs)) in observations.iter().enumerate() {
@@ -77,16 +83,16 @@ fn an_unknown_channel_offset_is_estimated_and_marginalised() {
     let target = Ne::new(61.0, 42.0);
     let mut known = Hunt::new(&soft(0.0)).unwrap();
     let mut unknown = Hunt::new(&soft(2.0)).unwrap();
-    assert_eq!(known.offset_estimate_db(), None);
+    assert_eq!(known.noise_estimate(), None);
     let observations = circle_of_observations(3.0, target, 120);
     feed(&mut known, &observations);
     feed(&mut unknown, &observations);
-    let (mean_db, sd_db) = unknown.offset_estimate_db().unwrap();
+    let (mean_db, sd_db) = offset_estimate_db(&unknown);
     assert!((mean_db - 3.0).abs() < 3.0 * sd_db.max(0.2) && sd_db < 1.0, "{mean_db} ± {sd_db}");
     let b = unknown.belief();
     assert!((b.mass().iter().sum::<f64>() - 1.0).abs() < 1e-12);
     // The known-offset filter has no estimate; it would need `foxhunt calibrate` to be right.
-    assert_eq!(known.offset_estimate_db(), None);
+    assert_eq!(known.noise_estimate(), None);
 }
 
 #[test]
@@ -97,7 +103,7 @@ fn a_negligible_offset_prior_is_the_plain_filter() {
     let observations = circle_of_observations(0.0, Ne::new(30.0, 70.0), 30);
     feed(&mut plain, &observations);
     feed(&mut mixed, &observations);
-    let (mean_db, _) = mixed.offset_estimate_db().unwrap();
+    let (mean_db, _) = offset_estimate_db(&mixed);
     assert!(mean_db.abs() < 1e-9);
     for (a, b) in plain.belief().mass().iter().zip(mixed.belief().mass()) {
         assert!((a - b).abs() < 1e-12, "{a} vs {b}");
@@ -117,7 +123,7 @@ fn an_observation_of_the_wrong_kind_changes_nothing_and_none_is_no_observation()
     let step = h.step(1.0, &pose, None, &mut rng());
     assert_eq!((step.verdict, step.refused), (None, None));
     assert_eq!(h.belief().mass(), &before[..]);
-    assert!(h.offset_estimate_db().unwrap().0.abs() < 1e-9);
+    assert!(offset_estimate_db(&h).0.abs() < 1e-9);
 }
 
 #[test]
