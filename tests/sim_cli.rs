@@ -125,6 +125,16 @@ fn issue_10_bad_inputs_are_refused_by_name() {
     ] {
         table.push(("14", vec!["sim", "compare", "--variant", "a=", flag, value], &flag[2..]));
     }
+    // Issue 15's walking transmitter and its filter, likewise.
+    for (flag, value) in [
+        ("--target-speed-mps", "1e9"),
+        ("--target-speed-mps", "nan"),
+        ("--success-radius-m", "0"),
+        ("--motion-sd-mps", "nan"),
+        ("--motion-sd-mps", "1e308"),
+    ] {
+        table.push(("15", vec!["sim", "compare", "--variant", "a=", flag, value], &flag[2..]));
+    }
     for (item, args, problem) in &table {
         eprintln!("item {item}: {args:?}");
         refused(args, problem);

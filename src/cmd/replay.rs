@@ -150,11 +150,9 @@ fn serve(
     let hunt = &replayed.hunt;
     let setup = foxhunt_dash::Setup {
         title: format!(
-            "replay of {}: {} sensor, {} planner, {} m area",
+            "replay of {}: {}",
             journal.path.display(),
-            config.sensor.name(),
-            config.planner.name(),
-            config.area_m
+            crate::cmd::settings::describe_hunt(config)
         ),
         grid: hunt.belief().grid().clone(),
         area: hunt.area().clone(),

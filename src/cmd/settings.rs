@@ -111,6 +111,13 @@ pub struct HuntFlags {
     /// Filter: standard deviation of the pose's horizontal error, m [0].
     #[arg(long)]
     pub assumed_pose_sd_m: Option<f64>,
+    /// Verdict: claim "within this radius of the most probable cell" at the threshold, m [0: one cell].
+    #[arg(long)]
+    pub claim_radius_m: Option<f64>,
+    /// Filter: the transmitter moves, a random walk of this deviation per axis over a second, m
+    /// [0: it stands still].
+    #[arg(long)]
+    pub motion_sd_mps: Option<f64>,
 }
 
 impl HuntFlags {
@@ -130,7 +137,8 @@ impl HuntFlags {
         }
         set!(sensor, planner, area_m, cell_m, bearing_sd_deg, speed_mps, rotation_s, threshold, max_time_s);
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
-        set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions);
+        set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions, motion_sd_mps);
+        set!(claim_radius_m);
         c.weights_follow_scales(self.sd_scale_hypotheses.is_some(), self.sd_scale_weights.is_some());
         for (list, field) in [
             (&self.sd_scale_hypotheses, &mut c.sd_scale_hypotheses),
@@ -250,6 +258,16 @@ pub fn hunt_config(
         Some(path) => SettingsFile::read(path)?.hunt_config(flags, default, path),
         None => flags.apply(HuntConfig::preset(flags.preset_or(default))),
     }
+}
+
+/// The hunt in a phrase, for the live map's title: sensor, planner, area, and a walking transmitter's
+/// motion model when the filter predicts one.
+pub fn describe_hunt(h: &HuntConfig) -> String {
+    let mut s = format!("{} sensor, {} planner, {} m area", h.sensor.name(), h.planner.name(), h.area_m);
+    if h.motion_sd_mps > 0.0 {
+        s.push_str(&format!(", moving transmitter (random walk {} m/√s)", h.motion_sd_mps));
+    }
+    s
 }
 
 #[cfg(test)]

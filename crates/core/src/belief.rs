@@ -106,6 +106,31 @@ impl Belief {
         Ok(total)
     }
 
+    /// The masses to change in place (the prediction step, `motion`); `renormalise` after.
+    pub(crate) fn mass_mut(&mut self) -> &mut [f64] {
+        &mut self.mass
+    }
+
+    /// Scales the masses back to a sum of 1, none under `MASS_FLOOR`, after an in-place change that
+    /// keeps them finite and non-negative with some mass left.
+    pub(crate) fn renormalise(&mut self) {
+        let scale = 1.0 / self.mass.iter().sum::<f64>();
+        for m in &mut self.mass {
+            *m = (*m * scale).max(MASS_FLOOR);
+        }
+    }
+
+    /// The mass of the cells whose centres lie within `radius_m` of `centre`: the probability the
+    /// belief gives to "the transmitter is within `radius_m` of `centre`", to the cell size.
+    pub fn mass_within_m(&self, centre: Ne, radius_m: f64) -> f64 {
+        self.mass
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| self.grid.centre(i).distance_m(centre) <= radius_m)
+            .map(|(_, m)| m)
+            .sum()
+    }
+
     pub fn max_norm(&self) -> f64 {
         self.mass.iter().copied().fold(0.0, f64::max)
     }

@@ -109,6 +109,10 @@ pub const MAX_DIRECTIONS: usize = 360;
 /// `mistake_rate_hypotheses`).
 pub const MAX_LIST_HYPOTHESES: usize = 16;
 
+/// The largest motion deviation the filter takes (`motion_sd_mps`): a car's speed. Above it a belief
+/// blurs over the area in a few ticks and says nothing.
+pub const MAX_MOTION_SD_MPS: f64 = 30.0;
+
 /// The most cells the filter may hold (the outside ring and the sub-cells included): 2048², 32 MiB
 /// per buffer of the belief, far more than any search area needs at metre resolution.
 pub const MAX_FILTER_CELLS: usize = 1 << 22;
@@ -148,8 +152,13 @@ pub struct HuntConfig {
     pub approach_nats: f64,
     /// Time for one RFB rotation, s [24].
     pub rotation_s: f64,
-    /// Localized when one cell's belief (the max-norm) reaches this [0.5].
+    /// Localized when one cell's belief (the max-norm) reaches this, or with `claim_radius_m` the
+    /// belief within that radius of the most probable cell [0.5].
     pub threshold: f64,
+    /// Claim "within this many metres of the most probable cell" instead of "in that cell": the
+    /// hunt concludes when the mass within the radius reaches `threshold` (0: one cell, the paper's
+    /// max-norm rule). For a moving transmitter, whose belief a cell cannot hold [0].
+    pub claim_radius_m: f64,
     /// A verdict stands only once the same claim (cell, or outside) has held for this many more
     /// observations, where it is contested (`hunt::CONTESTED_OUTSIDE_MASS`) [paper 0; product 1].
     pub confirm_observations: u32,
@@ -192,6 +201,9 @@ pub struct HuntConfig {
     /// Standard deviation of the error on each horizontal axis of the pose the filter is given, m: it
     /// widens the soft likelihood of cells near the vehicle, whose bearing it makes uncertain [0].
     pub assumed_pose_sd_m: f64,
+    /// The transmitter moves: a random walk whose displacement on each axis over Δt has deviation
+    /// this × √(Δt / 1 s), m (`motion`; 0: it stands still, the paper's assumption) [0].
+    pub motion_sd_mps: f64,
 }
 
 impl Default for HuntConfig {
@@ -213,6 +225,7 @@ impl Default for HuntConfig {
             approach_nats: 0.0,
             rotation_s: 24.0,
             threshold: 0.5,
+            claim_radius_m: 0.0,
             confirm_observations: 0,
             max_time_s: 2000.0,
             soft_sd_db: 5.0,
@@ -228,6 +241,7 @@ impl Default for HuntConfig {
             mistake_rate_hypotheses: Vec::new(),
             outlier_fraction: 0.0,
             assumed_pose_sd_m: 0.0,
+            motion_sd_mps: 0.0,
         }
     }
 }
@@ -483,6 +497,20 @@ impl HuntConfig {
                 "offset-prior-sd-db",
                 "a deviation >= 0 dB",
                 self.offset_prior_sd_db,
+            ));
+        }
+        if !(0.0..=self.area_m).contains(&self.claim_radius_m) {
+            return Err(ConfigError::new(
+                "claim-radius-m",
+                format!("a radius from 0 to the area's side, {} m", self.area_m),
+                self.claim_radius_m,
+            ));
+        }
+        if !(0.0..=MAX_MOTION_SD_MPS).contains(&self.motion_sd_mps) {
+            return Err(ConfigError::new(
+                "motion-sd-mps",
+                format!("a deviation from 0 to {MAX_MOTION_SD_MPS} m per √s"),
+                self.motion_sd_mps,
             ));
         }
         if !(self.approach_nats.is_finite() && self.approach_nats >= 0.0) {

@@ -14,6 +14,7 @@ use crate::geofence::Geofence;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
 use crate::hypotheses::{self, NoiseHypothesis, PreviousReading};
+use crate::motion::Diffusion;
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
@@ -107,6 +108,9 @@ pub struct Hunt {
     /// The claim the belief last supported (verdict and cell) and for how many observations since
     /// it first did (`confirm_observations`).
     streak: Option<((Verdict, usize), u32)>,
+    /// The time the belief has been predicted to (`motion_sd_mps`), and the prediction's scratch.
+    predicted_to_s: Option<f64>,
+    motion_scratch: Vec<f64>,
 }
 
 /// Beliefs on a grid `n` times finer than the hunt's, one per model hypothesis (`hypotheses`),
@@ -200,6 +204,12 @@ pub struct NoiseEstimate {
     pub hypotheses: usize,
 }
 
+/// Whether `cell` is in the outermost row or column of `grid`.
+fn on_border(grid: &Grid, cell: usize) -> bool {
+    let (r, c) = (cell / grid.n_east(), cell % grid.n_east());
+    r == 0 || c == 0 || r + 1 == grid.n_north() || c + 1 == grid.n_east()
+}
+
 /// `prior` on cells `n` times finer, each fine cell holding its coarse cell's mass spread evenly.
 fn finer(prior: &Belief, n: usize) -> Result<Belief, ConfigError> {
     let g = prior.grid();
@@ -273,6 +283,8 @@ impl Hunt {
             pose_var,
             outliers,
             streak: None,
+            predicted_to_s: None,
+            motion_scratch: Vec::new(),
         })
     }
 
@@ -323,6 +335,7 @@ impl Hunt {
     /// the belief stays as it was), decides whether the hunt has concluded, and if not, what to do
     /// next. `rng` drives the random planner only.
     pub fn step(&mut self, t_s: f64, pose: &Pose, obs: Option<&Observation>, rng: &mut impl Rng) -> Step {
+        self.predict(t_s);
         let refused = obs.and_then(|o| self.observe(t_s, pose, o).err());
         let done =
             |verdict| Step { verdict: Some(verdict), command: Command::Hold, refused: refused.clone() };
@@ -351,6 +364,39 @@ impl Hunt {
             }
         };
         Step { verdict: None, command, refused }
+    }
+
+    /// The prediction step of a moving transmitter (`motion_sd_mps`): the belief moved on from the
+    /// time of the last step to `t_s`, whatever this step's observation (time passes without one
+    /// too). The first step has nothing to move on from; a time that does not advance moves nothing.
+    fn predict(&mut self, t_s: f64) {
+        if self.config.motion_sd_mps == 0.0 {
+            return;
+        }
+        let Some(from_s) = self.predicted_to_s.replace(t_s) else {
+            return;
+        };
+        let dt_s = t_s - from_s;
+        if !(dt_s > 0.0 && dt_s.is_finite()) {
+            self.predicted_to_s = Some(from_s.max(t_s));
+            return;
+        }
+        let sd_m = self.config.motion_sd_mps * dt_s.sqrt();
+        let diffusion = |b: &Belief| {
+            let g = b.grid();
+            Diffusion::new(sd_m, g.cell_m(), g.n_north().min(g.n_east()) - 1)
+        };
+        match &mut self.fine {
+            Some(fine) => {
+                let d = diffusion(&fine.hypotheses[0].belief);
+                for h in &mut fine.hypotheses {
+                    d.apply(&mut h.belief, &mut self.motion_scratch);
+                }
+                let weights = fine.weights();
+                self.belief.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), fine.n);
+            }
+            None => diffusion(&self.belief).apply(&mut self.belief, &mut self.motion_scratch),
+        }
     }
 
     /// The verdict the belief supports now, if any (`claim`), once it has held for
@@ -387,16 +433,35 @@ impl Hunt {
         self.streak.filter(|&(_, k)| k >= self.config.confirm_observations).map(|(c, _)| c.0)
     }
 
+    /// The cell the concluded verdict claims: a location, or a cell of the outside ring that reached
+    /// the threshold (a transmitter followed out of the area); `None` before a verdict, and for "outside,
+    /// beyond reach" and "capped", which claim none.
+    pub fn claimed_cell(&self) -> Option<usize> {
+        self.verdict()?;
+        self.streak.map(|((_, cell), _)| cell).filter(|&c| c != usize::MAX)
+    }
+
     /// The verdict the belief supports now, with the cell that supports it (`usize::MAX` for the
-    /// ring's mass as a whole): located when a cell inside the area reaches the threshold; outside when
-    /// a cell of the outside ring does, or the ring holds `OUTSIDE_DECISION_MASS` of the belief.
+    /// ring's mass as a whole): located when a cell inside the area reaches the threshold (or the disc
+    /// of `claim_radius_m` about it); outside when a cell of the outside ring does, or the ring holds
+    /// `OUTSIDE_DECISION_MASS` of the belief and is beyond reach.
     fn claim(&self) -> Option<(Verdict, usize)> {
         let belief = &self.belief;
         let best = belief.argmax();
-        if belief.mass()[best] >= self.config.threshold {
+        let r = self.config.claim_radius_m;
+        let claimed =
+            if r > 0.0 { belief.mass_within_m(belief.grid().centre(best), r) } else { belief.mass()[best] };
+        if claimed >= self.config.threshold {
             return Some((if self.in_area[best] { Verdict::Located } else { Verdict::Outside }, best));
         }
-        if self.config.outside_margin_m > 0.0 && self.outside_mass() >= OUTSIDE_DECISION_MASS {
+        // Beyond reach: the ring holds nearly all of the belief and its most probable cell is on the
+        // grid's border, where the belief of a transmitter beyond the ring piles up. A transmitter in
+        // the ring itself (one that walked out of the area, or stands just beyond it) is followed
+        // there until one of its cells reaches the threshold instead.
+        if self.config.outside_margin_m > 0.0
+            && self.outside_mass() >= OUTSIDE_DECISION_MASS
+            && on_border(belief.grid(), best)
+        {
             return Some((Verdict::Outside, usize::MAX));
         }
         None

@@ -14,6 +14,7 @@ pub mod geometry;
 pub mod grid;
 pub mod hunt;
 pub mod hypotheses;
+pub mod motion;
 pub mod normal;
 pub mod planner;
 pub mod rotation;

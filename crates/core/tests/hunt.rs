@@ -249,3 +249,33 @@ fn a_capped_hunt_never_runs_past_its_cap() {
     // A time that is not a number is past any cap.
     assert_eq!(whole.step(f64::NAN, &pose, None, &mut rng()).verdict, Some(Verdict::Capped));
 }
+
+#[test]
+fn a_moving_transmitter_s_belief_spreads_with_time_even_without_an_observation() {
+    let moving = |c: &mut HuntConfig| {
+        c.sensor = SensorKind::Soft;
+        c.subcells = 2;
+        c.motion_sd_mps = 2.0;
+    };
+    let mut still = Hunt::new(&soft(0.0)).unwrap();
+    let mut walking = Hunt::new(&config(moving)).unwrap();
+    let observations = circle_of_observations(0.0, Ne::new(50.0, 50.0), 40);
+    feed(&mut still, &observations);
+    feed(&mut walking, &observations);
+    // The same readings say less of where a walking transmitter is now.
+    let (h_still, h_walking) = (still.belief().entropy_nats(), walking.belief().entropy_nats());
+    assert!(h_walking > h_still + 0.1, "{h_walking} vs {h_still}");
+    // A second with no reading: a walking transmitter may have gone anywhere near; a still one not.
+    let pose = Pose::new(Ne::new(50.0, 50.0), 0.0);
+    let (before_still, before) = (still.belief().clone(), walking.belief().entropy_nats());
+    still.step(40.0, &pose, None, &mut rng());
+    walking.step(40.0, &pose, None, &mut rng());
+    assert_eq!(still.belief(), &before_still);
+    assert!(walking.belief().entropy_nats() > before + 1e-3);
+    assert!((walking.belief().mass().iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    // Time that does not advance (a step repeated) moves nothing.
+    let now = walking.belief().clone();
+    walking.step(40.0, &pose, None, &mut rng());
+    walking.step(f64::NAN, &pose, None, &mut rng());
+    assert_eq!(walking.belief(), &now);
+}

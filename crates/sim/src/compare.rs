@@ -23,6 +23,13 @@ pub struct VariantSummary {
     /// The worst error of a hunt that claimed a location, m.
     #[serde(default)]
     pub max_located_error_m: Option<f64>,
+    /// `Summary`'s success rate, and the success radius's event against its reported probability.
+    #[serde(default)]
+    pub success_rate: Option<f64>,
+    #[serde(default)]
+    pub within_radius_rate: Option<f64>,
+    #[serde(default)]
+    pub mean_radius_mass: Option<f64>,
     pub capped: usize,
     pub outside: usize,
     pub trials: usize,
@@ -53,6 +60,9 @@ pub fn compare(result: &StudyResult) -> Vec<VariantSummary> {
                 cred95_coverage: m.cred95_coverage,
                 mean_error_m: m.mean_error_m,
                 max_located_error_m: m.max_located_error_m,
+                success_rate: m.success_rate,
+                within_radius_rate: m.within_radius_rate,
+                mean_radius_mass: m.mean_radius_mass,
                 capped: m.capped,
                 outside: m.outside,
                 trials: m.trials,

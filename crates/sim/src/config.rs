@@ -43,7 +43,16 @@ pub struct TruthConfig {
     /// The pose the filter is given is the true one plus GPS error of this deviation on each
     /// horizontal axis, independent from tick to tick, m [0].
     pub pose_sd_m: f64,
+    /// The transmitter walks at this speed, m/s (`truth::Walker`: a correlated random walk with
+    /// stops; 0: it stands still) [0].
+    pub target_speed_mps: f64,
+    /// How a trial is scored: a hunt succeeds when it claims a location within this distance of where
+    /// the transmitter is at that moment, m [10].
+    pub success_radius_m: f64,
 }
+
+/// The success radius a trial is scored with unless told otherwise (`TruthConfig::success_radius_m`).
+pub const DEFAULT_SUCCESS_RADIUS_M: f64 = 10.0;
 
 /// The share of the wind speed left as the standard deviation of the gust velocity error.
 pub const GUST_SHARE: f64 = 1.0 / 3.0;
@@ -62,6 +71,8 @@ impl Default for TruthConfig {
             target_outside_min_m: 0.0,
             wind_mps: 0.0,
             pose_sd_m: 0.0,
+            target_speed_mps: 0.0,
+            success_radius_m: DEFAULT_SUCCESS_RADIUS_M,
         }
     }
 }
@@ -128,7 +139,16 @@ impl SimConfig {
                 t.target_outside_min_m,
             ));
         }
-        for (name, v) in [("wind-mps", t.wind_mps), ("pose-sd-m", t.pose_sd_m)] {
+        if !(t.success_radius_m > 0.0 && t.success_radius_m <= 1e4) {
+            return Err(ConfigError::new(
+                "success-radius-m",
+                "a distance in (0, 10000] m",
+                t.success_radius_m,
+            ));
+        }
+        for (name, v) in
+            [("wind-mps", t.wind_mps), ("pose-sd-m", t.pose_sd_m), ("target-speed-mps", t.target_speed_mps)]
+        {
             if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
                 return Err(ConfigError::new(name, "a value from 0 to 100", v));
             }

@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Scenario;
-use crate::truth::World;
+use crate::truth::{Walker, World};
 
 /// How one trial ended, with the calibration figures of its final belief.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -37,8 +37,20 @@ pub struct TrialOutcome {
     /// Distance from the most probable cell's centre to the truth, m.
     pub error_m: f64,
     /// The transmitter this trial hunted (the same for every case of a study on the same trial,
-    /// unless a case moves it outside the area).
+    /// unless a case moves it outside the area); where it started, if it walks.
     pub target: Ne,
+    /// The hunt claimed a cell within the success radius of where the transmitter is at the end
+    /// (`TruthConfig::success_radius_m`): a location, or a cell of the outside ring that reached the
+    /// threshold.
+    #[serde(default)]
+    pub success: bool,
+    /// The transmitter is within the success radius of the most probable cell at the end, whatever
+    /// the verdict, and the belief's mass within that radius: the event and the probability the hunt
+    /// gave it, for calibration.
+    #[serde(default)]
+    pub within_radius: bool,
+    #[serde(default)]
+    pub radius_mass: f64,
 }
 
 /// Independent random streams of one trial. Every policy in a study gets the same streams for the
@@ -50,6 +62,8 @@ pub struct TrialStreams {
     /// Gusts and GPS error (`TruthConfig::wind_mps`, `pose_sd_m`), apart from the observations so
     /// that a world with them keeps the same observation noise.
     pub world: ChaCha8Rng,
+    /// The transmitter's walk (`TruthConfig::target_speed_mps`).
+    pub motion: ChaCha8Rng,
 }
 
 /// SplitMix64: spreads (seed, trial, purpose) over the seed space so streams never overlap.
@@ -68,6 +82,7 @@ impl TrialStreams {
             observations: ChaCha8Rng::seed_from_u64(mix(base ^ 2)),
             policy: ChaCha8Rng::seed_from_u64(mix(base ^ 3)),
             world: ChaCha8Rng::seed_from_u64(mix(base ^ 4)),
+            motion: ChaCha8Rng::seed_from_u64(mix(base ^ 5)),
         }
     }
 }
@@ -127,10 +142,27 @@ impl<A: Observer, B: Observer> Observer for (A, B) {
     }
 }
 
-fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observations: u32) -> TrialOutcome {
+/// How a hunt that ended at `time_s` with `belief` did, the transmitter having started at `start` and
+/// being at `now`.
+struct End<'a> {
+    belief: &'a Belief,
+    start: Ne,
+    now: Ne,
+    time_s: f64,
+    verdict: Verdict,
+    observations: u32,
+    /// The verdict claimed a cell (`Hunt::claimed_cell`).
+    claimed_cell: bool,
+}
+
+/// `radius_m`: the success radius.
+fn outcome(end: End, radius_m: f64) -> TrialOutcome {
+    let End { belief, start, now, time_s, verdict, observations, claimed_cell } = end;
     let grid = belief.grid();
     let best = belief.argmax();
-    let truth = grid.cell_of(target);
+    let truth = grid.cell_of(now);
+    let error_m = grid.centre(best).distance_m(now);
+    let within_radius = error_m <= radius_m;
     TrialOutcome {
         time_s,
         capped: verdict == Verdict::Capped,
@@ -139,8 +171,11 @@ fn outcome(belief: &Belief, target: Ne, time_s: f64, verdict: Verdict, observati
         max_norm: belief.max_norm(),
         hit: truth == Some(best),
         in_cred95: truth.is_some_and(|t| belief.in_credible_region(t, 0.95)),
-        error_m: grid.centre(best).distance_m(target),
-        target,
+        error_m,
+        target: start,
+        success: within_radius && claimed_cell,
+        within_radius,
+        radius_mass: belief.mass_within_m(grid.centre(best), radius_m),
     }
 }
 
@@ -159,10 +194,27 @@ pub fn run_trial(
     let mut pose = hunt.start_pose();
     let mut time_s = 0.0;
     let mut observations = 0u32;
+    let radius_m = scenario.config.truth.success_radius_m;
+    // The transmitter is at `target` when the first observation is taken, and walks from there.
+    let mut walker = Walker::new(target, scenario.config.truth.target_speed_mps, &mut streams.motion);
+    let mut walked_to_s = None;
     loop {
         // Each observation costs its period; a bearing costs the rotation it is taken in.
         time_s = if rotate_for_bearing { time_s + cfg.rotation_s } else { (observations + 1) as f64 * dt_s };
-        let obs = world.observe(scenario, hunt.sensor(), &pose, target, &mut streams.observations);
+        if let Some(from_s) = walked_to_s.replace(time_s) {
+            walker.advance(time_s - from_s, &mut streams.motion);
+        }
+        let now = walker.position();
+        let end = |belief, verdict, observations, claimed_cell| End {
+            belief,
+            start: target,
+            now,
+            time_s,
+            verdict,
+            observations,
+            claimed_cell,
+        };
+        let obs = world.observe(scenario, hunt.sensor(), &pose, now, &mut streams.observations);
         observations += 1;
         // The filter is told where the vehicle is by its GPS, with its error.
         let told = world.reported_pose(&pose, &mut streams.world);
@@ -171,7 +223,7 @@ pub fn run_trial(
         let step = hunt.step(time_s, &told, Some(&obs), &mut streams.policy);
         observer.on_step(time_s, &told, &obs, &step, hunt.belief());
         if let Some(v) = step.verdict {
-            return outcome(hunt.belief(), target, time_s, v, observations);
+            return outcome(end(hunt.belief(), v, observations, hunt.claimed_cell().is_some()), radius_m);
         }
         match step.command {
             Command::Move(action) => {
@@ -183,7 +235,9 @@ pub fn run_trial(
                 pose = Pose::new(at, pose.heading_deg);
             }
             // `step` holds only with a verdict, handled above.
-            Command::Hold => return outcome(hunt.belief(), target, time_s, Verdict::Capped, observations),
+            Command::Hold => {
+                return outcome(end(hunt.belief(), Verdict::Capped, observations, false), radius_m);
+            }
         }
     }
 }

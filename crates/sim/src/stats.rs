@@ -30,6 +30,16 @@ pub struct Summary {
     /// how wrong a claim can be.
     #[serde(default)]
     pub max_located_error_m: Option<f64>,
+    /// Fraction of trials that claimed a location within the success radius of the transmitter (where
+    /// it was at that moment, if it walks).
+    #[serde(default)]
+    pub success_rate: Option<f64>,
+    /// Fraction of trials whose transmitter ended within the success radius of the most probable
+    /// cell, and the mean belief mass within that radius: the event and its reported probability.
+    #[serde(default)]
+    pub within_radius_rate: Option<f64>,
+    #[serde(default)]
+    pub mean_radius_mass: Option<f64>,
 }
 
 pub fn mean(x: &[f64]) -> Option<f64> {
@@ -95,6 +105,9 @@ impl Summary {
                 .filter(|o| o.verdict == foxhunt_core::Verdict::Located)
                 .map(|o| o.error_m)
                 .max_by(f64::total_cmp),
+            success_rate: frac(|o| o.success),
+            within_radius_rate: frac(|o| o.within_radius),
+            mean_radius_mass: mean(&outcomes.iter().map(|o| o.radius_mass).collect::<Vec<_>>()),
         }
     }
 }

@@ -6,6 +6,7 @@ use foxhunt_core::sensor::fov::FovSensor;
 use foxhunt_core::sensor::pattern::difference_db;
 use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel, normal_cdf};
 use rand::Rng;
+use rand::distr::Uniform;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::config::{GUST_SHARE, GUST_TAU_S, Scenario};
@@ -102,5 +103,101 @@ impl World {
                 Observation::Fov { front_louder: normal_cdf(self.next_normal(rng)) < p }
             }
         }
+    }
+}
+
+/// A transmitter that walks (`TruthConfig::target_speed_mps`): a correlated random walk whose heading
+/// persists, turning by a Gaussian of `TURN_SD_DEG` per √s, broken by stops. Walks and stops last
+/// exponentially distributed times of mean `MEAN_WALK_S` and `MEAN_STOP_S`, so it walks three quarters
+/// of the time; it starts walking or stopped in that proportion, heading anywhere. A collared animal
+/// grazing, a hiker resting: neither the filter's random walk nor a straight line.
+#[derive(Debug, Clone)]
+pub struct Walker {
+    pos: Ne,
+    heading_deg: f64,
+    walking: bool,
+    speed_mps: f64,
+}
+
+/// The walker's heading change, degrees per √s.
+pub const TURN_SD_DEG: f64 = 20.0;
+/// Mean durations of a walk and of a stop, s.
+pub const MEAN_WALK_S: f64 = 30.0;
+pub const MEAN_STOP_S: f64 = 10.0;
+
+impl Walker {
+    /// A walker at `start`; with a speed of 0 it never moves and draws nothing from `rng`.
+    pub fn new(start: Ne, speed_mps: f64, rng: &mut impl Rng) -> Self {
+        let mut w = Self { pos: start, heading_deg: 0.0, walking: false, speed_mps };
+        if speed_mps > 0.0 {
+            w.heading_deg = rng.sample(Uniform::new(0.0, 360.0).expect("a finite range"));
+            w.walking = rng.random_bool(MEAN_WALK_S / (MEAN_WALK_S + MEAN_STOP_S));
+        }
+        w
+    }
+
+    pub fn position(&self) -> Ne {
+        self.pos
+    }
+
+    /// Where it is `dt_s` later, in steps of at most a second (a rotate-for-bearing interval is
+    /// 24 s or more).
+    pub fn advance(&mut self, dt_s: f64, rng: &mut impl Rng) {
+        if self.speed_mps == 0.0 || dt_s.is_nan() || dt_s <= 0.0 {
+            return;
+        }
+        let steps = dt_s.ceil().max(1.0) as usize;
+        let h_s = dt_s / steps as f64;
+        for _ in 0..steps {
+            let mean_s = if self.walking { MEAN_WALK_S } else { MEAN_STOP_S };
+            if rng.random_bool(1.0 - (-h_s / mean_s).exp()) {
+                self.walking = !self.walking;
+            }
+            if self.walking {
+                let turn: f64 = StandardNormal.sample(rng);
+                self.heading_deg += TURN_SD_DEG * h_s.sqrt() * turn;
+                let (sin, cos) = self.heading_deg.to_radians().sin_cos();
+                let step_m = self.speed_mps * h_s;
+                self.pos = Ne::new(self.pos.north_m + step_m * cos, self.pos.east_m + step_m * sin);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn a_walker_walks_at_its_speed_three_quarters_of_the_time_and_keeps_its_heading_a_while() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let (mut moving_s, mut total_s, mut net_m) = (0.0, 0.0, 0.0);
+        for _ in 0..400 {
+            let mut w = Walker::new(Ne::new(0.0, 0.0), 1.5, &mut rng);
+            let mut last = w.position();
+            for _ in 0..60 {
+                w.advance(1.0, &mut rng);
+                let step = w.position().distance_m(last);
+                assert!(step <= 1.5 + 1e-9, "{step}");
+                moving_s += step / 1.5;
+                total_s += 1.0;
+                last = w.position();
+            }
+            net_m += w.position().norm_m();
+        }
+        let share = moving_s / total_s;
+        assert!((share - 0.75).abs() < 0.05, "walking {share} of the time");
+        // Persistent: after a minute it is much further than a walk of independent 1.5 m steps
+        // (√60 × 1.5 × 0.75 ≈ 9 m) would be.
+        let mean_net_m = net_m / 400.0;
+        assert!(mean_net_m > 25.0, "{mean_net_m} m from the start");
+        // Standing still draws nothing.
+        let mut a = ChaCha8Rng::seed_from_u64(9);
+        let mut still = Walker::new(Ne::new(3.0, 4.0), 0.0, &mut a);
+        still.advance(100.0, &mut a);
+        assert_eq!(still.position(), Ne::new(3.0, 4.0));
+        assert_eq!(a, ChaCha8Rng::seed_from_u64(9));
     }
 }

@@ -142,3 +142,40 @@ fn the_pose_blur_keeps_gps_error_honest() {
     eprintln!("coverage {before} -> {after}, {z:.1} se");
     assert!(z > 3.0 && after >= 0.93, "coverage {before} -> {after}, {z:.1} se");
 }
+
+#[test]
+fn the_prediction_step_keeps_a_walking_transmitter_honest() {
+    // A transmitter walking at 1 m/s (a correlated random walk with stops, `truth::Walker`): the still
+    // filter's 95% region covers it in 0.81 of hunts (200 trials, seed 1); predicting the walk as a
+    // random walk of 1.5 m per √s (`motion_sd_mps`) brings that to 0.965, and 0.99 of the hunts claim
+    // a cell within 10 m of where the transmitter is at that moment.
+    let world = |c: &mut SimConfig| c.truth.target_speed_mps = 1.0;
+    let still = product(world);
+    let predicted = product(|c| {
+        world(c);
+        c.hunt.motion_sd_mps = 1.5;
+    });
+    let r = run(5, 160, vec![case("still", still), case("predicted", predicted)]);
+    let (before, after, z) = coverage_gain(&r[0], &r[1]);
+    let success = r[1].iter().filter(|t| t.success).count() as f64 / r[1].len() as f64;
+    eprintln!("coverage {before} -> {after}, {z:.1} se; success {success}");
+    assert!(
+        z > 3.0 && after >= 0.9 && success >= 0.9,
+        "coverage {before} -> {after}, {z:.1} se; success {success}"
+    );
+}
+
+#[test]
+fn a_transmitter_just_outside_the_area_is_followed_into_the_ring() {
+    // Every transmitter 0–15 m beyond the area's edge, standing still. The ring's mass alone ("outside:
+    // beyond reach") ends a hunt only once its most probable cell is on the grid's border; before it
+    // did so as soon as the ring held 95%, and two thirds of these hunts ended without a claim (40 of
+    // 60 "outside", seed 3). Now 0.82 claim a cell within 10 m of the transmitter, most of them in
+    // the ring ("found outside the search area").
+    let just_outside = product(|c| c.truth.target_outside_m = Some(15.0));
+    let r = run(3, 60, vec![case("product", just_outside)]);
+    let success = r[0].iter().filter(|t| t.success).count() as f64 / r[0].len() as f64;
+    let in_ring = r[0].iter().filter(|t| t.success && t.verdict == Verdict::Outside).count();
+    eprintln!("success {success}, {in_ring} of them in the ring");
+    assert!(success >= 0.7 && in_ring >= 15, "success {success}, {in_ring} of them in the ring");
+}

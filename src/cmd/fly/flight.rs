@@ -77,6 +77,9 @@ pub struct Outcome {
     pub belief: Belief,
     pub area: Grid,
     pub estimate: Estimate,
+    /// The verdict claimed the estimate's cell (`Hunt::claimed_cell`): a location, or a cell of the
+    /// outside ring the transmitter was followed to.
+    pub claimed_cell: bool,
     pub ticks: Vec<Tick>,
     pub run_dir: PathBuf,
     /// The live map, still serving the final state (`None` with `dash = "off"`).
@@ -293,7 +296,9 @@ impl Flight {
         finish(&link, streamer, fly.on_done, end, stop, &mut log)?;
         let dash = log.take_dash();
         let noise = hunt.noise_estimate().map(|n| super::report::noise_note(&n, hunt.config().sensor));
-        Ok(Outcome { end, time_s, belief, area: hunt.area().clone(), estimate, ticks, run_dir, dash, noise })
+        let claimed_cell = hunt.claimed_cell().is_some();
+        let area = hunt.area().clone();
+        Ok(Outcome { end, time_s, belief, area, estimate, claimed_cell, ticks, run_dir, dash, noise })
     }
 }
 
@@ -322,12 +327,7 @@ impl Flight {
             _ => "fly",
         };
         Ok(foxhunt_dash::Setup {
-            title: format!(
-                "foxhunt {what}: {} sensor, {} planner, {} m area",
-                h.sensor.name(),
-                h.planner.name(),
-                h.area_m
-            ),
+            title: format!("foxhunt {what}: {}", crate::cmd::settings::describe_hunt(h)),
             grid: hunt.belief().grid().clone(),
             area: hunt.area().clone(),
             frame: Some(frame),

@@ -42,6 +42,10 @@ fn verdict_line(outcome: &Outcome) -> String {
             "located after {t:.0} s: {} ± {:.1} m (95%), {:.1} m N, {:.1} m E of the area's south-west corner, max-norm {:.2}",
             e.lat_lon, e.radius95_m, e.ne.north_m, e.ne.east_m, e.max_norm
         ),
+        End::Verdict(Verdict::Outside) if outcome.claimed_cell => format!(
+            "found outside the search area after {t:.0} s: {} ± {:.1} m (95%), {:.1} m N, {:.1} m E of the area's south-west corner, max-norm {:.2}",
+            e.lat_lon, e.radius95_m, e.ne.north_m, e.ne.east_m, e.max_norm
+        ),
         End::Verdict(Verdict::Outside) => format!(
             "not found after {t:.0} s: the belief puts the transmitter outside the search area (no location claimed)"
         ),

@@ -156,6 +156,12 @@ struct WorldArgs {
     /// World: GPS error on the pose the filter is given, m (each axis, independent per tick).
     #[arg(long)]
     pose_sd_m: Option<f64>,
+    /// World: the transmitter walks at this speed, m/s (a correlated random walk with stops).
+    #[arg(long)]
+    target_speed_mps: Option<f64>,
+    /// Scoring: a hunt succeeds when it claims a location this close to the transmitter, m [10].
+    #[arg(long)]
+    success_radius_m: Option<f64>,
 }
 
 impl ModelArgs {
@@ -183,6 +189,8 @@ impl ModelArgs {
             (w.target_outside_min_m, &mut t.target_outside_min_m),
             (w.wind_mps, &mut t.wind_mps),
             (w.pose_sd_m, &mut t.pose_sd_m),
+            (w.target_speed_mps, &mut t.target_speed_mps),
+            (w.success_radius_m, &mut t.success_radius_m),
         ] {
             if let Some(v) = v {
                 *field = v;
@@ -414,7 +422,7 @@ fn compare_text(result: &StudyResult) -> String {
         result.seed, result.trials
     );
     s.push_str(&format!(
-        "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7}\n",
+        "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6}\n",
         "variant",
         "mean s",
         "± se",
@@ -426,11 +434,14 @@ fn compare_text(result: &StudyResult) -> String {
         "err m",
         "worst m",
         "capped",
-        "outside"
+        "outside",
+        "success",
+        "in R",
+        "R mass"
     ));
     for v in foxhunt_sim::compare::compare(result) {
         s.push_str(&format!(
-            "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7}\n",
+            "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6}\n",
             v.name,
             fixed(v.mean_s, 2),
             fixed(v.stderr_s, 2),
@@ -442,7 +453,10 @@ fn compare_text(result: &StudyResult) -> String {
             fixed(v.mean_error_m, 1),
             fixed(v.max_located_error_m, 1),
             v.capped,
-            v.outside
+            v.outside,
+            fixed(v.success_rate, 3),
+            fixed(v.within_radius_rate, 3),
+            fixed(v.mean_radius_mass, 3)
         ));
     }
     s
