@@ -37,9 +37,9 @@ fn replay(args: &[&str]) -> (Option<i32>, String) {
     (out.status.code(), text(&out.stdout) + &text(&out.stderr))
 }
 
-fn replays_exactly(seed: u64) {
+fn replays_exactly(seed: u64, extra: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
-    let stdout = demo(seed, dir.path(), &[]);
+    let stdout = demo(seed, dir.path(), extra);
     let journal = Journal::read(dir.path()).unwrap();
     assert_eq!(journal.header.source, Source::Demo);
     assert!(journal.header.truth.is_some() && journal.header.origin.is_some());
@@ -54,12 +54,13 @@ fn replays_exactly(seed: u64) {
 
 #[test]
 fn replay_reproduces_the_demo_exactly_seed_1() {
-    replays_exactly(1);
+    replays_exactly(1, &[]);
 }
 
 #[test]
-fn replay_reproduces_the_demo_exactly_seed_4() {
-    replays_exactly(4);
+fn replay_reproduces_the_demo_exactly_seed_4_with_a_moving_transmitter_filter() {
+    // The prediction step depends on the time between ticks, which the journal keeps.
+    replays_exactly(4, &["--motion-sd-mps", "1.5", "--claim-radius-m", "10", "--threshold", "0.9"]);
 }
 
 #[test]

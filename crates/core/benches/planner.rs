@@ -76,30 +76,41 @@ fn belief_update(c: &mut Criterion) {
 
 /// One tick of the product configuration: a soft observation folded into the 4×4 sub-cell filter over
 /// the 300 m grid (area plus the 50 m outside ring: 3600 cells, 57,600 fine cells), then the greedy
-/// choice among 56 actions (8 directions × yaw 0, ±10, ±30, ±60°/s) with the approach bonus.
+/// choice among 56 actions (8 directions × yaw 0, ±10, ±30, ±60°/s) with the approach bonus; and the
+/// same with the moving transmitter's prediction step (`motion_sd_mps` 1.5: an 11-tap blur on each axis of both
+/// hypotheses' fine beliefs every tick).
 fn product_tick(c: &mut Criterion) {
-    // Threshold 1: the hunt never concludes, so every iteration plans.
-    let config = HuntConfig { threshold: 1.0, ..HuntConfig::preset(Preset::Product) };
-    let mut hunt = Hunt::new(&config).unwrap();
-    let soft = hunt.sensor().clone();
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let target = Ne::new(160.0, 40.0);
-    let mut pose = Pose::new(Ne::new(100.0, 100.0), 0.0);
-    c.bench_function("product_tick_soft_56_actions/3600 cells", |b| {
-        b.iter(|| {
-            let obs = soft.sample(&pose, target, &mut rng);
-            let Command::Move(action) = hunt.step(0.0, &pose, Some(&obs), &mut rng).command else {
-                panic!("the bench's hunt never concludes");
-            };
-            let next = action.apply(&pose, 1.0);
-            // Stay near the start so every iteration sees a similar, spread belief.
-            pose = if next.pos.distance_m(Ne::new(100.0, 100.0)) > 30.0 {
-                Pose::new(Ne::new(100.0, 100.0), next.heading_deg)
-            } else {
-                next
-            };
-        })
-    });
+    // Threshold 1 and a cap it never reaches (time advances a second per iteration): the hunt never
+    // concludes, so every iteration plans.
+    let still = HuntConfig { threshold: 1.0, max_time_s: 1e12, ..HuntConfig::preset(Preset::Product) };
+    let moving = HuntConfig { motion_sd_mps: 1.5, ..still.clone() };
+    for (name, config) in [
+        ("product_tick_soft_56_actions/3600 cells", still),
+        ("product_tick_moving_soft_56_actions/3600 cells", moving),
+    ] {
+        let mut hunt = Hunt::new(&config).unwrap();
+        let soft = hunt.sensor().clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let target = Ne::new(160.0, 40.0);
+        let mut pose = Pose::new(Ne::new(100.0, 100.0), 0.0);
+        let mut t_s = 0.0;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                t_s += 1.0;
+                let obs = soft.sample(&pose, target, &mut rng);
+                let Command::Move(action) = hunt.step(t_s, &pose, Some(&obs), &mut rng).command else {
+                    panic!("the bench's hunt never concludes");
+                };
+                let next = action.apply(&pose, 1.0);
+                // Stay near the start so every iteration sees a similar, spread belief.
+                pose = if next.pos.distance_m(Ne::new(100.0, 100.0)) > 30.0 {
+                    Pose::new(Ne::new(100.0, 100.0), next.heading_deg)
+                } else {
+                    next
+                };
+            })
+        });
+    }
 }
 
 /// The slowest product ticks: the first of a hunt, on the prior (every cell has mass, so nothing is

@@ -6,7 +6,7 @@ use crate::StudyResult;
 use crate::studies::TracePoint;
 
 /// The columns of `result_csv`.
-pub const RESULT_COLUMNS: [&str; 17] = [
+pub const RESULT_COLUMNS: [&str; 22] = [
     "label",
     "sensor",
     "policy",
@@ -24,6 +24,11 @@ pub const RESULT_COLUMNS: [&str; 17] = [
     "cred95_coverage",
     "mean_error_m",
     "paper_s",
+    "outside",
+    "max_located_error_m",
+    "success_rate",
+    "within_radius_rate",
+    "mean_radius_mass",
 ];
 
 fn to_string(write: impl FnOnce(&mut csv::Writer<Vec<u8>>) -> csv::Result<()>) -> csv::Result<String> {
@@ -59,6 +64,11 @@ pub fn result_csv(result: &StudyResult) -> csv::Result<String> {
                 f4(m.cred95_coverage),
                 f4(m.mean_error_m),
                 r.paper_s.map(|v| v.to_string()).unwrap_or_default(),
+                m.outside.to_string(),
+                f4(m.max_located_error_m),
+                f4(m.success_rate),
+                f4(m.within_radius_rate),
+                f4(m.mean_radius_mass),
             ])?;
         }
         Ok(())
