@@ -80,15 +80,18 @@ fn belief_update(c: &mut Criterion) {
 /// same with the moving transmitter's prediction step (`motion_sd_mps` 1.5: an 11-tap blur on each axis of both
 /// hypotheses' fine beliefs every tick).
 fn product_tick(c: &mut Criterion) {
-    // Threshold 1 and a cap it never reaches (time advances a second per iteration): the hunt never
-    // concludes, so every iteration plans.
+    // Threshold 1 and a cap it never reaches (time advances a second per iteration): the still hunt
+    // never concludes, so every iteration plans. The moving one, held near one spot for minutes,
+    // learns no range and at last calls its belief outside; it then starts over, about once in 700
+    // iterations.
     let still = HuntConfig { threshold: 1.0, max_time_s: 1e12, ..HuntConfig::preset(Preset::Product) };
     let moving = HuntConfig { motion_sd_mps: 1.5, ..still.clone() };
     for (name, config) in [
         ("product_tick_soft_56_actions/3600 cells", still),
         ("product_tick_moving_soft_56_actions/3600 cells", moving),
     ] {
-        let mut hunt = Hunt::new(&config).unwrap();
+        let prototype = Hunt::new(&config).unwrap();
+        let mut hunt = prototype.clone();
         let soft = hunt.sensor().clone();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let target = Ne::new(160.0, 40.0);
@@ -99,7 +102,8 @@ fn product_tick(c: &mut Criterion) {
                 t_s += 1.0;
                 let obs = soft.sample(&pose, target, &mut rng);
                 let Command::Move(action) = hunt.step(t_s, &pose, Some(&obs), &mut rng).command else {
-                    panic!("the bench's hunt never concludes");
+                    (hunt, t_s) = (prototype.clone(), 0.0);
+                    return;
                 };
                 let next = action.apply(&pose, 1.0);
                 // Stay near the start so every iteration sees a similar, spread belief.
@@ -136,9 +140,21 @@ fn product_first_tick(c: &mut Criterion) {
     group.finish();
 }
 
+/// The prediction step alone: one fine belief of the product (240 × 240 fine cells of 1.25 m)
+/// blurred by 1.5 m (11 taps each way).
+fn motion_blur(c: &mut Criterion) {
+    let grid = Grid::new(Ne::new(-50.0, -50.0), 300.0, 300.0, 1.25).unwrap();
+    let mut belief = Belief::uniform(grid);
+    let diffusion = foxhunt_core::motion::Diffusion::new(1.5, 1.25, 239);
+    let mut scratch = Vec::new();
+    c.bench_function("motion_blur/57600 fine cells", |b| {
+        b.iter(|| diffusion.apply(&mut belief, &mut scratch))
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20);
-    targets = greedy_step, belief_update, product_tick, product_first_tick
+    targets = greedy_step, belief_update, product_tick, product_first_tick, motion_blur
 }
 criterion_main!(benches);

@@ -52,27 +52,31 @@ impl Diffusion {
             return;
         }
         let (n_north, n_east) = (belief.grid().n_north(), belief.grid().n_east());
-        let half = (self.kernel.len() / 2) as isize;
+        let half = self.kernel.len() / 2;
         let mass = belief.mass_mut();
         scratch.clear();
-        scratch.resize(mass.len(), 0.0);
-        // Along east, row by row, into `scratch`.
-        for (row_in, row_out) in mass.chunks_exact(n_east).zip(scratch.chunks_exact_mut(n_east)) {
-            for (c, out) in row_out.iter_mut().enumerate() {
-                *out = self
-                    .kernel
-                    .iter()
-                    .enumerate()
-                    .map(|(i, w)| w * row_in[reflect(c as isize + i as isize - half, n_east)])
-                    .sum();
+        scratch.resize(mass.len() + n_east + 2 * half, 0.0);
+        let (blurred, padded) = scratch.split_at_mut(mass.len());
+        // Along east, row by row, into `blurred`: each row copied once with its reflected margins, so
+        // that every tap is one multiply-add over a contiguous run (which the compiler vectorises).
+        for (row_in, row_out) in mass.chunks_exact(n_east).zip(blurred.chunks_exact_mut(n_east)) {
+            for (j, p) in padded.iter_mut().enumerate() {
+                *p = row_in[reflect(j as isize - half as isize, n_east)];
+            }
+            row_out.fill(0.0);
+            for (i, w) in self.kernel.iter().enumerate() {
+                for (o, p) in row_out.iter_mut().zip(&padded[i..i + n_east]) {
+                    *o += w * p;
+                }
             }
         }
+        let scratch = &*blurred;
         // Along north, whole rows at a time, back into the belief.
         mass.fill(0.0);
         for r in 0..n_north {
             let out = &mut mass[r * n_east..(r + 1) * n_east];
             for (i, w) in self.kernel.iter().enumerate() {
-                let from = reflect(r as isize + i as isize - half, n_north);
+                let from = reflect((r + i) as isize - half as isize, n_north);
                 for (o, s) in out.iter_mut().zip(&scratch[from * n_east..(from + 1) * n_east]) {
                     *o += w * s;
                 }
