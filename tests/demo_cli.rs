@@ -146,3 +146,21 @@ fn bad_inputs_are_clear_errors_before_the_flight() {
     }
     assert!(!out.exists(), "a refused demo draws nothing");
 }
+
+#[test]
+fn a_claim_radius_says_how_much_lies_within_it() {
+    // Issue 15's verdict for a walker: "90% within 10 m", here on the demo's still transmitter.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo.png");
+    let flags = ["--seed", "4", "--motion-sd-mps", "1.5", "--claim-radius-m", "10", "--threshold", "0.9"];
+    let (code, stdout, stderr) = demo(&flags, &out);
+    assert_eq!(code, Some(0), "{stdout}\n{stderr}");
+    let located = line(&stdout, "located after");
+    let within: f64 = located
+        .rsplit(", ")
+        .next()
+        .and_then(|s| s.strip_suffix(" within 10 m"))
+        .and_then(|m| m.parse().ok())
+        .unwrap_or_else(|| panic!("no \"… within 10 m\" in {located:?}"));
+    assert!((0.9..=1.0).contains(&within), "{located}");
+}

@@ -59,6 +59,8 @@ pub struct Estimate {
     /// Radius about the estimate holding 95% of the belief, m.
     pub radius95_m: f64,
     pub max_norm: f64,
+    /// With `claim_radius_m`: that radius, m, and the belief's mass within it (what the claim says).
+    pub within: Option<(f64, f64)>,
 }
 
 /// One measurement period, as the hunt saw it.
@@ -287,6 +289,9 @@ impl Flight {
             lat_lon: frame.to_lat_lon(best),
             radius95_m: belief.radius_containing_m(best, 0.95),
             max_norm: belief.max_norm(),
+            within: Some(hunt.config().claim_radius_m)
+                .filter(|&r| r > 0.0)
+                .map(|r| (r, belief.mass_within_m(best, r))),
         };
         log.end(time_s, end.name(), &belief)?;
         // The map comes from the journal itself, as `foxhunt export --geojson` would write it.

@@ -37,14 +37,19 @@ pub fn summary(outcome: &Outcome) -> String {
 fn verdict_line(outcome: &Outcome) -> String {
     let e = &outcome.estimate;
     let t = outcome.time_s;
+    // What a claim says: the cell's share, or with a claim radius the share within it.
+    let claim = match e.within {
+        Some((r, mass)) => format!("{mass:.2} within {r} m"),
+        None => format!("max-norm {:.2}", e.max_norm),
+    };
     match outcome.end {
         End::Verdict(Verdict::Located) => format!(
-            "located after {t:.0} s: {} ± {:.1} m (95%), {:.1} m N, {:.1} m E of the area's south-west corner, max-norm {:.2}",
-            e.lat_lon, e.radius95_m, e.ne.north_m, e.ne.east_m, e.max_norm
+            "located after {t:.0} s: {} ± {:.1} m (95%), {:.1} m N, {:.1} m E of the area's south-west corner, {claim}",
+            e.lat_lon, e.radius95_m, e.ne.north_m, e.ne.east_m
         ),
         End::Verdict(Verdict::Outside) if outcome.claimed_cell => format!(
-            "found outside the search area after {t:.0} s: {} ± {:.1} m (95%), {:.1} m N, {:.1} m E of the area's south-west corner, max-norm {:.2}",
-            e.lat_lon, e.radius95_m, e.ne.north_m, e.ne.east_m, e.max_norm
+            "found outside the search area after {t:.0} s: {} ± {:.1} m (95%), {:.1} m N, {:.1} m E of the area's south-west corner, {claim}",
+            e.lat_lon, e.radius95_m, e.ne.north_m, e.ne.east_m
         ),
         End::Verdict(Verdict::Outside) => format!(
             "not found after {t:.0} s: the belief puts the transmitter outside the search area (no location claimed)"
