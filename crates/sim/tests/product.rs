@@ -42,18 +42,18 @@ fn product_beats_the_paper_and_its_confidence_is_honest() {
     // sqrt(p(1 − p) / n): at p ≈ 0.63 and n = 80, 0.054. The check allows two standard errors
     // (≈ 0.11, the 95% interval); 80 trials cannot support the 0.05 that the 1000-trial run in the
     // README shows (se 0.015 there).
-    let n = product.trials as f64;
+    let n = product.summary.trials as f64;
     let binomial_se = |p: f64| (p * (1.0 - p) / n).sqrt();
-    let (hit, claimed) = (product.hit_rate.unwrap(), product.mean_max_norm.unwrap());
+    let (hit, claimed) = (product.summary.hit_rate.unwrap(), product.summary.mean_max_norm.unwrap());
     let tolerance = 2.0 * binomial_se(claimed);
     assert!(tolerance < 0.12, "the trial count gives a tolerance of {tolerance}");
     assert!((hit - claimed).abs() < tolerance, "{product:?}: |hit − max-norm| ≥ {tolerance:.3}");
     // The 95% region holds the truth about 95% of the time: its binomial se at 80 trials is 0.024,
     // and 0.88 is three of them below 0.95.
-    assert!(product.cred95_coverage.unwrap() >= 0.95 - 3.0 * binomial_se(0.95), "{product:?}");
+    assert!(product.summary.cred95_coverage.unwrap() >= 0.95 - 3.0 * binomial_se(0.95), "{product:?}");
     // The paper's filter, on the same targets, claims ~0.59 and is right about a third of the time:
     // overconfident by far more than two standard errors.
-    let (paper_hit, paper_claimed) = (paper.hit_rate.unwrap(), paper.mean_max_norm.unwrap());
+    let (paper_hit, paper_claimed) = (paper.summary.hit_rate.unwrap(), paper.summary.mean_max_norm.unwrap());
     assert!(paper_claimed - paper_hit > 2.0 * binomial_se(paper_claimed), "{paper:?}");
-    assert_eq!(product.capped + product.outside, 0, "{product:?}");
+    assert_eq!(product.summary.capped + product.summary.outside, 0, "{product:?}");
 }

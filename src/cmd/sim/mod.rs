@@ -440,23 +440,24 @@ fn compare_text(result: &StudyResult) -> String {
         "R mass"
     ));
     for v in foxhunt_sim::compare::compare(result) {
+        let m = &v.summary;
         s.push_str(&format!(
             "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6}\n",
             v.name,
-            fixed(v.mean_s, 2),
-            fixed(v.stderr_s, 2),
+            fixed(m.mean_s, 2),
+            fixed(m.stderr_s, 2),
             v.diff_s.map_or_else(|| "-".into(), |d| format!("{d:+.2}")),
             fixed(v.diff_stderr_s, 2),
-            fixed(v.hit_rate, 3),
-            fixed(v.mean_max_norm, 3),
-            fixed(v.cred95_coverage, 3),
-            fixed(v.mean_error_m, 1),
-            fixed(v.max_located_error_m, 1),
-            v.capped,
-            v.outside,
-            fixed(v.success_rate, 3),
-            fixed(v.within_radius_rate, 3),
-            fixed(v.mean_radius_mass, 3)
+            fixed(m.hit_rate, 3),
+            fixed(m.mean_max_norm, 3),
+            fixed(m.cred95_coverage, 3),
+            fixed(m.mean_error_m, 1),
+            fixed(m.max_located_error_m, 1),
+            m.capped,
+            m.outside,
+            fixed(m.success_rate, 3),
+            fixed(m.within_radius_rate, 3),
+            fixed(m.mean_radius_mass, 3)
         ));
     }
     s
