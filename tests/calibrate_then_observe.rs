@@ -118,7 +118,7 @@ fn soft_readings(sensor: &SensorModel, channel_offset_db: f64) -> Vec<Vec<f64>> 
             records(Arc::new(still), WINDOWS_PER_POSE, channel_offset_db)
                 .iter()
                 .map(|record| match record.to_observation(sensor) {
-                    Some(Observation::Soft { diff_db }) => diff_db,
+                    Some(Observation::Soft { diff_db, .. }) => diff_db,
                     other => panic!("pose at {b}°: expected a soft reading, got {other:?} from {record:?}"),
                 })
                 .collect()

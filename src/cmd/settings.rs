@@ -118,6 +118,19 @@ pub struct HuntFlags {
     /// [0: it stands still].
     #[arg(long)]
     pub motion_sd_mps: Option<f64>,
+    /// Link model: the transmitter, when on the air, is heard half the time at this distance, m; a
+    /// silence then says it is not close [none: silences are ignored].
+    #[arg(long)]
+    pub assumed_range_m: Option<f64>,
+    /// Link model: path-loss exponent, 10 n dB per decade of distance [2].
+    #[arg(long)]
+    pub assumed_path_loss_exponent: Option<f64>,
+    /// Link model: tick-to-tick deviation of the SNR, dB [4].
+    #[arg(long)]
+    pub assumed_shadow_sd_db: Option<f64>,
+    /// Link model: share of ticks the transmitter is on the air [1].
+    #[arg(long)]
+    pub assumed_duty: Option<f64>,
 }
 
 impl HuntFlags {
@@ -138,7 +151,10 @@ impl HuntFlags {
         set!(sensor, planner, area_m, cell_m, bearing_sd_deg, speed_mps, rotation_s, threshold, max_time_s);
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
         set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions, motion_sd_mps);
-        set!(claim_radius_m);
+        set!(claim_radius_m, assumed_path_loss_exponent, assumed_shadow_sd_db, assumed_duty);
+        if self.assumed_range_m.is_some() {
+            c.assumed_range_m = self.assumed_range_m;
+        }
         c.weights_follow_scales(self.sd_scale_hypotheses.is_some(), self.sd_scale_weights.is_some());
         for (list, field) in [
             (&self.sd_scale_hypotheses, &mut c.sd_scale_hypotheses),
@@ -266,6 +282,9 @@ pub fn describe_hunt(h: &HuntConfig) -> String {
     let mut s = format!("{} sensor, {} planner, {} m area", h.sensor.name(), h.planner.name(), h.area_m);
     if h.motion_sd_mps > 0.0 {
         s.push_str(&format!(", moving transmitter (random walk {} m/√s)", h.motion_sd_mps));
+    }
+    if let Some(range_m) = h.assumed_range_m {
+        s.push_str(&format!(", heard to {range_m} m, on {:.0}% of ticks", 100.0 * h.assumed_duty));
     }
     s
 }

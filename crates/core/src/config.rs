@@ -14,6 +14,7 @@ use crate::antenna::AntennaModel;
 use crate::error::ConfigError;
 use crate::geometry::Ne;
 use crate::grid::Grid;
+use crate::link::Link;
 use crate::planner::Planner;
 use crate::sensor::{
     BearingLikelihood, BearingSensor, CalibratedFov, FovSensor, Pattern, SensorModel, SoftSensor,
@@ -204,6 +205,19 @@ pub struct HuntConfig {
     /// The transmitter moves: a random walk whose displacement on each axis over Δt has deviation
     /// this × √(Δt / 1 s), m (`motion`; 0: it stands still, the paper's assumption) [0].
     pub motion_sd_mps: f64,
+    /// The link model (`link`): the distance at which the transmitter, when on the air, is heard half
+    /// the time (the louder channel at the radio's SNR margin). With it a tick of silence (below the
+    /// margin) tells the filter the transmitter is unlikely to be close, and a reading that it is
+    /// near enough to be heard; the planner weighs each action's information by the chance it is
+    /// heard there (none: every tick below the margin is ignored, the paper's assumption) [none].
+    pub assumed_range_m: Option<f64>,
+    /// The link model's path-loss exponent n: 10 n dB per decade of distance (2 in free space) [2].
+    pub assumed_path_loss_exponent: f64,
+    /// The link model's tick-to-tick deviation of the SNR (fading, shadowing), dB [4].
+    pub assumed_shadow_sd_db: f64,
+    /// The link model's share of ticks the transmitter is on the air (a duty-cycled or bursty
+    /// source) [1].
+    pub assumed_duty: f64,
 }
 
 impl Default for HuntConfig {
@@ -242,6 +256,10 @@ impl Default for HuntConfig {
             outlier_fraction: 0.0,
             assumed_pose_sd_m: 0.0,
             motion_sd_mps: 0.0,
+            assumed_range_m: None,
+            assumed_path_loss_exponent: 2.0,
+            assumed_shadow_sd_db: 4.0,
+            assumed_duty: 1.0,
         }
     }
 }
@@ -314,6 +332,17 @@ impl HuntConfig {
     }
 
     /// The paper's cone model with the configured α and μ.
+    /// The link model, if `assumed_range_m` sets one; its other fields are checked either way.
+    pub fn link(&self) -> Result<Option<Link>, ConfigError> {
+        let link = Link::new(
+            self.assumed_range_m.unwrap_or(100.0),
+            self.assumed_path_loss_exponent,
+            self.assumed_shadow_sd_db,
+            self.assumed_duty,
+        )?;
+        Ok(self.assumed_range_m.is_some().then_some(link))
+    }
+
     pub fn fov_sensor(&self) -> Result<FovSensor, ConfigError> {
         FovSensor::new(self.cone_width_deg, self.mistake_rate)
     }
@@ -513,6 +542,7 @@ impl HuntConfig {
                 self.motion_sd_mps,
             ));
         }
+        self.link()?;
         if !(self.approach_nats.is_finite() && self.approach_nats >= 0.0) {
             return Err(ConfigError::new("approach-nats", "a weight >= 0 nats", self.approach_nats));
         }

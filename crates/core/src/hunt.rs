@@ -14,6 +14,7 @@ use crate::geofence::Geofence;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
 use crate::hypotheses::{self, NoiseHypothesis, PreviousReading};
+use crate::link::Link;
 use crate::motion::Diffusion;
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
 use crate::sensor::{Observation, SensorModel};
@@ -111,7 +112,14 @@ pub struct Hunt {
     /// The time the belief has been predicted to (`motion_sd_mps`), and the prediction's scratch.
     predicted_to_s: Option<f64>,
     motion_scratch: Vec<f64>,
+    /// The link model (`assumed_range_m`), and its per-cell factor of this tick on the filter's grid.
+    link: Option<Link>,
+    heard: Vec<f64>,
 }
+
+/// The least a reading's link factor P(heard | on, r) may be: a link model a few dB off must not make
+/// a reading heard where it says none can be impossible, which would refuse it.
+pub const HEARD_FLOOR: f64 = 1e-4;
 
 /// Beliefs on a grid `n` times finer than the hunt's, one per model hypothesis (`hypotheses`),
 /// weighted by their posterior probabilities; the reported belief is their weighted sum, aggregated.
@@ -285,6 +293,8 @@ impl Hunt {
             streak: None,
             predicted_to_s: None,
             motion_scratch: Vec::new(),
+            link: config.link()?,
+            heard: Vec::new(),
         })
     }
 
@@ -339,7 +349,8 @@ impl Hunt {
         let refused = obs.and_then(|o| self.observe(t_s, pose, o).err());
         let done =
             |verdict| Step { verdict: Some(verdict), command: Command::Hold, refused: refused.clone() };
-        let fresh = obs.is_some() && refused.is_none();
+        // A silence confirms no claim: it says where the transmitter is not, near the vehicle.
+        let fresh = obs.is_some_and(|o| *o != Observation::Silent) && refused.is_none();
         if let Some(v) = self.conclude(fresh) {
             return done(v);
         }
@@ -470,8 +481,15 @@ impl Hunt {
     /// Folds in one observation taken at `pose` at `t_s`. A refused observation leaves the belief
     /// unchanged.
     fn observe(&mut self, t_s: f64, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
+        if *obs == Observation::Silent {
+            return self.observe_silence(pose);
+        }
+        let heard = self.link_factor(pose, true);
         let Some(fine) = &mut self.fine else {
             self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
+            if heard {
+                self.likelihood.iter_mut().zip(&self.heard).for_each(|(l, h)| *l *= h);
+            }
             return self.belief.update(&self.likelihood).map(|_| ());
         };
         // A refused update leaves its belief unchanged (`Belief::update`), and a wrong or non-finite
@@ -484,9 +502,12 @@ impl Hunt {
         // computed once and each hypothesis costs one exp per cell; the other sensors' hypotheses each
         // have their own model (a mistake rate, a σ) and compute their likelihood in full.
         let soft_reading = match (&self.sensor, *obs) {
-            (SensorModel::Soft(soft), Observation::Soft { diff_db }) => {
+            (SensorModel::Soft(soft), Observation::Soft { diff_db, noise_sd_db }) => {
                 if !diff_db.is_finite() {
                     return Err(UpdateError::NotFinite(diff_db));
+                }
+                if !(noise_sd_db.is_finite() && noise_sd_db >= 0.0) {
+                    return Err(UpdateError::NotFinite(noise_sd_db));
                 }
                 self.means.resize(grid.len(), 0.0);
                 soft.mean_db_per_cell(pose, grid, &mut self.means);
@@ -498,7 +519,7 @@ impl Hunt {
                         &mut self.pose_var,
                     );
                 }
-                Some(diff_db)
+                Some((diff_db, noise_sd_db * noise_sd_db))
             }
             (SensorModel::Soft(_), _) => {
                 return Err(UpdateError::WrongObservation {
@@ -520,9 +541,9 @@ impl Hunt {
         let pose_var = (!self.pose_var.is_empty()).then_some(self.pose_var.as_slice());
         for h in fine.hypotheses.iter_mut() {
             match soft_reading {
-                Some(diff_db) => hypotheses::soft_likelihood(
+                Some(reading) => hypotheses::soft_likelihood(
                     &h.noise,
-                    diff_db,
+                    reading,
                     &self.means,
                     previous.as_ref(),
                     pose_var,
@@ -533,6 +554,9 @@ impl Hunt {
                     let model = h.model.as_ref().unwrap_or(&self.sensor);
                     model.likelihood(pose, obs, h.belief.grid(), &mut self.likelihood)?;
                 }
+            }
+            if heard {
+                self.likelihood.iter_mut().zip(&self.heard).for_each(|(l, h)| *l *= h);
             }
             match h.belief.update(&self.likelihood) {
                 Ok(evidence) => log_evidence.push(evidence.ln()),
@@ -551,12 +575,54 @@ impl Hunt {
         }
         let weights = fine.weights();
         self.belief.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), fine.n);
-        if let Some(diff_db) = soft_reading
+        if let Some((diff_db, _)) = soft_reading
             && !self.previous_means.is_empty()
         {
             std::mem::swap(&mut self.means, &mut self.previous_means);
             self.previous = Some((diff_db, t_s));
         }
+        Ok(())
+    }
+
+    /// Fills `self.heard` with the link model's likelihood of hearing (`heard`) or not from `pose`,
+    /// per cell of the filter's grid; false when there is no link model.
+    fn link_factor(&mut self, pose: &Pose, heard: bool) -> bool {
+        let Some(link) = &self.link else {
+            return false;
+        };
+        let grid = self.fine.as_ref().map_or(self.belief.grid(), |f| f.hypotheses[0].belief.grid());
+        self.heard.resize(grid.len(), 0.0);
+        link.likelihood(pose.pos, heard, grid, &mut self.heard);
+        if heard {
+            self.heard.iter_mut().for_each(|h| *h = h.max(HEARD_FLOOR));
+        }
+        true
+    }
+
+    /// Folds in a tick of silence at `pose`: with a link model, cells where the transmitter would
+    /// have been heard lose belief; without one, nothing changes.
+    fn observe_silence(&mut self, pose: &Pose) -> Result<(), UpdateError> {
+        if !self.link_factor(pose, false) {
+            return Ok(());
+        }
+        let Some(fine) = &mut self.fine else {
+            return self.belief.update(&self.heard).map(|_| ());
+        };
+        // Every hypothesis weighs the same factor, but their beliefs differ: each one's evidence
+        // moves its weight, as a reading's does. A silence is possible anywhere (1 − duty > 0, or
+        // far cells), so no hypothesis is refused by one unless its belief is all within reach.
+        let mut log_evidence = Vec::with_capacity(fine.hypotheses.len());
+        for h in &mut fine.hypotheses {
+            log_evidence.push(h.belief.update(&self.heard).map_or(f64::NEG_INFINITY, f64::ln));
+        }
+        if log_evidence.iter().all(|&l| l == f64::NEG_INFINITY) {
+            return Err(UpdateError::Degenerate);
+        }
+        for (h, l) in fine.hypotheses.iter_mut().zip(log_evidence) {
+            h.log_weight += l;
+        }
+        let weights = fine.weights();
+        self.belief.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), fine.n);
         Ok(())
     }
 
@@ -579,7 +645,9 @@ impl Hunt {
         };
         let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));
         let actions = fenced.as_ref().unwrap_or(&self.actions);
-        let d = Decision::new(plan_on, pose, &self.sensor, actions, dt_s).with_approach(self.approach);
+        let d = Decision::new(plan_on, pose, &self.sensor, actions, dt_s)
+            .with_approach(self.approach)
+            .with_link(self.link.as_ref());
         let i = match self.planner {
             Planner::TwoStep => self.two_step.choose(&d),
             other => other.choose(&d, rng),

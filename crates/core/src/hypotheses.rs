@@ -172,7 +172,7 @@ pub struct PreviousReading<'a> {
 /// variance plus the pose's, ε `outlier_fraction` and W `width_db`.
 pub fn soft_likelihood(
     h: &NoiseHypothesis,
-    diff_db: f64,
+    (diff_db, thermal_var_db2): (f64, f64),
     means_db: &[f64],
     previous: Option<&PreviousReading>,
     pose_var_db2: Option<&[f64]>,
@@ -189,7 +189,8 @@ pub fn soft_likelihood(
         }
         _ => (0.0, 0.0, means_db),
     };
-    let noise_var = h.sd_db * h.sd_db * (1.0 - rho_k * rho_k);
+    // The reading's thermal noise (`Observation::Soft::noise_sd_db`) is white and adds to the innovation.
+    let noise_var = h.sd_db * h.sd_db * (1.0 - rho_k * rho_k) + thermal_var_db2;
     let r_now = diff_db - h.offset_db;
     let residual = |i: usize| (r_now - means_db[i]) - rho_k * (prev_r - prev_means[i]);
     match pose_var_db2 {
@@ -281,13 +282,13 @@ mod tests {
         let mut out = [0.0];
         let mut d = -38.0;
         while d < 42.0 {
-            soft_likelihood(&h, d, &[2.0], None, None, (eps, width), &mut out);
+            soft_likelihood(&h, (d, 0.0), &[2.0], None, None, (eps, width), &mut out);
             total += out[0] * step;
             d += step;
         }
         assert!((total - 1.0).abs() < 1e-3, "{total}");
         // At the mean, the Gaussian's peak (1 − ε)/(σ√2π) plus ε/W.
-        soft_likelihood(&h, 2.5, &[2.0], None, None, (eps, width), &mut out);
+        soft_likelihood(&h, (2.5, 0.0), &[2.0], None, None, (eps, width), &mut out);
         let peak = 0.95 / (4.0 * (2.0 * std::f64::consts::PI).sqrt()) + eps / width;
         assert!((out[0] - peak).abs() < 1e-12);
     }
@@ -299,19 +300,23 @@ mod tests {
         // innovation 4 − 0.8·5 = 0, with variance 25·(1 − 0.64) = 9.
         let prev = PreviousReading { diff_db: 6.0, means_db: &[1.0], periods_ago: 1.0 };
         let mut out = [0.0];
-        soft_likelihood(&h, 7.0, &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
+        soft_likelihood(&h, (7.0, 0.0), &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
         let expected = 1.0 / (3.0 * (2.0 * std::f64::consts::PI).sqrt());
         assert!((out[0] - expected).abs() < 1e-12, "{}", out[0]);
         // Two periods ago the correlation is ρ² = 0.64: innovation 4 − 3.2 = 0.8, variance 25·(1 − 0.4096).
         let prev = PreviousReading { periods_ago: 2.0, ..prev };
-        soft_likelihood(&h, 7.0, &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
+        soft_likelihood(&h, (7.0, 0.0), &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
         let v: f64 = 25.0 * (1.0 - 0.4096);
         let expected = (-0.5 * 0.64 / v).exp() / (v.sqrt() * (2.0 * std::f64::consts::PI).sqrt());
         assert!((out[0] - expected).abs() < 1e-12);
         // Under ρ = 0 the previous reading is ignored.
         let white = NoiseHypothesis { rho: 0.0, ..h };
-        soft_likelihood(&white, 7.0, &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
+        soft_likelihood(&white, (7.0, 0.0), &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
         let expected = (-0.5 * 16.0 / 25.0f64).exp() / (5.0 * (2.0 * std::f64::consts::PI).sqrt());
+        assert!((out[0] - expected).abs() < 1e-12);
+        // A reading's thermal variance (11 dB²) adds to σ²: 36 dB² in all.
+        soft_likelihood(&white, (7.0, 11.0), &[3.0], Some(&prev), None, (0.0, 1.0), &mut out);
+        let expected = (-0.5 * 16.0 / 36.0f64).exp() / (6.0 * (2.0 * std::f64::consts::PI).sqrt());
         assert!((out[0] - expected).abs() < 1e-12);
     }
 
@@ -321,7 +326,7 @@ mod tests {
         // mean; with ε = 0.02 over 60 dB the ratio is bounded near ε/W against the peak.
         let h = NoiseHypothesis { offset_db: 0.0, sd_db: 5.0, rho: 0.0, mistake_rate: 0.1, log_prior: 0.0 };
         let mut out = [0.0; 2];
-        soft_likelihood(&h, 50.0, &[0.0, 50.0], None, None, (0.02, 60.0), &mut out);
+        soft_likelihood(&h, (50.0, 0.0), &[0.0, 50.0], None, None, (0.02, 60.0), &mut out);
         let ratio = out[0] / out[1];
         assert!(ratio > 4e-3 && ratio < 5e-3, "{ratio}");
     }

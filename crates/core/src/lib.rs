@@ -14,11 +14,13 @@ pub mod geometry;
 pub mod grid;
 pub mod hunt;
 pub mod hypotheses;
+pub mod link;
 pub mod motion;
 pub mod normal;
 pub mod planner;
 pub mod rotation;
 pub mod sensor;
+pub mod snr;
 pub mod two_step;
 
 pub use action::{Action, ActionSet};

@@ -9,8 +9,10 @@ use crate::belief::{Belief, entropy_nats};
 use crate::geofence::Geofence;
 use crate::geometry::{Ne, Pose};
 use crate::grid::Grid;
+use crate::link::Link;
 use crate::sensor::SensorModel;
 use crate::sensor::bearing::{BINS, BearingSensor, OutcomeDistribution};
+use crate::sensor::pattern::PLANNING_NEGLECTED_MASS;
 
 /// Which planner to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -62,6 +64,9 @@ pub struct Decision<'a> {
     pub actions: &'a ActionSet,
     pub dt_s: f64,
     pub approach: Approach,
+    /// The link model, if the transmitter is not always heard: each action's information is then
+    /// that of hearing it at all, plus the reading's weighted by the chance of one (`with_link`).
+    pub link: Option<&'a Link>,
 }
 
 impl<'a> Decision<'a> {
@@ -73,7 +78,35 @@ impl<'a> Decision<'a> {
         actions: &'a ActionSet,
         dt_s: f64,
     ) -> Self {
-        Self { belief, pose, sensor, actions, dt_s, approach: Approach::NONE }
+        Self { belief, pose, sensor, actions, dt_s, approach: Approach::NONE, link: None }
+    }
+
+    pub fn with_link(self, link: Option<&'a Link>) -> Self {
+        Self { link, ..self }
+    }
+
+    /// With a link model, turns each pose's information of a reading into that of the tick: by the
+    /// chain rule, I(heard, z; θ) = I(heard; θ) + P(heard) I(z; θ | heard), the last taken on the
+    /// belief as it is (the reading's information where it is heard). Poses at one place share the
+    /// hearing term (the link model does not depend on the heading).
+    pub fn weigh_by_hearing(&self, poses: &[Pose], gains: &mut [f64]) {
+        let Some(link) = self.link else {
+            return;
+        };
+        let (grid, mass) = (self.belief.grid(), self.belief.mass());
+        let neglect = PLANNING_NEGLECTED_MASS / mass.len() as f64;
+        let mut by_place: Vec<(Ne, (f64, f64))> = Vec::new();
+        for (pose, g) in poses.iter().zip(gains.iter_mut()) {
+            let (p_heard, i_heard) = match by_place.iter().find(|(at, _)| *at == pose.pos) {
+                Some(&(_, v)) => v,
+                None => {
+                    let v = link.heard_information(pose.pos, grid, mass, neglect);
+                    by_place.push((pose.pos, v));
+                    v
+                }
+            };
+            *g = i_heard + p_heard * *g;
+        }
     }
 
     pub fn with_approach(self, approach: Approach) -> Self {
@@ -90,6 +123,15 @@ impl<'a> Decision<'a> {
         if step_m <= 0.0 {
             return;
         }
+        // With a link model, only as much as the transmitter is within hearing: a belief that
+        // silences have emptied around the vehicle has its geometric median in that hole, and closing
+        // on it would hold the vehicle there, where it hears nothing (a 20 m range: 31 of 100 hunts
+        // capped at 2000 s with the full bonus, none without it). The hearing term leads instead.
+        let in_range = self.link.map_or(1.0, |l| {
+            let neglect = PLANNING_NEGLECTED_MASS / belief.mass().len() as f64;
+            l.heard_information(pose.pos, belief.grid(), belief.mass(), neglect).0 / l.duty()
+        });
+        let weight_nats = approach.weight_nats * in_range;
         let now_m = expected_distance_m(belief, pose.pos);
         // Actions that differ only in yaw rate end at the same place.
         let mut cache: Vec<(Ne, f64)> = Vec::new();
@@ -102,7 +144,7 @@ impl<'a> Decision<'a> {
                     c
                 }
             };
-            *v += approach.weight_nats * closing_m / step_m;
+            *v += weight_nats * closing_m / step_m;
         }
     }
 }
@@ -112,6 +154,7 @@ pub(crate) fn greedy(d: &Decision) -> usize {
     let Decision { belief, pose, sensor, actions, dt_s, .. } = *d;
     let next: Vec<Pose> = actions.actions().iter().map(|a| a.apply(pose, dt_s)).collect();
     let mut gains = sensor.information_at_poses(&next, belief);
+    d.weigh_by_hearing(&next, &mut gains);
     if gains.iter().all(|&g| g < NO_INFORMATION_NATS) {
         return toward_most_probable_cell(belief, pose, actions);
     }

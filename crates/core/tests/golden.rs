@@ -83,7 +83,7 @@ fn observation(sensor: SensorKind, k: usize, pose: &Pose) -> Observation {
             let ahead = rel_deg.to_radians().cos() > 0.0;
             Observation::Fov { front_louder: ahead != (k == 5 || k == 13) }
         }
-        SensorKind::Soft => Observation::Soft { diff_db: model().mean_db(rel_deg) + 4.0 * ripple },
+        SensorKind::Soft => Observation::soft(model().mean_db(rel_deg) + 4.0 * ripple),
         _ => Observation::Bearing { bearing_deg: pose.pos.bearing_deg_to(TARGET) + 6.0 * ripple },
     }
 }

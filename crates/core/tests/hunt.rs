@@ -57,10 +57,10 @@ fn circle_of_observations(offset_db: f64, target: Ne, n: usize) -> Vec<(Pose, Ob
         .map(|k| {
             let a = k as f64 * 0.7;
             let pose = Pose::new(Ne::new(50.0 + 30.0 * a.cos(), 50.0 + 30.0 * a.sin()), 37.0 * k as f64);
-            let Observation::Soft { diff_db } = sensor.sample(&pose, target, &mut rng) else {
+            let Observation::Soft { diff_db, .. } = sensor.sample(&pose, target, &mut rng) else {
                 unreachable!()
             };
-            (pose, Observation::Soft { diff_db: diff_db + offset_db })
+            (pose, Observation::soft(diff_db + offset_db))
         })
         .collect()
 }
@@ -115,7 +115,7 @@ fn an_observation_of_the_wrong_kind_changes_nothing_and_none_is_no_observation()
     let mut h = Hunt::new(&soft(2.0)).unwrap();
     let before = h.belief().mass().to_vec();
     let pose = Pose::new(Ne::new(50.0, 50.0), 0.0);
-    for bad in [Observation::Fov { front_louder: true }, Observation::Soft { diff_db: f64::NAN }] {
+    for bad in [Observation::Fov { front_louder: true }, Observation::soft(f64::NAN)] {
         let step = h.step(0.0, &pose, Some(&bad), &mut rng());
         assert!(step.refused.is_some(), "{bad}");
         assert!(matches!(step.command, Command::Move(_)));
@@ -278,4 +278,36 @@ fn a_moving_transmitter_s_belief_spreads_with_time_even_without_an_observation()
     walking.step(40.0, &pose, None, &mut rng());
     walking.step(f64::NAN, &pose, None, &mut rng());
     assert_eq!(walking.belief(), &now);
+}
+
+#[test]
+fn a_silence_moves_belief_away_from_the_vehicle_only_with_a_link_model() {
+    let product = HuntConfig::preset(foxhunt_core::Preset::Product);
+    let mut plain = Hunt::new(&product).unwrap();
+    let mut linked =
+        Hunt::new(&HuntConfig { assumed_range_m: Some(40.0), assumed_duty: 0.5, ..product }).unwrap();
+    let pose = plain.start_pose();
+    let centre = plain.belief().grid().cell_of(pose.pos).unwrap();
+    let prior = plain.belief().clone();
+    for t in 1..=3 {
+        let a = plain.step(f64::from(t), &pose, Some(&Observation::Silent), &mut rng());
+        let b = linked.step(f64::from(t), &pose, Some(&Observation::Silent), &mut rng());
+        assert_eq!((a.refused, b.refused), (None, None));
+    }
+    // Without a link model a silence is no observation.
+    assert_eq!(plain.belief(), &prior);
+    // With one, three silences at duty 0.5 leave a cell under the vehicle (1 − 0.5)³ of its prior
+    // odds against a far one, which no silence touches.
+    let (near, far) = (linked.belief().mass()[centre], linked.belief().mass()[0]);
+    let odds = (near / far) / (prior.mass()[centre] / prior.mass()[0]);
+    assert!((odds - 0.125).abs() < 0.01, "odds {odds}");
+    assert!((linked.belief().mass().iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    // A reading heard from the centre weighs the cells within reach up, and those far out down.
+    let before = linked.belief().clone();
+    let step = linked.step(4.0, &pose, Some(&Observation::soft(0.0)), &mut rng());
+    assert_eq!(step.refused, None);
+    let gain = |cell: usize| linked.belief().mass()[cell] / before.mass()[cell];
+    assert!(gain(0) < 0.01 * gain(centre), "far {} vs near {}", gain(0), gain(centre));
+    let never_on = HuntConfig { assumed_range_m: Some(40.0), assumed_duty: 0.0, ..HuntConfig::default() };
+    assert!(Hunt::new(&never_on).is_err(), "a duty of 0 is refused");
 }

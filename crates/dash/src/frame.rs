@@ -159,9 +159,10 @@ impl TickMeta {
 /// An observation as the operator reads it: `d=+4.1 dB`, `z=1`, `123°`.
 pub fn observation_text(o: &Observation) -> String {
     match o {
-        Observation::Soft { diff_db } => format!("d={diff_db:+.1} dB"),
+        Observation::Soft { diff_db, .. } => format!("d={diff_db:+.1} dB"),
         Observation::Fov { front_louder } => format!("z={}", u8::from(*front_louder)),
         Observation::Bearing { bearing_deg } => format!("{bearing_deg:.0}°"),
+        Observation::Silent => "silent".into(),
     }
 }
 

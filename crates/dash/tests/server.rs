@@ -43,7 +43,7 @@ fn view(tick: u64, belief: &Belief) -> TickView<'_> {
         pose: Pose::new(Ne::new(100.0, 100.0 + tick as f64), 45.0),
         belief,
         radio: None,
-        observation: Some(foxhunt_core::Observation::Soft { diff_db: 1.5 }),
+        observation: Some(foxhunt_core::Observation::soft(1.5)),
         no_observation: None,
         mode: Some("GUIDED".into()),
         verdict: None,

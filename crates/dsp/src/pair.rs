@@ -85,6 +85,9 @@ pub struct PairStrength {
     pub frames: usize,
     /// Frames averaged when gated on pulses; `None` when the whole window was averaged.
     pub pulse_frames: Option<usize>,
+    /// FFT segments averaged into each strength: what sets its noise (`foxhunt_core::snr`). They
+    /// are independent without overlap (the default); with overlap this overstates their number.
+    pub segments_averaged: usize,
 }
 
 /// Reusable dual-channel analyser (buffers are kept between windows).
@@ -222,11 +225,16 @@ impl PairAnalyzer {
             });
         }
         let [Some(front), Some(rear)] = strengths else { unreachable!("both channels are analysed above") };
+        let segments_averaged = match gate.as_deref() {
+            Some(mask) => mask.iter().zip(&self.frame_segments).filter(|(on, _)| **on).map(|(_, c)| c).sum(),
+            None => segments,
+        };
         Ok(PairStrength {
             front,
             rear,
             frames,
             pulse_frames: gate.map(|active| active.iter().filter(|a| **a).count()),
+            segments_averaged,
         })
     }
 

@@ -130,11 +130,16 @@ fn reference(config: PairConfig, front: &[Complex32], rear: &[Complex32]) -> Pai
             outside,
         }
     };
+    let segments_averaged = match gate.as_deref() {
+        Some(mask) => (0..frames).filter(|&f| mask[f]).map(|f| frame_segments[f]).sum(),
+        None => frame_segments.iter().sum(),
+    };
     PairStrength {
         front: strength(0),
         rear: strength(1),
         frames,
         pulse_frames: gate.map(|active| active.iter().filter(|a| **a).count()),
+        segments_averaged,
     }
 }
 
@@ -151,7 +156,7 @@ fn bits(s: &PairStrength) -> Vec<u64> {
     };
     let mut all = channel(&s.front);
     all.extend(channel(&s.rear));
-    all.extend([s.frames as u64, s.pulse_frames.map_or(u64::MAX, |p| p as u64)]);
+    all.extend([s.frames as u64, s.pulse_frames.map_or(u64::MAX, |p| p as u64), s.segments_averaged as u64]);
     all
 }
 

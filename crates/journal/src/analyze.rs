@@ -228,12 +228,12 @@ pub fn samples(journal: &Journal, tx_ne: Ne) -> Result<Vec<Sample>, AnalyzeError
             Some(Observation::Fov { front_louder }) => {
                 (front_louder, t.radio.as_ref().and_then(|r| r.diff_db))
             }
-            Some(Observation::Soft { diff_db }) => (diff_db > 0.0, Some(diff_db)),
+            Some(Observation::Soft { diff_db, .. }) => (diff_db > 0.0, Some(diff_db)),
             Some(Observation::Bearing { .. }) => {
                 bearings += 1;
                 continue;
             }
-            None => {
+            None | Some(Observation::Silent) => {
                 none += 1;
                 continue;
             }

@@ -81,7 +81,7 @@ pub fn replay_each(
 fn difference(t: &Tick) -> Option<f64> {
     match (&t.radio, &t.observation) {
         (Some(r), _) if r.reason.is_none() => r.diff_db,
-        (None, Some(Observation::Soft { diff_db })) => Some(*diff_db),
+        (None, Some(Observation::Soft { diff_db, .. })) => Some(*diff_db),
         _ => None,
     }
 }

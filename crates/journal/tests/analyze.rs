@@ -190,7 +190,7 @@ fn residuals_are_the_differences_less_the_model() {
             match (k, d) {
                 (3, _) => tick(3, pose, None, None),
                 (5, Some(d)) => tick(5, pose, Some(Observation::Fov { front_louder: d > 0.0 }), Some(d)),
-                (k, d) => tick(k as u64, pose, d.map(|diff_db| Observation::Soft { diff_db }), None),
+                (k, d) => tick(k as u64, pose, d.map(Observation::soft), None),
             }
         })
         .collect();
@@ -306,7 +306,7 @@ mod properties {
                     let observation = match kind {
                         0 => None,
                         1 => Some(Observation::Fov { front_louder: d > 0.0 }),
-                        2 => Some(Observation::Soft { diff_db: d }),
+                        2 => Some(Observation::soft(d)),
                         _ => Some(Observation::Bearing { bearing_deg: d }),
                     };
                     Record::Tick(Box::new(tick(k as u64, Pose::new(Ne::new(n, e), h), observation, Some(d))))

@@ -63,7 +63,7 @@ fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
             front_db: Some(-40.0),
             rear_db: Some(-45.5),
             diff_db: observation.and_then(|o| match o {
-                foxhunt_core::Observation::Soft { diff_db } => Some(diff_db),
+                foxhunt_core::Observation::Soft { diff_db, .. } => Some(diff_db),
                 _ => None,
             }),
             snr_db: Some(20.0),

@@ -172,6 +172,16 @@ impl RadioRecord {
         }
         sensor.observation_from_difference(self.diff_db?)
     }
+
+    /// `to_observation`, but a window below the SNR margin is a silence (`Observation::Silent`), for a
+    /// filter with a link model that weighs one. A stall or a fault is still no observation: it says
+    /// nothing of the transmitter.
+    pub fn to_observation_or_silence(&self, sensor: &SensorModel) -> Option<Observation> {
+        match self.reason {
+            Some(NoObservation::BelowSnrMargin { .. }) => Some(Observation::Silent),
+            _ => self.to_observation(sensor),
+        }
+    }
 }
 
 pub struct Observer {
@@ -387,7 +397,7 @@ mod tests {
             let bit = Some(Observation::Fov { front_louder: diff_db > 0.0 });
             assert_eq!(record.to_observation(&fov), bit);
             assert_eq!(record.to_observation(&calibrated), bit);
-            assert_eq!(record.to_observation(&soft), Some(Observation::Soft { diff_db }));
+            assert_eq!(record.to_observation(&soft), Some(Observation::soft(diff_db)));
             assert_eq!(record.to_observation(&bearing), None, "two antennas give no bearing");
         }
     }

@@ -49,10 +49,29 @@ pub struct TruthConfig {
     /// How a trial is scored: a hunt succeeds when it claims a location within this distance of where
     /// the transmitter is at that moment, m [10].
     pub success_radius_m: f64,
+    /// The transmitter is on the air this share of the ticks, in bursts (`truth::Transmitter`); a
+    /// tick off the air is a silence [1].
+    pub duty: f64,
+    /// Mean length of a burst on the air, s [3].
+    pub burst_s: f64,
+    /// The louder channel's SNR with the transmitter 100 m away, dB: a tick is heard only if that,
+    /// less the path loss beyond 100 m and a shadowing draw, reaches the radio's margin
+    /// (`SNR_MARGIN_DB`) (none: always heard when on) [none].
+    pub ref_snr_db: Option<f64>,
+    /// Path-loss exponent n of the world: 10 n dB per decade of distance [2].
+    pub path_loss_exponent: f64,
+    /// Tick-to-tick deviation of the SNR (shadowing, fading), dB [4].
+    pub shadow_sd_db: f64,
 }
 
 /// The success radius a trial is scored with unless told otherwise (`TruthConfig::success_radius_m`).
 pub const DEFAULT_SUCCESS_RADIUS_M: f64 = 10.0;
+
+/// The SNR margin of the simulated radio, dB: the observer's default (`sdr::ObserverConfig`).
+pub const SNR_MARGIN_DB: f64 = 6.0;
+
+/// The distance at which `TruthConfig::ref_snr_db` holds, m (as in the synthetic radio).
+pub const REFERENCE_DISTANCE_M: f64 = 100.0;
 
 /// The share of the wind speed left as the standard deviation of the gust velocity error.
 pub const GUST_SHARE: f64 = 1.0 / 3.0;
@@ -73,6 +92,11 @@ impl Default for TruthConfig {
             pose_sd_m: 0.0,
             target_speed_mps: 0.0,
             success_radius_m: DEFAULT_SUCCESS_RADIUS_M,
+            duty: 1.0,
+            burst_s: 3.0,
+            ref_snr_db: None,
+            path_loss_exponent: 2.0,
+            shadow_sd_db: 4.0,
         }
     }
 }
@@ -152,6 +176,27 @@ impl SimConfig {
             if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
                 return Err(ConfigError::new(name, "a value from 0 to 100", v));
             }
+        }
+        if !(t.duty > 0.0 && t.duty <= 1.0) {
+            return Err(ConfigError::new("duty", "a share of ticks in (0, 1]", t.duty));
+        }
+        if !(t.burst_s.is_finite() && t.burst_s > 0.0 && t.burst_s <= 3600.0) {
+            return Err(ConfigError::new("burst-s", "a mean burst in (0, 3600] s", t.burst_s));
+        }
+        if let Some(snr) = t.ref_snr_db
+            && !(snr.is_finite() && snr.abs() <= 200.0)
+        {
+            return Err(ConfigError::new("ref-snr-db", "an SNR within ±200 dB", snr));
+        }
+        if !(t.path_loss_exponent.is_finite() && (1.0..=6.0).contains(&t.path_loss_exponent)) {
+            return Err(ConfigError::new(
+                "path-loss-exponent",
+                "an exponent from 1 to 6",
+                t.path_loss_exponent,
+            ));
+        }
+        if !(t.shadow_sd_db.is_finite() && (0.0..=20.0).contains(&t.shadow_sd_db)) {
+            return Err(ConfigError::new("shadow-sd-db", "a deviation from 0 to 20 dB", t.shadow_sd_db));
         }
         Ok(Scenario { config: self.clone(), hunt, pattern: h.pattern()?, fov: h.fov_sensor()? })
     }

@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Scenario;
-use crate::truth::{Walker, World};
+use crate::truth::{Transmitter, Walker, World};
 
 /// How one trial ended, with the calibration figures of its final belief.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -64,6 +64,8 @@ pub struct TrialStreams {
     pub world: ChaCha8Rng,
     /// The transmitter's walk (`TruthConfig::target_speed_mps`).
     pub motion: ChaCha8Rng,
+    /// Whether each tick is heard (`TruthConfig::duty`, `ref_snr_db`).
+    pub link: ChaCha8Rng,
 }
 
 /// SplitMix64: spreads (seed, trial, purpose) over the seed space so streams never overlap.
@@ -83,6 +85,7 @@ impl TrialStreams {
             policy: ChaCha8Rng::seed_from_u64(mix(base ^ 3)),
             world: ChaCha8Rng::seed_from_u64(mix(base ^ 4)),
             motion: ChaCha8Rng::seed_from_u64(mix(base ^ 5)),
+            link: ChaCha8Rng::seed_from_u64(mix(base ^ 6)),
         }
     }
 }
@@ -198,6 +201,7 @@ pub fn run_trial(
     // The transmitter is at `target` when the first observation is taken, and walks from there.
     let mut walker = Walker::new(target, scenario.config.truth.target_speed_mps, &mut streams.motion);
     let mut walked_to_s = None;
+    let mut transmitter = Transmitter::new(scenario);
     loop {
         // Each observation costs its period; a bearing costs the rotation it is taken in.
         time_s = if rotate_for_bearing { time_s + cfg.rotation_s } else { (observations + 1) as f64 * dt_s };
@@ -214,7 +218,11 @@ pub fn run_trial(
             observations,
             claimed_cell,
         };
-        let obs = world.observe(scenario, hunt.sensor(), &pose, now, &mut streams.observations);
+        // The reading is drawn whether or not it is heard, so that worlds that differ only in what is
+        // heard share every reading's noise.
+        let reading = world.observe(scenario, hunt.sensor(), &pose, now, &mut streams.observations);
+        let heard = transmitter.heard(pose.pos, now, &mut streams.link);
+        let obs = if heard { reading } else { Observation::Silent };
         observations += 1;
         // The filter is told where the vehicle is by its GPS, with its error.
         let told = world.reported_pose(&pose, &mut streams.world);

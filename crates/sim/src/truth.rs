@@ -9,7 +9,7 @@ use rand::Rng;
 use rand::distr::Uniform;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::config::{GUST_SHARE, GUST_TAU_S, Scenario};
+use crate::config::{GUST_SHARE, GUST_TAU_S, REFERENCE_DISTANCE_M, SNR_MARGIN_DB, Scenario};
 
 /// Generates one hunt's observations, carrying the AR(1) noise state from tick to tick.
 pub struct World {
@@ -89,7 +89,7 @@ impl World {
                 let noise = sd * self.next_normal(rng);
                 let d = difference_db(&scenario.pattern, pose, target, noise) + truth.offset_error_db;
                 if self.sensor == SensorKind::Soft {
-                    Observation::Soft { diff_db: d }
+                    Observation::soft(d)
                 } else {
                     Observation::Fov { front_louder: d > 0.0 }
                 }
@@ -103,6 +103,69 @@ impl World {
                 Observation::Fov { front_louder: normal_cdf(self.next_normal(rng)) < p }
             }
         }
+    }
+}
+
+/// Whether the radio hears the transmitter on a tick: on the air (`TruthConfig::duty`, in bursts) and
+/// loud enough (`ref_snr_db`, the path loss to the vehicle and a shadowing draw against the radio's
+/// margin). On and off are a two-state Markov chain over ticks whose bursts on the air last
+/// `burst_s` on average and whose share of ticks on is the duty; it starts in its stationary state.
+/// The world has no pattern in this: the louder channel's gain is the same at every bearing, the
+/// filter's link model's assumption, so the link model can be matched to the world exactly.
+#[derive(Debug, Clone)]
+pub struct Transmitter {
+    /// P(on → off) and P(off → on) per tick; `None`: always on.
+    switch: Option<(f64, f64)>,
+    duty: f64,
+    on: Option<bool>,
+    ref_snr_db: Option<f64>,
+    exponent: f64,
+    shadow_sd_db: f64,
+}
+
+impl Transmitter {
+    pub fn new(scenario: &Scenario) -> Self {
+        let t = &scenario.config.truth;
+        let d = t.duty;
+        let switch = (d < 1.0).then(|| {
+            let burst_ticks = (t.burst_s * scenario.config.hunt.rate_hz).max(1.0);
+            let off = 1.0 / burst_ticks;
+            let on = off * d / (1.0 - d);
+            // Gaps shorter than a tick: off for one tick at a time, more rarely, to keep the duty.
+            if on > 1.0 { ((1.0 - d) / d, 1.0) } else { (off, on) }
+        });
+        Self {
+            switch,
+            duty: d,
+            on: None,
+            ref_snr_db: t.ref_snr_db,
+            exponent: t.path_loss_exponent,
+            shadow_sd_db: t.shadow_sd_db,
+        }
+    }
+
+    /// Whether this tick, with the vehicle at `at` and the transmitter at `target`, is heard. A world
+    /// always on and always loud enough draws nothing from `rng`.
+    pub fn heard(&mut self, at: Ne, target: Ne, rng: &mut impl Rng) -> bool {
+        if let Some((off, on)) = self.switch {
+            let now = match self.on {
+                None => rng.random_bool(self.duty),
+                Some(true) => !rng.random_bool(off),
+                Some(false) => rng.random_bool(on),
+            };
+            self.on = Some(now);
+            if !now {
+                return false;
+            }
+        }
+        let Some(ref_db) = self.ref_snr_db else {
+            return true;
+        };
+        let r_m = at.distance_m(target).max(1.0);
+        let shadow: f64 = StandardNormal.sample(rng);
+        let snr_db =
+            ref_db - 10.0 * self.exponent * (r_m / REFERENCE_DISTANCE_M).log10() + self.shadow_sd_db * shadow;
+        snr_db >= SNR_MARGIN_DB
     }
 }
 

@@ -233,8 +233,13 @@ impl Flight {
                 log.vehicle_events(link.drain_events())?;
                 continue;
             };
-            let obs = record.to_observation(hunt.sensor());
+            // With a link model a window below the margin is a silence, which the filter weighs.
+            let obs = match hunt.config().assumed_range_m {
+                Some(_) => record.to_observation_or_silence(hunt.sensor()),
+                None => record.to_observation(hunt.sensor()),
+            };
             let radio = match (&obs, stalled) {
+                (Some(Observation::Silent), _) => RadioState::NoSignal,
                 (Some(_), _) => RadioState::Observation,
                 (None, true) => RadioState::Stalled,
                 (None, false) => RadioState::NoSignal,
@@ -536,10 +541,12 @@ fn print_tick(
         _ => "-".into(),
     };
     let shown = match (obs, &r.reason) {
-        (Some(Observation::Soft { diff_db }), _) => format!("d={diff_db:+.1} dB"),
+        (Some(Observation::Soft { diff_db, .. }), _) => format!("d={diff_db:+.1} dB"),
         (Some(Observation::Fov { front_louder }), _) => format!("z={}", u8::from(*front_louder)),
         (Some(Observation::Bearing { bearing_deg }), _) => format!("{bearing_deg:.0}°"),
         (None, Some(reason)) => format!("none: {reason}"),
+        (Some(Observation::Silent), Some(reason)) => format!("silent: {reason}"),
+        (Some(Observation::Silent), None) => "silent".into(),
         (None, None) => "-".into(),
     };
     let best = belief.grid().centre(belief.argmax());

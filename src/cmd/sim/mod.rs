@@ -162,6 +162,22 @@ struct WorldArgs {
     /// Scoring: a hunt succeeds when it claims a location this close to the transmitter, m [10].
     #[arg(long)]
     success_radius_m: Option<f64>,
+    /// World: the transmitter is on the air this share of the ticks, in bursts [1].
+    #[arg(long)]
+    duty: Option<f64>,
+    /// World: mean length of a burst on the air, s [3].
+    #[arg(long)]
+    burst_s: Option<f64>,
+    /// World: the louder channel's SNR at 100 m, dB; a tick whose SNR (less path loss and shadowing)
+    /// is under the radio's 6 dB margin is a silence [none: always heard when on].
+    #[arg(long)]
+    ref_snr_db: Option<f64>,
+    /// World: path-loss exponent, 10 n dB per decade of distance [2].
+    #[arg(long)]
+    path_loss_exponent: Option<f64>,
+    /// World: tick-to-tick deviation of the SNR, dB [4].
+    #[arg(long)]
+    shadow_sd_db: Option<f64>,
 }
 
 impl ModelArgs {
@@ -185,12 +201,19 @@ impl ModelArgs {
         if w.target_outside_m.is_some() {
             t.target_outside_m = w.target_outside_m;
         }
+        if w.ref_snr_db.is_some() {
+            t.ref_snr_db = w.ref_snr_db;
+        }
         for (v, field) in [
             (w.target_outside_min_m, &mut t.target_outside_min_m),
             (w.wind_mps, &mut t.wind_mps),
             (w.pose_sd_m, &mut t.pose_sd_m),
             (w.target_speed_mps, &mut t.target_speed_mps),
             (w.success_radius_m, &mut t.success_radius_m),
+            (w.duty, &mut t.duty),
+            (w.burst_s, &mut t.burst_s),
+            (w.path_loss_exponent, &mut t.path_loss_exponent),
+            (w.shadow_sd_db, &mut t.shadow_sd_db),
         ] {
             if let Some(v) = v {
                 *field = v;

@@ -25,8 +25,29 @@ pub enum Observation {
     Fov { front_louder: bool },
     /// An absolute bearing reading, degrees east of north.
     Bearing { bearing_deg: f64 },
-    /// Front-minus-rear strength difference, channel offset already removed, dB.
-    Soft { diff_db: f64 },
+    /// Front-minus-rear strength difference, channel offset already removed, dB, and the deviation
+    /// its receivers' thermal noise gives it (`snr::difference_sd_db`), which adds to the sensor's
+    /// own σ (0: none known, a strong signal).
+    Soft {
+        diff_db: f64,
+        #[serde(default, skip_serializing_if = "is_zero")]
+        noise_sd_db: f64,
+    },
+    /// Neither channel stood above the radio's SNR margin: the transmitter was off the air or too
+    /// weak to hear. It tells the filter something only through a link model
+    /// (`HuntConfig::assumed_range_m`); without one it is no observation.
+    Silent,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+impl Observation {
+    /// A soft reading without a known thermal deviation.
+    pub fn soft(diff_db: f64) -> Self {
+        Observation::Soft { diff_db, noise_sd_db: 0.0 }
+    }
 }
 
 impl std::fmt::Display for Observation {
@@ -34,7 +55,8 @@ impl std::fmt::Display for Observation {
         match self {
             Observation::Fov { front_louder } => write!(f, "fov z={}", u8::from(*front_louder)),
             Observation::Bearing { bearing_deg } => write!(f, "bearing {bearing_deg:.1} deg"),
-            Observation::Soft { diff_db } => write!(f, "difference {diff_db:.1} dB"),
+            Observation::Soft { diff_db, .. } => write!(f, "difference {diff_db:.1} dB"),
+            Observation::Silent => write!(f, "silent"),
         }
     }
 }
@@ -74,7 +96,7 @@ impl SensorModel {
             SensorModel::Fov(_) | SensorModel::FovCalibrated(_) => {
                 Some(Observation::Fov { front_louder: diff_db > 0.0 })
             }
-            SensorModel::Soft(_) => Some(Observation::Soft { diff_db }),
+            SensorModel::Soft(_) => Some(Observation::soft(diff_db)),
             SensorModel::Bearing(_) => None,
         }
     }
@@ -101,14 +123,12 @@ impl SensorModel {
                 );
                 Observation::Fov { front_louder: d > 0.0 }
             }
-            SensorModel::Soft(s) => Observation::Soft {
-                diff_db: pattern::difference_db(
-                    s.pattern(),
-                    pose,
-                    target,
-                    pattern::white_noise_db(s.pattern(), rng),
-                ),
-            },
+            SensorModel::Soft(s) => Observation::soft(pattern::difference_db(
+                s.pattern(),
+                pose,
+                target,
+                pattern::white_noise_db(s.pattern(), rng),
+            )),
         }
     }
 
@@ -136,11 +156,14 @@ impl SensorModel {
                 s.likelihood(pose, *front_louder, grid, out);
                 Ok(())
             }
-            (SensorModel::Soft(s), Observation::Soft { diff_db }) => {
+            (SensorModel::Soft(s), Observation::Soft { diff_db, noise_sd_db }) => {
                 if !diff_db.is_finite() {
                     return Err(UpdateError::NotFinite(*diff_db));
                 }
-                s.likelihood(pose, *diff_db, grid, out);
+                if !(noise_sd_db.is_finite() && *noise_sd_db >= 0.0) {
+                    return Err(UpdateError::NotFinite(*noise_sd_db));
+                }
+                s.likelihood(pose, *diff_db, *noise_sd_db, grid, out);
                 Ok(())
             }
             _ => Err(UpdateError::WrongObservation { sensor: self.name(), observation: obs.to_string() }),
@@ -235,7 +258,7 @@ impl SensorModel {
                 vec![Observation::Fov { front_louder: false }, Observation::Fov { front_louder: true }]
             }
             SensorModel::Soft(s) => {
-                (0..s.outcome_count()).map(|k| Observation::Soft { diff_db: s.outcome_db(k) }).collect()
+                (0..s.outcome_count()).map(|k| Observation::soft(s.outcome_db(k))).collect()
             }
             SensorModel::Bearing(_) => (0..bearing::BINS)
                 .map(|k| Observation::Bearing { bearing_deg: bearing::bin_centre_deg(k) })

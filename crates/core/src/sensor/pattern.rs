@@ -290,8 +290,10 @@ impl SoftSensor {
         &self.pattern
     }
 
-    pub fn likelihood(&self, pose: &Pose, diff_db: f64, grid: &Grid, out: &mut [f64]) {
-        let inv_var = 1.0 / (self.pattern.sd_db * self.pattern.sd_db);
+    /// N(d; m(b), σ² + `noise_sd_db`²) per cell (up to a constant): the reading's own thermal noise
+    /// adds to the sensor's σ.
+    pub fn likelihood(&self, pose: &Pose, diff_db: f64, noise_sd_db: f64, grid: &Grid, out: &mut [f64]) {
+        let inv_var = 1.0 / (self.pattern.sd_db * self.pattern.sd_db + noise_sd_db * noise_sd_db);
         self.pattern.for_each_cell(pose, grid, |i, m| out[i] = gaussian_kernel(diff_db - m, inv_var));
     }
 

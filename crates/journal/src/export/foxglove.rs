@@ -260,7 +260,8 @@ fn observation_message(t: &Tick, ns: u64) -> Value {
     let observation = t.observation.map(|o| match o {
         Observation::Fov { front_louder } => json!({ "kind": "fov", "front_louder": front_louder }),
         Observation::Bearing { bearing_deg } => json!({ "kind": "bearing", "bearing_deg": bearing_deg }),
-        Observation::Soft { diff_db } => json!({ "kind": "soft", "diff_db": diff_db }),
+        Observation::Soft { diff_db, .. } => json!({ "kind": "soft", "diff_db": diff_db }),
+        Observation::Silent => json!({ "kind": "silent" }),
     });
     json!({
         "timestamp": timestamp(ns),

@@ -56,7 +56,8 @@ impl<'a> Row<'a> {
         let (observation, observation_value) = match t.observation {
             Some(Observation::Fov { front_louder }) => (Some("fov"), Some(f64::from(u8::from(front_louder)))),
             Some(Observation::Bearing { bearing_deg }) => (Some("bearing"), Some(bearing_deg)),
-            Some(Observation::Soft { diff_db }) => (Some("soft"), Some(diff_db)),
+            Some(Observation::Soft { diff_db, .. }) => (Some("soft"), Some(diff_db)),
+            Some(Observation::Silent) => (Some("silent"), None),
             None => (None, None),
         };
         let (command, action, at) = match t.command {
