@@ -17,6 +17,7 @@ use foxhunt_core::geometry::wrap_180;
 use foxhunt_core::sensor::{Pattern, SoftSensor};
 use foxhunt_core::{Ne, Observation, Pose, SensorModel};
 use foxhunt_dsp::{PairConfig, WelchConfig};
+use foxhunt_sdr::observer::corrected_db;
 use foxhunt_sdr::sim::{Emission, GainPattern, PoseSource, Scenario, SimSource, Turning};
 use foxhunt_sdr::{Complex32, IqSource, Observer, ObserverConfig, RadioRecord};
 
@@ -90,7 +91,10 @@ fn calibrate_on_a_rotation() -> Calibration {
         // The bearing at mid-window, as the calibration needs it.
         let pose = turning.pose_at(record.t_s + WINDOW_S / 2.0);
         let b = pose.relative_bearing_deg(scenario().tx_pos);
-        let (front, rear) = (record.front_db.expect("measured"), record.rear_db.expect("measured"));
+        // Each strength less its noise floor, as `foxhunt rotate` records them.
+        let strength = record.strength.as_ref().expect("measured");
+        let k = strength.segments_averaged;
+        let (front, rear) = (corrected_db(&strength.front, k), corrected_db(&strength.rear, k));
         csv.push_str(&format!("front,{b},{front}\n"));
         rear_rows.push_str(&format!("rear,{b},{rear}\n"));
     }
@@ -234,9 +238,14 @@ fn the_bit_follows_the_corrected_difference() {
     for (offset_db, front_louder) in [(0.0, true), (-REAR_GAIN_DB, false)] {
         for record in records(Arc::new(still), 2, offset_db) {
             let d = record.diff_db.expect("measured");
+            let strength = record.strength.as_ref().expect("measured");
+            let k = strength.segments_averaged;
+            let corrected = corrected_db(&strength.front, k) - corrected_db(&strength.rear, k);
+            assert!((d - (corrected - offset_db)).abs() < 1e-9, "{record:?}");
+            // Both channels well above their floors: the correction is small against the raw.
             let raw =
                 f64::from(record.front_db.expect("measured")) - f64::from(record.rear_db.expect("measured"));
-            assert!((d - (raw - offset_db)).abs() < 1e-9, "{record:?}");
+            assert!((corrected - raw).abs() < 0.5, "{record:?}");
             assert_eq!(record.z, Some(front_louder), "offset {offset_db}: {record:?}");
             assert_eq!(record.to_observation(&fov), Some(Observation::Fov { front_louder }));
         }

@@ -66,7 +66,8 @@ fn observe_reports_no_observation_without_a_transmitter_and_writes_csv() {
 fn observe_subtracts_the_antenna_models_channel_offset_once() {
     // The rear dongle reads 9 dB low; the transmitter is 100° off the nose, where the rear antenna is
     // about 3 dB louder. Raw, the front looks louder; with the calibrated offset (+9 dB, front minus
-    // rear) the record says rear, and diff_db = front_db - rear_db - offset.
+    // rear) the record says rear, and diff_db = front_db - rear_db - offset, but for the noise floors'
+    // correction (`observer::corrected_db`: about 0.05 dB at these SNRs).
     let dir = tempfile::tempdir().unwrap();
     let model = dir.path().join("model.toml");
     std::fs::write(&model, "sigma_db = 2.0\noffset_db = 9.0\ncos_db = [0.0, 10.0]\nsin_db = [0.0, 0.0]\n")
@@ -90,7 +91,7 @@ fn observe_subtracts_the_antenna_models_channel_offset_once() {
                 r["rear_db"].as_f64().unwrap(),
                 r["diff_db"].as_f64().unwrap(),
             );
-            assert!((diff - (front - rear - offset_db)).abs() < 0.02, "offset {offset_db}: {r}");
+            assert!((diff - (front - rear - offset_db)).abs() < 0.1, "offset {offset_db}: {r}");
             assert_eq!(r["z"], z, "offset {offset_db}: {r}");
         }
     };

@@ -18,7 +18,7 @@
 //!
 //! The offset is removed here and nowhere else: the record keeps the raw strengths and adds `diff_db`.
 
-use foxhunt_core::{Observation, SensorModel};
+use foxhunt_core::{Observation, SensorModel, snr};
 use foxhunt_dsp::{ChannelStrength, PairAnalyzer, PairConfig, PairStrength};
 use num_complex::Complex32;
 
@@ -113,6 +113,13 @@ impl std::fmt::Display for NoObservation {
     }
 }
 
+/// A channel's strength less its noise floor, dB (`foxhunt_core::snr`): its floor plus
+/// 10 log10 of the carrier-to-noise ratio, which the raw peak (carrier plus noise) overstates at a weak
+/// signal. What the calibration's rotation samples and the observations both use.
+pub fn corrected_db(channel: &ChannelStrength, segments: usize) -> f64 {
+    f64::from(channel.floor_db) + snr::corrected_db(f64::from(channel.snr_db), segments)
+}
+
 /// The record of one measurement window. `z` and `diff_db` follow the module's sign convention; a
 /// window without a usable measurement has a `reason` (and `z = None`).
 #[derive(Debug, Clone, PartialEq)]
@@ -122,8 +129,13 @@ pub struct RadioRecord {
     /// Raw strengths as measured (no offset applied), dB, when measured.
     pub front_db: Option<f32>,
     pub rear_db: Option<f32>,
-    /// `front_db − rear_db − channel_offset_db`, dB, when both strengths were measured.
+    /// The front-minus-rear difference of the strengths less their noise floors (`corrected_db`), less
+    /// `channel_offset_db`, dB, when both strengths were measured: at a strong signal
+    /// `front_db − rear_db − channel_offset_db`; at a weak one not squeezed toward 0 dB by the noise.
     pub diff_db: Option<f64>,
+    /// The deviation the receivers' noise gives that difference at these SNRs
+    /// (`foxhunt_core::snr::difference_sd_db`), dB.
+    pub noise_sd_db: Option<f64>,
     /// The louder channel's SNR.
     pub snr_db: Option<f32>,
     /// `diff_db > 0` (front louder) when the window is usable.
@@ -155,6 +167,7 @@ impl RadioRecord {
             front_db: None,
             rear_db: None,
             diff_db: None,
+            noise_sd_db: None,
             snr_db: None,
             z: None,
             reason: Some(reason),
@@ -170,7 +183,12 @@ impl RadioRecord {
         if self.reason.is_some() {
             return None;
         }
-        sensor.observation_from_difference(self.diff_db?)
+        match sensor.observation_from_difference(self.diff_db?)? {
+            Observation::Soft { diff_db, .. } => {
+                Some(Observation::Soft { diff_db, noise_sd_db: self.noise_sd_db.unwrap_or(0.0) })
+            }
+            other => Some(other),
+        }
     }
 
     /// `to_observation`, but a window below the SNR margin is a silence (`Observation::Silent`), for a
@@ -239,7 +257,15 @@ impl Observer {
         let margin_db = self.config.snr_margin_db;
         let front_db = strength.front.peak_db;
         let rear_db = strength.rear.peak_db;
-        let diff_db = f64::from(front_db) - f64::from(rear_db) - self.config.channel_offset_db;
+        let segments = strength.segments_averaged;
+        let diff_db = corrected_db(&strength.front, segments)
+            - corrected_db(&strength.rear, segments)
+            - self.config.channel_offset_db;
+        let noise_sd_db = snr::difference_sd_db(
+            f64::from(strength.front.snr_db),
+            f64::from(strength.rear.snr_db),
+            segments,
+        );
         let snr_db = strength.front.snr_db.max(strength.rear.snr_db);
         // Written so that a NaN anywhere gives no observation.
         let (z, reason) = if !(snr_db >= margin_db && diff_db.is_finite()) {
@@ -263,6 +289,7 @@ impl Observer {
             front_db: Some(front_db),
             rear_db: Some(rear_db),
             diff_db: Some(diff_db),
+            noise_sd_db: Some(noise_sd_db),
             snr_db: Some(snr_db),
             z,
             reason,
@@ -296,6 +323,7 @@ mod tests {
             front_db: Some(-40.0),
             rear_db: Some(-45.0),
             diff_db: Some(diff_db),
+            noise_sd_db: Some(0.0),
             snr_db: Some(20.0),
             z: Some(diff_db > 0.0),
             reason: None,

@@ -139,9 +139,10 @@ fn a_marginal_pulse_is_never_observed_wrongly() {
 
 #[test]
 fn a_dongle_gain_offset_is_removed_by_the_calibrated_offset() {
-    // The rear dongle reads 12 dB hot; uncalibrated, a transmitter 50° off the nose looks behind.
+    // The rear dongle reads 12 dB hot; uncalibrated, a transmitter 60° off the nose (9.3 dB louder in
+    // front) looks behind.
     let still: Arc<dyn PoseSource> = Arc::new(|_t: f64| Pose::default());
-    let s = scenario(50.0, 20.0, Emission::Continuous, 5);
+    let s = scenario(60.0, 20.0, Emission::Continuous, 5);
     let n = RATE_HZ as usize / 2;
     let (mut front, mut rear) = s.pair(still, RATE_HZ, CENTER_HZ, 12.0);
     let (f, r) = (window(&mut front, n), window(&mut rear, n));

@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Scenario;
-use crate::truth::{Transmitter, Walker, World};
+use crate::truth::{Transmitter, Walker, World, segments_per_window, with_thermal_noise};
 
 /// How one trial ended, with the calibration figures of its final belief.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -202,6 +202,7 @@ pub fn run_trial(
     let mut walker = Walker::new(target, scenario.config.truth.target_speed_mps, &mut streams.motion);
     let mut walked_to_s = None;
     let mut transmitter = Transmitter::new(scenario);
+    let segments = segments_per_window(cfg.rate_hz);
     loop {
         // Each observation costs its period; a bearing costs the rotation it is taken in.
         time_s = if rotate_for_bearing { time_s + cfg.rotation_s } else { (observations + 1) as f64 * dt_s };
@@ -221,8 +222,10 @@ pub fn run_trial(
         // The reading is drawn whether or not it is heard, so that worlds that differ only in what is
         // heard share every reading's noise.
         let reading = world.observe(scenario, hunt.sensor(), &pose, now, &mut streams.observations);
-        let heard = transmitter.heard(pose.pos, now, &mut streams.link);
-        let obs = if heard { reading } else { Observation::Silent };
+        let obs = match transmitter.heard(pose.pos, now, &mut streams.link) {
+            Some(louder_db) => with_thermal_noise(reading, louder_db, segments, &mut streams.link),
+            None => Observation::Silent,
+        };
         observations += 1;
         // The filter is told where the vehicle is by its GPS, with its error.
         let told = world.reported_pose(&pose, &mut streams.world);

@@ -4,7 +4,7 @@
 
 use foxhunt_core::sensor::fov::FovSensor;
 use foxhunt_core::sensor::pattern::difference_db;
-use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel, normal_cdf};
+use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel, normal_cdf, snr};
 use rand::Rng;
 use rand::distr::Uniform;
 use rand_distr::{Distribution, StandardNormal};
@@ -144,9 +144,10 @@ impl Transmitter {
         }
     }
 
-    /// Whether this tick, with the vehicle at `at` and the transmitter at `target`, is heard. A world
+    /// Whether this tick, with the vehicle at `at` and the transmitter at `target`, is heard, and if
+    /// so the louder channel's carrier-to-noise ratio, dB (infinite without `ref_snr_db`). A world
     /// always on and always loud enough draws nothing from `rng`.
-    pub fn heard(&mut self, at: Ne, target: Ne, rng: &mut impl Rng) -> bool {
+    pub fn heard(&mut self, at: Ne, target: Ne, rng: &mut impl Rng) -> Option<f64> {
         if let Some((off, on)) = self.switch {
             let now = match self.on {
                 None => rng.random_bool(self.duty),
@@ -155,18 +156,48 @@ impl Transmitter {
             };
             self.on = Some(now);
             if !now {
-                return false;
+                return None;
             }
         }
         let Some(ref_db) = self.ref_snr_db else {
-            return true;
+            return Some(f64::INFINITY);
         };
         let r_m = at.distance_m(target).max(1.0);
         let shadow: f64 = StandardNormal.sample(rng);
         let snr_db =
             ref_db - 10.0 * self.exponent * (r_m / REFERENCE_DISTANCE_M).log10() + self.shadow_sd_db * shadow;
-        snr_db >= SNR_MARGIN_DB
+        (snr_db >= SNR_MARGIN_DB).then_some(snr_db)
     }
+}
+
+/// FFT segments a window of one period averages at the radio's defaults (2.4 MS/s, 1024 points).
+pub fn segments_per_window(rate_hz: f64) -> usize {
+    ((2.4e6 / 1024.0) / rate_hz).floor().max(1.0) as usize
+}
+
+/// A soft reading heard at the louder channel's carrier-to-noise `louder_db`: the receivers' thermal
+/// noise added (`foxhunt_core::snr`), the weaker channel being as far under the louder as the
+/// pattern's mean difference says, and its deviation reported with it as the radio reports it. A
+/// reading without a finite SNR (no link in the world), or of another kind, is returned as it is.
+pub fn with_thermal_noise(
+    obs: Observation,
+    louder_db: f64,
+    segments: usize,
+    rng: &mut impl Rng,
+) -> Observation {
+    let Observation::Soft { diff_db, .. } = obs else {
+        return obs;
+    };
+    if !louder_db.is_finite() {
+        return obs;
+    }
+    // The radio's SNR is the peak bin over the floor: (S + N) / N.
+    let radio_snr_db = |cn_db: f64| 10.0 * (1.0 + 10f64.powf(cn_db / 10.0)).log10();
+    let weaker_db = louder_db - diff_db.abs();
+    let (front_db, rear_db) = if diff_db >= 0.0 { (louder_db, weaker_db) } else { (weaker_db, louder_db) };
+    let sd_db = snr::difference_sd_db(radio_snr_db(front_db), radio_snr_db(rear_db), segments);
+    let noise: f64 = StandardNormal.sample(rng);
+    Observation::Soft { diff_db: diff_db + sd_db * noise, noise_sd_db: sd_db }
 }
 
 /// A transmitter that walks (`TruthConfig::target_speed_mps`): a correlated random walk whose heading

@@ -26,6 +26,7 @@ use foxhunt_core::geometry::wrap_180;
 use foxhunt_core::rotation::MAX_GAP_DEG;
 use foxhunt_core::{Action, Geofence, Ne};
 use foxhunt_dsp::{BandSpec, PairConfig};
+use foxhunt_sdr::observer::corrected_db;
 use foxhunt_sdr::{CaptureConfig, DualCapture, Observer, ObserverConfig, RadioRecord};
 use foxhunt_vehicle::{
     EventKind, FenceConfig, FlightMode, LatLon, Link, LocalFrame, Plan, RadioState, Streamer, StreamerConfig,
@@ -329,13 +330,21 @@ fn in_place(yaw_rate_deg_s: f64) -> Plan {
 }
 
 /// Both strengths of a window in which both antennas stand above the SNR margin: a quieter antenna
-/// in its noise would read the noise floor, not its pattern. (front_db, rear_db, front SNR, rear SNR).
+/// in its noise would read the noise floor, not its pattern. Each less its noise floor
+/// (`observer::corrected_db`), as the observations the model will explain are. (front_db, rear_db,
+/// front SNR, rear SNR).
 fn heard(record: &RadioRecord, margin_db: f32) -> Option<(f64, f64, f64, f64)> {
     let strength = record.strength.as_ref()?;
-    let (front_db, rear_db) = (record.front_db?, record.rear_db?);
     let (front_snr, rear_snr) = (strength.front.snr_db, strength.rear.snr_db);
-    (record.reason.is_none() && front_snr >= margin_db && rear_snr >= margin_db)
-        .then(|| (f64::from(front_db), f64::from(rear_db), f64::from(front_snr), f64::from(rear_snr)))
+    let k = strength.segments_averaged;
+    (record.reason.is_none() && front_snr >= margin_db && rear_snr >= margin_db).then(|| {
+        (
+            corrected_db(&strength.front, k),
+            corrected_db(&strength.rear, k),
+            f64::from(front_snr),
+            f64::from(rear_snr),
+        )
+    })
 }
 
 fn median(mut values: Vec<f64>) -> f64 {
