@@ -264,6 +264,84 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    fn scenario(f: impl FnOnce(&mut crate::SimConfig)) -> Scenario {
+        let mut c = crate::SimConfig::preset(foxhunt_core::Preset::Product);
+        f(&mut c);
+        c.validate().unwrap()
+    }
+
+    #[test]
+    fn a_duty_cycled_transmitter_is_on_its_share_of_ticks_in_bursts_of_its_length() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let s = scenario(|c| {
+            c.truth.duty = 0.3;
+            c.truth.burst_s = 4.0;
+        });
+        let (mut on, mut bursts, mut last) = (0, 0, false);
+        let ticks = 200_000;
+        let mut tx = Transmitter::new(&s);
+        for _ in 0..ticks {
+            let heard = tx.heard(Ne::new(0.0, 0.0), Ne::new(10.0, 0.0), &mut rng).is_some();
+            on += usize::from(heard);
+            bursts += usize::from(heard && !last);
+            last = heard;
+        }
+        let share = on as f64 / ticks as f64;
+        let mean_burst = on as f64 / bursts as f64;
+        assert!((share - 0.3).abs() < 0.01, "on {share}");
+        assert!((mean_burst - 4.0).abs() < 0.2, "bursts of {mean_burst} ticks");
+        // Always on and loud: nothing drawn.
+        let mut a = ChaCha8Rng::seed_from_u64(9);
+        let mut always = Transmitter::new(&scenario(|_| {}));
+        assert_eq!(always.heard(Ne::new(0.0, 0.0), Ne::new(500.0, 0.0), &mut a), Some(f64::INFINITY));
+        assert_eq!(a, ChaCha8Rng::seed_from_u64(9));
+    }
+
+    #[test]
+    fn a_weak_transmitter_is_heard_half_the_time_where_its_snr_meets_the_margin() {
+        // 4 dB at 100 m, n = 2: the margin of 6 dB is met at 79.4 m.
+        let s = scenario(|c| c.truth.ref_snr_db = Some(4.0));
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut tx = Transmitter::new(&s);
+        let rate = |tx: &mut Transmitter, r_m: f64, rng: &mut ChaCha8Rng| {
+            (0..20_000).filter(|_| tx.heard(Ne::new(0.0, 0.0), Ne::new(r_m, 0.0), rng).is_some()).count()
+                as f64
+                / 20_000.0
+        };
+        assert!((rate(&mut tx, 79.4, &mut rng) - 0.5).abs() < 0.02);
+        assert!(rate(&mut tx, 20.0, &mut rng) > 0.99);
+        assert!(rate(&mut tx, 300.0, &mut rng) < 0.01);
+        // The louder channel's carrier-to-noise comes with it: at 10 m, 24 dB give or take the shadowing.
+        let snr: f64 =
+            (0..2000).filter_map(|_| tx.heard(Ne::new(0.0, 0.0), Ne::new(10.0, 0.0), &mut rng)).sum::<f64>()
+                / 2000.0;
+        assert!((snr - 24.0).abs() < 0.5, "{snr}");
+    }
+
+    #[test]
+    fn thermal_noise_is_reported_and_added_where_the_weaker_channel_is_faint() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let k = segments_per_window(1.0);
+        assert_eq!(k, 2343);
+        // Louder at 8 dB, the weaker 20 dB under: its thermal deviation is about 2.4 dB.
+        let faint = with_thermal_noise(Observation::soft(20.0), 8.0, k, &mut rng);
+        let Observation::Soft { noise_sd_db, .. } = faint else { panic!("{faint:?}") };
+        assert!(noise_sd_db > 1.5 && noise_sd_db < 4.0, "{noise_sd_db}");
+        // Strong, or without a link, nothing to add; other readings as they are.
+        let Observation::Soft { noise_sd_db, .. } =
+            with_thermal_noise(Observation::soft(3.0), 40.0, k, &mut rng)
+        else {
+            panic!()
+        };
+        assert!(noise_sd_db < 0.01);
+        assert_eq!(
+            with_thermal_noise(Observation::soft(3.0), f64::INFINITY, k, &mut rng),
+            Observation::soft(3.0)
+        );
+        let bit = Observation::Fov { front_louder: true };
+        assert_eq!(with_thermal_noise(bit, 8.0, k, &mut rng), bit);
+    }
+
     #[test]
     fn a_walker_walks_at_its_speed_three_quarters_of_the_time_and_keeps_its_heading_a_while() {
         let mut rng = ChaCha8Rng::seed_from_u64(4);

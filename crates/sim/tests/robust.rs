@@ -21,16 +21,22 @@ fn run(seed: u64, trials: u64, cases: Vec<Case>) -> Vec<Vec<TrialOutcome>> {
 /// Coverage of the 95% region in `a` and `b`, and the paired difference b − a in units of its
 /// standard error.
 fn coverage_gain(a: &[TrialOutcome], b: &[TrialOutcome]) -> (f64, f64, f64) {
+    rate_gain(a, b, |t| t.in_cred95)
+}
+
+/// The rate of `event` in `a` and `b`, and the paired difference b − a in units of its standard error.
+fn rate_gain(
+    a: &[TrialOutcome],
+    b: &[TrialOutcome],
+    event: impl Fn(&TrialOutcome) -> bool,
+) -> (f64, f64, f64) {
     let n = a.len() as f64;
-    let d: Vec<f64> = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| f64::from(u8::from(y.in_cred95)) - f64::from(u8::from(x.in_cred95)))
-        .collect();
+    let d: Vec<f64> =
+        a.iter().zip(b).map(|(x, y)| f64::from(u8::from(event(y))) - f64::from(u8::from(event(x)))).collect();
     let mean = d.iter().sum::<f64>() / n;
     let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    let cover = |o: &[TrialOutcome]| o.iter().filter(|t| t.in_cred95).count() as f64 / n;
-    (cover(a), cover(b), mean / (var / n).sqrt())
+    let rate = |o: &[TrialOutcome]| o.iter().filter(|t| event(t)).count() as f64 / n;
+    (rate(a), rate(b), mean / (var / n).sqrt())
 }
 
 fn product(f: impl FnOnce(&mut SimConfig)) -> SimConfig {
@@ -178,4 +184,29 @@ fn a_transmitter_just_outside_the_area_is_followed_into_the_ring() {
     let in_ring = r[0].iter().filter(|t| t.success && t.verdict == Verdict::Outside).count();
     eprintln!("success {success}, {in_ring} of them in the ring");
     assert!(success >= 0.7 && in_ring >= 15, "success {success}, {in_ring} of them in the ring");
+}
+
+#[test]
+fn a_link_model_weighs_silences_and_finds_a_weak_transmitter_sooner() {
+    // The transmitter is heard half the time at 20 m (the louder channel at -8 dB SNR 100 m away,
+    // path loss n = 2, shadowing 4 dB, against the radio's 6 dB margin): from the start, 97% of the
+    // area is out of hearing. A hunt has 120 s. Ignoring silences, 0.21 of the hunts succeed in that
+    // time (80 trials, seed 5): the belief learns nothing until a first reading, and the planner,
+    // expecting a reading every tick, has nothing to lead it out. Weighing silences with the link
+    // model that matches the world (`assumed_range_m`), and the planner's chance of hearing, 0.95.
+    let world = |c: &mut SimConfig| {
+        c.truth.ref_snr_db = Some(-8.0);
+        c.hunt.max_time_s = 120.0;
+    };
+    let deaf = product(world);
+    let linked = product(|c| {
+        world(c);
+        c.hunt.assumed_range_m = Some(20.0);
+    });
+    let r = run(5, 80, vec![case("deaf", deaf), case("linked", linked)]);
+    let (before, after, z) = rate_gain(&r[0], &r[1], |t| t.success);
+    let (cover_before, cover_after, _) = coverage_gain(&r[0], &r[1]);
+    eprintln!("success {before} -> {after}, {z:.1} se; cred95 {cover_before} -> {cover_after}");
+    assert!(z > 3.0 && after >= 0.85, "success {before} -> {after}, {z:.1} se");
+    assert!(cover_after >= 0.93, "the link model stays honest: cred95 {cover_after}");
 }
