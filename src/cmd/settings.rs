@@ -122,6 +122,10 @@ pub struct HuntFlags {
     /// silence then says it is not close [none: silences are ignored].
     #[arg(long)]
     pub assumed_range_m: Option<f64>,
+    /// Link model: scales of that range it weighs, equally likely (comma-separated) [paper none;
+    /// product 0.5,1,2].
+    #[arg(long, value_delimiter = ',')]
+    pub assumed_range_scales: Option<Vec<f64>>,
     /// Link model: path-loss exponent, 10 n dB per decade of distance [2].
     #[arg(long)]
     pub assumed_path_loss_exponent: Option<f64>,
@@ -161,6 +165,7 @@ impl HuntFlags {
             (&self.sd_scale_weights, &mut c.sd_scale_weights),
             (&self.rho_hypotheses, &mut c.rho_hypotheses),
             (&self.mistake_rate_hypotheses, &mut c.mistake_rate_hypotheses),
+            (&self.assumed_range_scales, &mut c.assumed_range_scales),
         ] {
             if let Some(v) = list {
                 field.clone_from(v);

@@ -78,7 +78,9 @@ fn belief_update(c: &mut Criterion) {
 /// the 300 m grid (area plus the 50 m outside ring: 3600 cells, 57,600 fine cells), then the greedy
 /// choice among 56 actions (8 directions × yaw 0, ±10, ±30, ±60°/s) with the approach bonus; and the
 /// same with the moving transmitter's prediction step (`motion_sd_mps` 1.5: an 11-tap blur on each axis of both
-/// hypotheses' fine beliefs every tick).
+/// hypotheses' fine beliefs every tick); and with the link model (`assumed_range_m` 80: every update
+/// weighs the chance of hearing per fine cell, and the planner the information of hearing at each of
+/// the 8 places the actions end).
 fn product_tick(c: &mut Criterion) {
     // Threshold 1 and a cap it never reaches (time advances a second per iteration): the still hunt
     // never concludes, so every iteration plans. The moving one, held near one spot for minutes,
@@ -86,9 +88,11 @@ fn product_tick(c: &mut Criterion) {
     // iterations.
     let still = HuntConfig { threshold: 1.0, max_time_s: 1e12, ..HuntConfig::preset(Preset::Product) };
     let moving = HuntConfig { motion_sd_mps: 1.5, ..still.clone() };
+    let linked = HuntConfig { assumed_range_m: Some(80.0), ..still.clone() };
     for (name, config) in [
         ("product_tick_soft_56_actions/3600 cells", still),
         ("product_tick_moving_soft_56_actions/3600 cells", moving),
+        ("product_tick_linked_soft_56_actions/3600 cells", linked),
     ] {
         let prototype = Hunt::new(&config).unwrap();
         let mut hunt = prototype.clone();

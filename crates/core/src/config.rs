@@ -211,6 +211,10 @@ pub struct HuntConfig {
     /// near enough to be heard; the planner weighs each action's information by the chance it is
     /// heard there (none: every tick below the margin is ignored, the paper's assumption) [none].
     pub assumed_range_m: Option<f64>,
+    /// Scales of `assumed_range_m` the filter weighs, equally likely a priori, like the σ scales: a
+    /// range is rarely known better than a factor of two, and a wrong one misleads (`hypotheses`;
+    /// empty: the range exactly) [paper none; product 0.5,1,2].
+    pub assumed_range_scales: Vec<f64>,
     /// The link model's path-loss exponent n: 10 n dB per decade of distance (2 in free space) [2].
     pub assumed_path_loss_exponent: f64,
     /// The link model's tick-to-tick deviation of the SNR (fading, shadowing), dB [4].
@@ -257,6 +261,7 @@ impl Default for HuntConfig {
             assumed_pose_sd_m: 0.0,
             motion_sd_mps: 0.0,
             assumed_range_m: None,
+            assumed_range_scales: Vec::new(),
             assumed_path_loss_exponent: 2.0,
             assumed_shadow_sd_db: 4.0,
             assumed_duty: 1.0,
@@ -280,6 +285,8 @@ impl HuntConfig {
                 // Honest when the sky is noisier than the bench (issue 14): σ or 1.6 σ, 3 : 1.
                 sd_scale_hypotheses: vec![1.0, 1.6],
                 sd_scale_weights: vec![3.0, 1.0],
+                // Weighed only with a link model (`assumed_range_m`): a range given as a guess.
+                assumed_range_scales: vec![0.5, 1.0, 2.0],
                 // A location claimed while the outside hypothesis still holds 1% must hold for one
                 // more observation.
                 confirm_observations: 1,
@@ -334,8 +341,13 @@ impl HuntConfig {
     /// The paper's cone model with the configured α and μ.
     /// The link model, if `assumed_range_m` sets one; its other fields are checked either way.
     pub fn link(&self) -> Result<Option<Link>, ConfigError> {
+        self.link_at_scale(1.0)
+    }
+
+    /// The link model with its range scaled by `scale` (a range hypothesis, `assumed_range_scales`).
+    pub fn link_at_scale(&self, scale: f64) -> Result<Option<Link>, ConfigError> {
         let link = Link::new(
-            self.assumed_range_m.unwrap_or(100.0),
+            scale * self.assumed_range_m.unwrap_or(100.0),
             self.assumed_path_loss_exponent,
             self.assumed_shadow_sd_db,
             self.assumed_duty,
@@ -382,6 +394,9 @@ impl HuntConfig {
             "scales of soft-sd-db that keep σ within the antenna model's bounds",
             |s| (sd_min..=sd_max).contains(&(s * self.soft_sd_db)),
         )?;
+        check_list("assumed-range-scales", &self.assumed_range_scales, "scales from 0.1 to 10", |s| {
+            (0.1..=10.0).contains(&s)
+        })?;
         check_list("rho-hypotheses", &self.rho_hypotheses, "correlations in [0, 1)", |r| {
             (0.0..1.0).contains(&r)
         })?;

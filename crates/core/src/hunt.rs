@@ -112,9 +112,10 @@ pub struct Hunt {
     /// The time the belief has been predicted to (`motion_sd_mps`), and the prediction's scratch.
     predicted_to_s: Option<f64>,
     motion_scratch: Vec<f64>,
-    /// The link model (`assumed_range_m`), and its per-cell factor of this tick on the filter's grid.
-    link: Option<Link>,
-    heard: Vec<f64>,
+    /// The link model (`assumed_range_m`) under each range scale the filter weighs (none without
+    /// one), and each one's per-cell factor of this tick on the filter's grid.
+    links: Vec<(f64, Link)>,
+    heard: Vec<Vec<f64>>,
 }
 
 /// The least a reading's link factor P(heard | on, r) may be: a link model a few dB off must not make
@@ -212,6 +213,25 @@ pub struct NoiseEstimate {
     pub hypotheses: usize,
 }
 
+/// The link model under each of its range scales (`assumed_range_scales`); none without a link model.
+fn range_links(config: &HuntConfig) -> Result<Vec<(f64, Link)>, ConfigError> {
+    let scales =
+        if config.assumed_range_scales.is_empty() { vec![1.0] } else { config.assumed_range_scales.clone() };
+    let mut links = Vec::new();
+    for scale in scales {
+        if let Some(link) = config.link_at_scale(scale)? {
+            links.push((scale, link));
+        }
+    }
+    Ok(links)
+}
+
+/// Which of `links` a hypothesis hears by: its range scale's (the hypotheses are built from the same
+/// scales, so one always matches).
+fn link_of(links: &[(f64, Link)], h: &NoiseHypothesis) -> usize {
+    links.iter().position(|(scale, _)| *scale == h.range_scale).unwrap_or(0)
+}
+
 /// Whether `cell` is in the outermost row or column of `grid`.
 fn on_border(grid: &Grid, cell: usize) -> bool {
     let (r, c) = (cell / grid.n_east(), cell % grid.n_east());
@@ -293,7 +313,7 @@ impl Hunt {
             streak: None,
             predicted_to_s: None,
             motion_scratch: Vec::new(),
-            link: config.link()?,
+            links: range_links(config)?,
             heard: Vec::new(),
         })
     }
@@ -488,7 +508,7 @@ impl Hunt {
         let Some(fine) = &mut self.fine else {
             self.sensor.likelihood(pose, obs, self.belief.grid(), &mut self.likelihood)?;
             if heard {
-                self.likelihood.iter_mut().zip(&self.heard).for_each(|(l, h)| *l *= h);
+                self.likelihood.iter_mut().zip(&self.heard[0]).for_each(|(l, h)| *l *= h);
             }
             return self.belief.update(&self.likelihood).map(|_| ());
         };
@@ -556,7 +576,8 @@ impl Hunt {
                 }
             }
             if heard {
-                self.likelihood.iter_mut().zip(&self.heard).for_each(|(l, h)| *l *= h);
+                let factor = &self.heard[link_of(&self.links, &h.noise)];
+                self.likelihood.iter_mut().zip(factor).for_each(|(l, f)| *l *= f);
             }
             match h.belief.update(&self.likelihood) {
                 Ok(evidence) => log_evidence.push(evidence.ln()),
@@ -587,16 +608,39 @@ impl Hunt {
     /// Fills `self.heard` with the link model's likelihood of hearing (`heard`) or not from `pose`,
     /// per cell of the filter's grid; false when there is no link model.
     fn link_factor(&mut self, pose: &Pose, heard: bool) -> bool {
-        let Some(link) = &self.link else {
+        if self.links.is_empty() {
             return false;
-        };
+        }
         let grid = self.fine.as_ref().map_or(self.belief.grid(), |f| f.hypotheses[0].belief.grid());
-        self.heard.resize(grid.len(), 0.0);
-        link.likelihood(pose.pos, heard, grid, &mut self.heard);
-        if heard {
-            self.heard.iter_mut().for_each(|h| *h = h.max(HEARD_FLOOR));
+        self.heard.resize(self.links.len(), Vec::new());
+        for ((_, link), factor) in self.links.iter().zip(&mut self.heard) {
+            factor.resize(grid.len(), 0.0);
+            link.likelihood(pose.pos, heard, grid, factor);
+            if heard {
+                factor.iter_mut().for_each(|h| *h = h.max(HEARD_FLOOR));
+            }
         }
         true
+    }
+
+    /// Which of `links` the planner plans with: the range scale the hypotheses' weights favour.
+    fn planning_link(&self) -> Option<usize> {
+        let fine = match (self.links.len(), &self.fine) {
+            (0, _) => return None,
+            (1, _) | (_, None) => return Some(0),
+            (_, Some(fine)) => fine,
+        };
+        let weights = fine.weights();
+        let weight_of = |scale: f64| -> f64 {
+            fine.hypotheses
+                .iter()
+                .zip(&weights)
+                .filter(|(h, _)| h.noise.range_scale == scale)
+                .map(|(_, w)| w)
+                .sum()
+        };
+        (0..self.links.len())
+            .max_by(|&a, &b| weight_of(self.links[a].0).total_cmp(&weight_of(self.links[b].0)))
     }
 
     /// Folds in a tick of silence at `pose`: with a link model, cells where the transmitter would
@@ -606,14 +650,15 @@ impl Hunt {
             return Ok(());
         }
         let Some(fine) = &mut self.fine else {
-            return self.belief.update(&self.heard).map(|_| ());
+            return self.belief.update(&self.heard[0]).map(|_| ());
         };
         // Every hypothesis weighs the same factor, but their beliefs differ: each one's evidence
         // moves its weight, as a reading's does. A silence is possible anywhere (1 − duty > 0, or
         // far cells), so no hypothesis is refused by one unless its belief is all within reach.
         let mut log_evidence = Vec::with_capacity(fine.hypotheses.len());
         for h in &mut fine.hypotheses {
-            log_evidence.push(h.belief.update(&self.heard).map_or(f64::NEG_INFINITY, f64::ln));
+            let factor = &self.heard[link_of(&self.links, &h.noise)];
+            log_evidence.push(h.belief.update(factor).map_or(f64::NEG_INFINITY, f64::ln));
         }
         if log_evidence.iter().all(|&l| l == f64::NEG_INFINITY) {
             return Err(UpdateError::Degenerate);
@@ -628,6 +673,7 @@ impl Hunt {
 
     /// The action to hold for the next `dt_s` seconds.
     fn next_action(&mut self, pose: &Pose, dt_s: f64, rng: &mut impl Rng) -> Action {
+        let link = self.planning_link();
         // The paper's FOV sensor plans on the fine belief: its information is two cone-mass sums, cheap
         // on any grid, and a coarse view of a fine belief misleads it (it keeps cutting between cell
         // centres that the fine belief has already told apart). Sensors with a per-cell bearing lookup
@@ -643,11 +689,12 @@ impl Hunt {
             }
             _ => &self.belief,
         };
+        let link = link.map(|i| &self.links[i].1);
         let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));
         let actions = fenced.as_ref().unwrap_or(&self.actions);
         let d = Decision::new(plan_on, pose, &self.sensor, actions, dt_s)
             .with_approach(self.approach)
-            .with_link(self.link.as_ref());
+            .with_link(link);
         let i = match self.planner {
             Planner::TwoStep => self.two_step.choose(&d),
             other => other.choose(&d, rng),

@@ -28,6 +28,8 @@ pub struct NoiseHypothesis {
     pub rho: f64,
     /// Mistake rate of the paper's cone model.
     pub mistake_rate: f64,
+    /// Scale of the link model's range (`HuntConfig::assumed_range_scales`; 1 without them).
+    pub range_scale: f64,
     /// Log of the prior weight, up to a constant.
     pub log_prior: f64,
 }
@@ -48,11 +50,25 @@ pub fn outlier_width_db(sensor: &SensorModel) -> f64 {
 /// the offset, σ-scale and ρ lists for the soft sensor, the σ scales for the calibrated bit, the
 /// mistake rates for the cone model; one hypothesis (the configured model) otherwise.
 pub fn hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothesis> {
+    let set = sensor_hypotheses(config, sensor);
+    // With a link model, each of those under each range scale, equally likely.
+    let ranges = match config.assumed_range_m {
+        Some(_) => list_or(&config.assumed_range_scales, 1.0),
+        None => vec![1.0],
+    };
+    set.into_iter()
+        .flat_map(|h| ranges.iter().map(move |&range_scale| NoiseHypothesis { range_scale, ..h }))
+        .collect()
+}
+
+/// The sensor's own hypotheses (`hypotheses` without the range scales).
+fn sensor_hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothesis> {
     let nominal = NoiseHypothesis {
         offset_db: 0.0,
         sd_db: config.soft_sd_db,
         rho: 0.0,
         mistake_rate: config.mistake_rate,
+        range_scale: 1.0,
         log_prior: 0.0,
     };
     let scales = list_or(&config.sd_scale_hypotheses, 1.0);
@@ -273,7 +289,14 @@ mod tests {
 
     #[test]
     fn the_soft_likelihood_is_a_normalised_density() {
-        let h = NoiseHypothesis { offset_db: 0.5, sd_db: 4.0, rho: 0.0, mistake_rate: 0.1, log_prior: 0.0 };
+        let h = NoiseHypothesis {
+            offset_db: 0.5,
+            sd_db: 4.0,
+            rho: 0.0,
+            mistake_rate: 0.1,
+            range_scale: 1.0,
+            log_prior: 0.0,
+        };
         // Integrate over the reading for one cell of mean 2 dB: the density sums to 1 over the
         // Gaussian part and the uniform part over its width.
         let (eps, width) = (0.05, 80.0);
@@ -295,7 +318,14 @@ mod tests {
 
     #[test]
     fn the_ar1_likelihood_scores_the_innovation() {
-        let h = NoiseHypothesis { offset_db: 0.0, sd_db: 5.0, rho: 0.8, mistake_rate: 0.1, log_prior: 0.0 };
+        let h = NoiseHypothesis {
+            offset_db: 0.0,
+            sd_db: 5.0,
+            rho: 0.8,
+            mistake_rate: 0.1,
+            range_scale: 1.0,
+            log_prior: 0.0,
+        };
         // A cell whose mean was 1 dB and is 3 dB; readings 6 dB then 7 dB: residuals 5 and 4, the
         // innovation 4 − 0.8·5 = 0, with variance 25·(1 − 0.64) = 9.
         let prev = PreviousReading { diff_db: 6.0, means_db: &[1.0], periods_ago: 1.0 };
@@ -324,7 +354,14 @@ mod tests {
     fn an_outlier_costs_a_bounded_factor() {
         // A 10σ reading: the Gaussian alone would make the cell e^-50 times less likely than one at the
         // mean; with ε = 0.02 over 60 dB the ratio is bounded near ε/W against the peak.
-        let h = NoiseHypothesis { offset_db: 0.0, sd_db: 5.0, rho: 0.0, mistake_rate: 0.1, log_prior: 0.0 };
+        let h = NoiseHypothesis {
+            offset_db: 0.0,
+            sd_db: 5.0,
+            rho: 0.0,
+            mistake_rate: 0.1,
+            range_scale: 1.0,
+            log_prior: 0.0,
+        };
         let mut out = [0.0; 2];
         soft_likelihood(&h, (50.0, 0.0), &[0.0, 50.0], None, None, (0.02, 60.0), &mut out);
         let ratio = out[0] / out[1];

@@ -284,8 +284,14 @@ fn a_moving_transmitter_s_belief_spreads_with_time_even_without_an_observation()
 fn a_silence_moves_belief_away_from_the_vehicle_only_with_a_link_model() {
     let product = HuntConfig::preset(foxhunt_core::Preset::Product);
     let mut plain = Hunt::new(&product).unwrap();
-    let mut linked =
-        Hunt::new(&HuntConfig { assumed_range_m: Some(40.0), assumed_duty: 0.5, ..product }).unwrap();
+    // One range, exactly (the product would weigh it × {0.5, 1, 2}).
+    let exact = HuntConfig {
+        assumed_range_m: Some(40.0),
+        assumed_duty: 0.5,
+        assumed_range_scales: Vec::new(),
+        ..product
+    };
+    let mut linked = Hunt::new(&exact).unwrap();
     let pose = plain.start_pose();
     let centre = plain.belief().grid().cell_of(pose.pos).unwrap();
     let prior = plain.belief().clone();

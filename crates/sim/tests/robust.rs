@@ -193,7 +193,8 @@ fn a_link_model_weighs_silences_and_finds_a_weak_transmitter_sooner() {
     // area is out of hearing. A hunt has 120 s. Ignoring silences, 0.21 of the hunts succeed in that
     // time (80 trials, seed 5): the belief learns nothing until a first reading, and the planner,
     // expecting a reading every tick, has nothing to lead it out. Weighing silences with the link
-    // model that matches the world (`assumed_range_m`), and the planner's chance of hearing, 0.95.
+    // model (`assumed_range_m`, the world's range, weighed × {0.5, 1, 2} as the product does) and the
+    // planner's chance of hearing, 0.79 (0.95 sure of the exact range).
     let world = |c: &mut SimConfig| {
         c.truth.ref_snr_db = Some(-8.0);
         c.hunt.max_time_s = 120.0;
@@ -207,6 +208,27 @@ fn a_link_model_weighs_silences_and_finds_a_weak_transmitter_sooner() {
     let (before, after, z) = rate_gain(&r[0], &r[1], |t| t.success);
     let (cover_before, cover_after, _) = coverage_gain(&r[0], &r[1]);
     eprintln!("success {before} -> {after}, {z:.1} se; cred95 {cover_before} -> {cover_after}");
-    assert!(z > 3.0 && after >= 0.85, "success {before} -> {after}, {z:.1} se");
+    assert!(z > 3.0 && after >= 0.7, "success {before} -> {after}, {z:.1} se");
     assert!(cover_after >= 0.93, "the link model stays honest: cred95 {cover_after}");
+}
+
+#[test]
+fn range_hypotheses_keep_a_wrong_range_honest() {
+    // Heard half the time at 40 m, the link model told 20 m. Sure of its range, the filter reads every
+    // reading as "close": its 95% region covers the transmitter in 0.28 of hunts (200 trials, seed 2).
+    // Weighing the range × {0.5, 1, 2} (the product's `assumed_range_scales`), 0.98.
+    let world = |c: &mut SimConfig| {
+        c.truth.ref_snr_db = Some(-2.0);
+        c.hunt.assumed_range_m = Some(20.0);
+    };
+    let sure = product(|c| {
+        world(c);
+        c.hunt.assumed_range_scales = Vec::new();
+    });
+    let weighed = product(world);
+    assert_eq!(weighed.hunt.assumed_range_scales, [0.5, 1.0, 2.0]);
+    let r = run(2, 60, vec![case("sure", sure), case("weighed", weighed)]);
+    let (before, after, z) = coverage_gain(&r[0], &r[1]);
+    eprintln!("coverage {before} -> {after}, {z:.1} se");
+    assert!(z > 3.0 && after >= 0.9 && before < 0.6, "coverage {before} -> {after}, {z:.1} se");
 }
