@@ -209,6 +209,10 @@ pub struct NoiseEstimate {
     pub sd_db: f64,
     pub rho: f64,
     pub mistake_rate: f64,
+    /// With a link model: the range at which the transmitter is heard half the time, posterior mean
+    /// over the range hypotheses, m.
+    #[serde(default)]
+    pub range_m: Option<f64>,
     /// How many hypotheses are weighed.
     pub hypotheses: usize,
 }
@@ -328,6 +332,7 @@ impl Hunt {
             sd_db: fine.moments(|h| h.sd_db).0,
             rho: fine.moments(|h| h.rho).0,
             mistake_rate: fine.moments(|h| h.mistake_rate).0,
+            range_m: self.config.assumed_range_m.map(|r| r * fine.moments(|h| h.range_scale).0),
             hypotheses: fine.hypotheses.len(),
         })
     }

@@ -317,3 +317,30 @@ fn a_silence_moves_belief_away_from_the_vehicle_only_with_a_link_model() {
     let never_on = HuntConfig { assumed_range_m: Some(40.0), assumed_duty: 0.0, ..HuntConfig::default() };
     assert!(Hunt::new(&never_on).is_err(), "a duty of 0 is refused");
 }
+
+#[test]
+fn the_range_hypotheses_learn_how_far_the_transmitter_is_heard() {
+    let linked = |range_m: f64| {
+        config(|c| {
+            c.sensor = SensorKind::Soft;
+            c.subcells = 2;
+            c.assumed_range_m = Some(range_m);
+            c.assumed_range_scales = vec![0.5, 1.0, 2.0];
+        })
+    };
+    // Heard on every tick from 15–45 m: a range of 5 or 10 m cannot explain it, 20 m can.
+    let readings = circle_of_observations(0.0, Ne::new(60.0, 40.0), 30);
+    let mut short = Hunt::new(&linked(10.0)).unwrap();
+    feed(&mut short, &readings);
+    let heard_m = short.noise_estimate().unwrap().range_m.unwrap();
+    assert!(heard_m > 17.0, "{heard_m}");
+    // Silent on every tick from the same poses: a range of 400 m is least likely, 100 m most.
+    let mut long = Hunt::new(&linked(200.0)).unwrap();
+    for (k, (pose, _)) in readings.iter().enumerate() {
+        assert_eq!(long.step(k as f64, pose, Some(&Observation::Silent), &mut rng()).refused, None);
+    }
+    let silent_m = long.noise_estimate().unwrap().range_m.unwrap();
+    assert!(silent_m < 150.0, "{silent_m}");
+    // Without a link model there is no range to estimate.
+    assert_eq!(Hunt::new(&soft(1.0)).unwrap().noise_estimate().unwrap().range_m, None);
+}

@@ -70,6 +70,17 @@ fn spread(snr_db: f64, windows: usize, seed: u64) -> Spread {
     Spread { mean_db, sd_db, reported_sd_db: reported / n, raw_mean_db: raw / n, windows }
 }
 
+impl std::fmt::Display for Spread {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let truth = true_difference_db();
+        write!(
+            f,
+            "mean {:.3} dB (truth {truth:.3}, raw {:.3}), sd {:.3} dB, reported {:.3} dB, {} windows",
+            self.mean_db, self.raw_mean_db, self.sd_db, self.reported_sd_db, self.windows
+        )
+    }
+}
+
 fn read(source: &mut impl IqSource) -> Vec<Complex32> {
     let mut buf = vec![Complex32::default(); WINDOW];
     let mut filled = 0;
@@ -89,18 +100,11 @@ fn a_weak_channel_s_noise_is_what_the_observer_reports_and_its_mean_is_not_squee
     // 1 dB of deviation, and the raw strengths (carrier plus noise) squeeze the difference by ~5 dB.
     let s = spread(12.0, 300, 11);
     let truth = true_difference_db();
-    eprintln!(
-        "12 dB: mean {:.2} dB (truth {truth:.2}, raw {:.2}), sd {:.3} dB, reported {:.3} dB",
-        s.mean_db, s.raw_mean_db, s.sd_db, s.reported_sd_db
-    );
+    eprintln!("12 dB: {s}");
     assert!(s.reported_sd_db > 0.5, "{}", s.reported_sd_db);
-    // The sample deviation of 300 windows is within 8% of the true one at 2 se (1/√(2·299) = 4%).
-    assert!(
-        (s.sd_db / s.reported_sd_db - 1.0).abs() < 0.12,
-        "sd {} vs reported {}",
-        s.sd_db,
-        s.reported_sd_db
-    );
+    // The sample deviation of 300 windows has a relative standard error of 1/√(2·299) = 4%: within
+    // 12% of the reported one is three of them.
+    assert!((s.sd_db / s.reported_sd_db - 1.0).abs() < 0.12, "{s}");
     // The mean within 3 standard errors plus 0.3 dB (the delta method's second-order bias).
     let se = s.sd_db / (s.windows as f64).sqrt();
     assert!((s.mean_db - truth).abs() < 3.0 * se + 0.3, "mean {} vs {truth}", s.mean_db);
@@ -111,11 +115,8 @@ fn a_weak_channel_s_noise_is_what_the_observer_reports_and_its_mean_is_not_squee
 fn a_strong_signal_s_difference_is_the_raw_one_with_little_noise() {
     let s = spread(35.0, 60, 12);
     let truth = true_difference_db();
-    eprintln!(
-        "35 dB: mean {:.3} dB (truth {truth:.3}, raw {:.3}), sd {:.3}, reported {:.3}",
-        s.mean_db, s.raw_mean_db, s.sd_db, s.reported_sd_db
-    );
-    assert!(s.reported_sd_db < 0.2 && s.sd_db < 0.2, "{} {}", s.reported_sd_db, s.sd_db);
+    eprintln!("35 dB: {s}");
+    assert!(s.reported_sd_db < 0.2 && s.sd_db < 0.2, "{s}");
     assert!((s.mean_db - truth).abs() < 0.2 && (s.raw_mean_db - truth).abs() < 0.5);
     // The 12 dB case's deviation is several times this one: it grows as the SNR falls.
     assert!(spread(12.0, 60, 13).sd_db > 4.0 * s.sd_db);

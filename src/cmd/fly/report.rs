@@ -22,6 +22,10 @@ pub fn noise_note(n: &NoiseEstimate, sensor: SensorKind) -> String {
             s
         }
     };
+    let what = match n.range_m {
+        Some(range_m) => format!("{what}, heard half the time at about {range_m:.0} m"),
+        None => what,
+    };
     format!("the filter's noise estimate over {} hypotheses: {what}", n.hypotheses)
 }
 
