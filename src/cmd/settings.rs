@@ -132,7 +132,8 @@ pub struct HuntFlags {
     /// Link model: tick-to-tick deviation of the SNR, dB [4].
     #[arg(long)]
     pub assumed_shadow_sd_db: Option<f64>,
-    /// Link model: share of ticks the transmitter is on the air [1].
+    /// Link model: share of ticks the transmitter is on the air; when unsure, a low one (too high
+    /// reads every tick off the air as "not within hearing") [1].
     #[arg(long)]
     pub assumed_duty: Option<f64>,
 }
