@@ -132,6 +132,18 @@ fn issue_10_bad_inputs_are_refused_by_name() {
         ("--success-radius-m", "0"),
         ("--motion-sd-mps", "nan"),
         ("--motion-sd-mps", "1e308"),
+        ("--duty", "0"),
+        ("--duty", "1.5"),
+        ("--burst-s", "nan"),
+        ("--ref-snr-db", "inf"),
+        ("--path-loss-exponent", "9"),
+        ("--shadow-sd-db", "25"),
+        ("--assumed-range-m", "0"),
+        ("--assumed-range-m", "nan"),
+        ("--assumed-range-scales", "0.5,0"),
+        ("--assumed-duty", "0"),
+        ("--assumed-path-loss-exponent", "0.5"),
+        ("--assumed-shadow-sd-db", "nan"),
     ] {
         table.push(("15", vec!["sim", "compare", "--variant", "a=", flag, value], &flag[2..]));
     }
