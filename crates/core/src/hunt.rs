@@ -118,10 +118,6 @@ pub struct Hunt {
     heard: Vec<Vec<f64>>,
 }
 
-/// The least a reading's link factor P(heard | on, r) may be: a link model a few dB off must not make
-/// a reading heard where it says none can be impossible, which would refuse it.
-pub const HEARD_FLOOR: f64 = 1e-4;
-
 /// Beliefs on a grid `n` times finer than the hunt's, one per model hypothesis (`hypotheses`),
 /// weighted by their posterior probabilities; the reported belief is their weighted sum, aggregated.
 #[derive(Debug, Clone)]
@@ -621,9 +617,6 @@ impl Hunt {
         for ((_, link), factor) in self.links.iter().zip(&mut self.heard) {
             factor.resize(grid.len(), 0.0);
             link.likelihood(pose.pos, heard, grid, factor);
-            if heard {
-                factor.iter_mut().for_each(|h| *h = h.max(HEARD_FLOOR));
-            }
         }
         true
     }

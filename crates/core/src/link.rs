@@ -26,6 +26,10 @@ const TABLE_LEN: usize = 1 << 14;
 /// Below this P(heard | on) the table ends and reads zero: z of −8.
 const TAIL_Z: f64 = -8.0;
 
+/// The least a reading's likelihood P(heard | on, r) may be: a link model a few dB off must not make
+/// a reading heard where it says none can be impossible, which would refuse it.
+pub const HEARD_FLOOR: f64 = 1e-4;
+
 /// The filter's link model: when a transmitter at distance r is heard.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Link {
@@ -113,8 +117,8 @@ impl Link {
     }
 
     /// The likelihood, per cell of `grid`, of hearing the transmitter (`heard`) or not from `at`, up to
-    /// a constant: P(heard | on, r) for a reading (the duty cancels), 1 − duty · P(heard | on, r) for
-    /// a silence.
+    /// a constant: P(heard | on, r) for a reading (the duty cancels; never below `HEARD_FLOOR`),
+    /// 1 − duty · P(heard | on, r) for a silence.
     pub fn likelihood(&self, at: Ne, heard: bool, grid: &Grid, out: &mut [f64]) {
         let ne = grid.n_east();
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
@@ -123,7 +127,7 @@ impl Link {
             for (o, &east_m) in cells.iter_mut().zip(grid.centres_east_m()) {
                 let de = east_m - at.east_m;
                 let p = self.p_heard_when_on((dn * dn + de * de).sqrt());
-                *o = if heard { p } else { 1.0 - self.duty * p };
+                *o = if heard { p.max(HEARD_FLOOR) } else { 1.0 - self.duty * p };
             }
         }
     }
