@@ -144,6 +144,13 @@ fn issue_10_bad_inputs_are_refused_by_name() {
         ("--assumed-duty", "0"),
         ("--assumed-path-loss-exponent", "0.5"),
         ("--assumed-shadow-sd-db", "nan"),
+        ("--targets", "3"),
+        ("--second-power-db", "inf"),
+        ("--target-separation-m", "150"),
+        ("--carrier-spacing-hz", "-1"),
+        ("--second-source-threshold", "nan"),
+        ("--second-source-look-s", "0"),
+        ("--second-power-hypotheses-db", "0,40"),
     ] {
         table.push(("15", vec!["sim", "compare", "--variant", "a=", flag, value], &flag[2..]));
     }

@@ -136,6 +136,21 @@ pub struct HuntFlags {
     /// reads every tick off the air as "not within hearing") [1].
     #[arg(long)]
     pub assumed_duty: Option<f64>,
+    /// Two transmitters: at a claimed location, look for a second one when it would lower the
+    /// readings' squared standardised residuals by this much (0: always look) [paper none;
+    /// product 10].
+    #[arg(long)]
+    pub second_source_threshold: Option<f64>,
+    /// Two transmitters: no second-source check (one transmitter assumed).
+    #[arg(long, conflicts_with = "second_source_threshold")]
+    pub no_second_source_check: bool,
+    /// Two transmitters: powers of a second over the located one that the check weighs, dB
+    /// (comma-separated) [-6,0,6].
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub second_power_hypotheses_db: Option<Vec<f64>>,
+    /// Two transmitters: the longest the hunt looks for a second once the check has found one, s [40].
+    #[arg(long)]
+    pub second_source_look_s: Option<f64>,
 }
 
 impl HuntFlags {
@@ -157,8 +172,15 @@ impl HuntFlags {
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
         set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions, motion_sd_mps);
         set!(claim_radius_m, assumed_path_loss_exponent, assumed_shadow_sd_db, assumed_duty);
+        set!(second_source_look_s);
         if self.assumed_range_m.is_some() {
             c.assumed_range_m = self.assumed_range_m;
+        }
+        if self.second_source_threshold.is_some() {
+            c.second_source_threshold = self.second_source_threshold;
+        }
+        if self.no_second_source_check {
+            c.second_source_threshold = None;
         }
         c.weights_follow_scales(self.sd_scale_hypotheses.is_some(), self.sd_scale_weights.is_some());
         for (list, field) in [
@@ -167,6 +189,7 @@ impl HuntFlags {
             (&self.rho_hypotheses, &mut c.rho_hypotheses),
             (&self.mistake_rate_hypotheses, &mut c.mistake_rate_hypotheses),
             (&self.assumed_range_scales, &mut c.assumed_range_scales),
+            (&self.second_power_hypotheses_db, &mut c.second_power_hypotheses_db),
         ] {
             if let Some(v) = list {
                 field.clone_from(v);

@@ -100,6 +100,10 @@ impl std::str::FromStr for Preset {
 /// The product preset's approach weight, chosen by a paired sweep (README, "Beyond the paper").
 pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
 
+/// The product preset's second-source threshold (`second_source_threshold`), set from simulated
+/// single-source hunts (README, "Two transmitters on one frequency").
+pub const PRODUCT_SECOND_SOURCE_THRESHOLD: f64 = 10.0;
+
 /// The most channel-offset hypotheses the soft sensor's filter may weigh (`offset_prior_sd_db`).
 pub const MAX_OFFSET_HYPOTHESES: i64 = 121;
 
@@ -222,6 +226,19 @@ pub struct HuntConfig {
     /// The link model's share of ticks the transmitter is on the air (a duty-cycled or bursty
     /// source) [1].
     pub assumed_duty: f64,
+    /// Two transmitters on one frequency (`peel`): when a location is claimed, the soft readings so
+    /// far are checked against one transmitter there, and when the best second transmitter lowers
+    /// their sum of squared standardised residuals by this much or more, the located one is explained
+    /// away and the hunt goes on for the other (none: no check, one transmitter assumed; it runs only
+    /// with the soft sensor, no link model and a still transmitter, `checks_second_source`) [paper
+    /// none; product 10; 0: always look].
+    pub second_source_threshold: Option<f64>,
+    /// Powers of a second transmitter over the located one's that the check and the peel weigh, dB,
+    /// equally likely [-6,0,6].
+    pub second_power_hypotheses_db: Vec<f64>,
+    /// The longest the hunt looks for a second transmitter once the check has found one, s: past
+    /// it, the first stands alone [40].
+    pub second_source_look_s: f64,
 }
 
 impl Default for HuntConfig {
@@ -265,6 +282,9 @@ impl Default for HuntConfig {
             assumed_path_loss_exponent: 2.0,
             assumed_shadow_sd_db: 4.0,
             assumed_duty: 1.0,
+            second_source_threshold: None,
+            second_power_hypotheses_db: vec![-6.0, 0.0, 6.0],
+            second_source_look_s: 40.0,
         }
     }
 }
@@ -290,6 +310,7 @@ impl HuntConfig {
                 // A location claimed while the outside hypothesis still holds 1% must hold for one
                 // more observation.
                 confirm_observations: 1,
+                second_source_threshold: Some(PRODUCT_SECOND_SOURCE_THRESHOLD),
                 ..Self::default()
             },
         }
@@ -342,6 +363,16 @@ impl HuntConfig {
     /// The link model, if `assumed_range_m` sets one; its other fields are checked either way.
     pub fn link(&self) -> Result<Option<Link>, ConfigError> {
         self.link_at_scale(1.0)
+    }
+
+    /// Whether the second-source check runs: it reads soft differences, and its peel's model has no
+    /// silences or motion in it, so with another sensor, a link model or a moving transmitter it is
+    /// off (the product preset keeps its threshold through such changes).
+    pub fn checks_second_source(&self) -> bool {
+        self.second_source_threshold.is_some()
+            && self.sensor == SensorKind::Soft
+            && self.assumed_range_m.is_none()
+            && self.motion_sd_mps == 0.0
     }
 
     /// The link model with its range scaled by `scale` (a range hypothesis, `assumed_range_scales`).
@@ -422,6 +453,32 @@ impl HuntConfig {
         }
         if !(self.assumed_pose_sd_m.is_finite() && self.assumed_pose_sd_m >= 0.0) {
             return Err(ConfigError::new("assumed-pose-sd-m", "a deviation >= 0 m", self.assumed_pose_sd_m));
+        }
+        self.check_second_source()
+    }
+
+    /// The second-source check's settings.
+    fn check_second_source(&self) -> Result<(), ConfigError> {
+        let powers = &self.second_power_hypotheses_db;
+        check_list("second-power-hypotheses-db", powers, "powers within ±30 dB", |p| {
+            (-30.0..=30.0).contains(&p)
+        })?;
+        let look_s = self.second_source_look_s;
+        if !(look_s.is_finite() && look_s > 0.0) {
+            return Err(ConfigError::new("second-source-look-s", "a time > 0 s", look_s));
+        }
+        let Some(threshold) = self.second_source_threshold else {
+            return Ok(());
+        };
+        if !(threshold.is_finite() && threshold >= 0.0) {
+            return Err(ConfigError::new("second-source-threshold", "a threshold >= 0", threshold));
+        }
+        if powers.is_empty() {
+            return Err(ConfigError::new(
+                "second-power-hypotheses-db",
+                "at least one power with second-source-threshold",
+                "none",
+            ));
         }
         Ok(())
     }

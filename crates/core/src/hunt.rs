@@ -16,6 +16,7 @@ use crate::grid::Grid;
 use crate::hypotheses::{self, NoiseHypothesis, PreviousReading};
 use crate::link::Link;
 use crate::motion::Diffusion;
+use crate::peel::{self, Peeled, Reading, SecondCheck};
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
@@ -116,6 +117,30 @@ pub struct Hunt {
     /// one), and each one's per-cell factor of this tick on the filter's grid.
     links: Vec<(f64, Link)>,
     heard: Vec<Vec<f64>>,
+    /// The prior the hunt started from, for the hunt for a second transmitter.
+    prior: Belief,
+    /// Two transmitters (`second_source_threshold`): the soft readings kept for the check until it
+    /// runs, and its result.
+    readings: Vec<Reading>,
+    second_check: Option<SecondCheck>,
+    /// Once the check has found a second: the located one explained away (`peel`) and its cell, the
+    /// second's powers the hypotheses weigh (`None` first: no second), and each one's per-cell means
+    /// this tick.
+    peeled: Option<(Peeled, usize)>,
+    peel_powers: Vec<Option<f64>>,
+    peel_means: Vec<Vec<f64>>,
+    /// Where the second was located, if it was; and the verdict the hunt ended with once it has
+    /// looked for one (the first transmitter's).
+    second_at: Option<Ne>,
+    ended: Option<Verdict>,
+    /// The belief when the first was located, and the time it was: the one the first's location
+    /// rests on, and the start of the time the hunt may spend on the second.
+    first_belief: Option<Belief>,
+    peeled_from_s: f64,
+    /// The second's prior (the none hypotheses' belief, which no reading moves) on the hunt's cells,
+    /// and the planner's buffers while hunting it.
+    peel_prior: Option<Belief>,
+    peel_plan: peel::PlanScratch,
 }
 
 /// Beliefs on a grid `n` times finer than the hunt's, one per model hypothesis (`hypotheses`),
@@ -232,6 +257,50 @@ fn link_of(links: &[(f64, Link)], h: &NoiseHypothesis) -> usize {
     links.iter().position(|(scale, _)| *scale == h.range_scale).unwrap_or(0)
 }
 
+/// Which of `powers` (a peel's second-transmitter powers) `second_db` is; the hypotheses are built
+/// from the same list, so one always matches.
+fn peel_index(powers: &[Option<f64>], second_db: Option<f64>) -> usize {
+    powers.iter().position(|&p| p == second_db).unwrap_or(0)
+}
+
+/// `belief` on cells `n` times wider, when its grid divides into them.
+fn coarser(belief: &Belief, n: usize) -> Option<Belief> {
+    let g = belief.grid();
+    if !g.n_north().is_multiple_of(n) || !g.n_east().is_multiple_of(n) {
+        return None;
+    }
+    let wide = Grid::new(
+        g.origin(),
+        g.n_north() as f64 * g.cell_m(),
+        g.n_east() as f64 * g.cell_m(),
+        n as f64 * g.cell_m(),
+    )
+    .ok()?;
+    if wide.n_north() * n != g.n_north() || wide.n_east() * n != g.n_east() {
+        return None;
+    }
+    let mut out = Belief::uniform(wide);
+    out.assign_mixture(std::iter::once((belief, 1.0)), n);
+    Some(out)
+}
+
+/// The belief's mean position over `cell` and its eight neighbours: a location finer than a cell.
+fn mean_near(belief: &Belief, cell: usize) -> Ne {
+    let grid = belief.grid();
+    let centre = grid.centre(cell);
+    let reach_m = 1.5 * grid.cell_m();
+    let (mut w, mut n, mut e) = (0.0, 0.0, 0.0);
+    for (i, &m) in belief.mass().iter().enumerate() {
+        let c = grid.centre(i);
+        if (c.north_m - centre.north_m).abs() < reach_m && (c.east_m - centre.east_m).abs() < reach_m {
+            w += m;
+            n += m * c.north_m;
+            e += m * c.east_m;
+        }
+    }
+    if w > 0.0 { Ne::new(n / w, e / w) } else { centre }
+}
+
 /// Whether `cell` is in the outermost row or column of `grid`.
 fn on_border(grid: &Grid, cell: usize) -> bool {
     let (r, c) = (cell / grid.n_east(), cell % grid.n_east());
@@ -282,6 +351,7 @@ impl Hunt {
             _ => None,
         };
         let fine = FineBelief::new(&prior, &built.sensor, config)?;
+        let prior_kept = prior.clone();
         let n = fine.as_ref().map_or(prior.grid().len(), |f| f.hypotheses[0].belief.grid().len());
         // The soft sensor's per-cell means are kept for the hypotheses and the sub-cells (`observe`):
         // made here, so the first tick does not pay for the allocation.
@@ -295,7 +365,7 @@ impl Hunt {
             config: config.clone(),
             area: built.area,
             in_area,
-            belief: prior,
+            belief: prior_kept,
             sensor: built.sensor,
             planner: config.planner,
             approach: Approach::new(config.approach_nats),
@@ -315,6 +385,18 @@ impl Hunt {
             motion_scratch: Vec::new(),
             links: range_links(config)?,
             heard: Vec::new(),
+            prior,
+            readings: Vec::new(),
+            second_check: None,
+            peeled: None,
+            peel_powers: Vec::new(),
+            peel_means: Vec::new(),
+            second_at: None,
+            ended: None,
+            first_belief: None,
+            peeled_from_s: 0.0,
+            peel_prior: None,
+            peel_plan: peel::PlanScratch::default(),
         })
     }
 
@@ -372,13 +454,40 @@ impl Hunt {
             |verdict| Step { verdict: Some(verdict), command: Command::Hold, refused: refused.clone() };
         // A silence confirms no claim: it says where the transmitter is not, near the vehicle.
         let fresh = obs.is_some_and(|o| *o != Observation::Silent) && refused.is_none();
+        if self.peeled.is_some() && self.no_second_weight() >= OUTSIDE_DECISION_MASS {
+            // The second was a false alarm after all: the first stands alone.
+            self.ended = Some(Verdict::Located);
+            return done(Verdict::Located);
+        }
         if let Some(v) = self.conclude(fresh) {
-            return done(v);
+            if self.peeled.is_some() {
+                // The second's claim ends the hunt; a cell of it (inside the area or in the ring) is
+                // where the second is, "beyond reach" none. The first stands located either way.
+                if self.streak.is_some_and(|((_, cell), _)| cell != usize::MAX) {
+                    let best = self.belief.argmax();
+                    self.second_at = Some(mean_near(&self.belief, best));
+                }
+                self.ended = Some(Verdict::Located);
+                return done(Verdict::Located);
+            }
+            if !(v == Verdict::Located && self.look_for_second(t_s)) {
+                return done(v);
+            }
         }
         // The hunt stops when its next observation would end after the cap, so that a capped hunt has
         // taken no more than `max_time_s` (and `HuntConfig` refuses a cap under one period).
         let max_time_s = self.config.max_time_s;
         let past_cap = |end_s: f64| end_s.is_nan() || end_s > max_time_s + 1e-9;
+        // Out of time, or of the time it may spend, while looking for a second: the first stands
+        // located.
+        if self.peeled.is_some() {
+            let period_s = if self.rfb.is_some() { self.config.rotation_s } else { self.config.dt_s() };
+            let looked_s = t_s + period_s - self.peeled_from_s;
+            if past_cap(t_s + period_s) || looked_s > self.config.second_source_look_s + 1e-9 {
+                self.ended = Some(Verdict::Located);
+                return done(Verdict::Located);
+            }
+        }
         let command = match &self.rfb {
             Some(rfb) => {
                 let at = rfb.choose(self.belief(), pose, self.geofence.as_ref(), self.approach);
@@ -462,6 +571,9 @@ impl Hunt {
 
     /// The verdict the hunt has reached, if any (after confirmation, as `step` returned it).
     pub fn verdict(&self) -> Option<Verdict> {
+        if self.ended.is_some() {
+            return self.ended;
+        }
         self.streak.filter(|&(_, k)| k >= self.config.confirm_observations).map(|(c, _)| c.0)
     }
 
@@ -470,6 +582,9 @@ impl Hunt {
     /// beyond reach" and "capped", which claim none.
     pub fn claimed_cell(&self) -> Option<usize> {
         self.verdict()?;
+        if let Some((_, cell)) = &self.peeled {
+            return Some(*cell);
+        }
         self.streak.map(|((_, cell), _)| cell).filter(|&c| c != usize::MAX)
     }
 
@@ -500,8 +615,25 @@ impl Hunt {
     }
 
     /// Folds in one observation taken at `pose` at `t_s`. A refused observation leaves the belief
-    /// unchanged.
+    /// unchanged. A soft reading is kept for the second-source check until it has run.
     fn observe(&mut self, t_s: f64, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
+        self.fold_in(t_s, pose, obs)?;
+        if let Observation::Soft { diff_db, noise_sd_db } = *obs
+            && self.second_check.is_none()
+            && self.config.checks_second_source()
+        {
+            self.readings.push(Reading {
+                t_s,
+                pose: *pose,
+                diff_db,
+                thermal_var_db2: noise_sd_db * noise_sd_db,
+            });
+        }
+        Ok(())
+    }
+
+    /// `observe` without keeping the reading.
+    fn fold_in(&mut self, t_s: f64, pose: &Pose, obs: &Observation) -> Result<(), UpdateError> {
         if *obs == Observation::Silent {
             return self.observe_silence(pose);
         }
@@ -532,6 +664,14 @@ impl Hunt {
                 }
                 self.means.resize(grid.len(), 0.0);
                 soft.mean_db_per_cell(pose, grid, &mut self.means);
+                if let Some((peeled, _)) = &mut self.peeled {
+                    peeled.prepare(soft.pattern(), pose, grid, &self.means);
+                    self.peel_means.resize(self.peel_powers.len(), Vec::new());
+                    for (means, &power) in self.peel_means.iter_mut().zip(&self.peel_powers) {
+                        means.resize(grid.len(), 0.0);
+                        peeled.means_db(power, means);
+                    }
+                }
                 if !self.pose_var.is_empty() {
                     soft.pose_variance_per_cell(
                         pose,
@@ -552,11 +692,13 @@ impl Hunt {
         };
         let dt_s = self.config.dt_s();
         let previous = match self.previous {
-            Some((diff_db, at_s)) if !self.previous_means.is_empty() => Some(PreviousReading {
-                diff_db,
-                means_db: &self.previous_means,
-                periods_ago: ((t_s - at_s) / dt_s).round().max(1.0),
-            }),
+            Some((diff_db, at_s)) if !self.previous_means.is_empty() && self.peeled.is_none() => {
+                Some(PreviousReading {
+                    diff_db,
+                    means_db: &self.previous_means,
+                    periods_ago: ((t_s - at_s) / dt_s).round().max(1.0),
+                })
+            }
             _ => None,
         };
         let pose_var = (!self.pose_var.is_empty()).then_some(self.pose_var.as_slice());
@@ -565,7 +707,10 @@ impl Hunt {
                 Some(reading) => hypotheses::soft_likelihood(
                     &h.noise,
                     reading,
-                    &self.means,
+                    match self.peeled {
+                        Some(_) => &self.peel_means[peel_index(&self.peel_powers, h.noise.second_db)],
+                        None => &self.means,
+                    },
                     previous.as_ref(),
                     pose_var,
                     self.outliers,
@@ -669,8 +814,211 @@ impl Hunt {
         Ok(())
     }
 
+    /// Runs the second-source check on the readings so far against one transmitter at the located
+    /// cell; when it finds a second, explains the located one away and starts the hunt for the other
+    /// (true). Runs once.
+    fn look_for_second(&mut self, t_s: f64) -> bool {
+        if !self.config.checks_second_source() || self.second_check.is_some() {
+            return false;
+        }
+        let SensorModel::Soft(soft) = &self.sensor else {
+            return false;
+        };
+        let cell = self.belief.argmax();
+        let at = mean_near(&self.belief, cell);
+        // The offset the filter has learnt, and the configured σ: not the posterior σ, which a second
+        // transmitter's misfit itself widens (the 1.6 σ hypothesis takes it up), hiding it from the
+        // check (measured: the two-source statistic's 95th percentile 15.5 with the posterior σ, 27.6
+        // with the configured one; one source's 5.2 and 5.3).
+        let offset_db = self.fine.as_ref().map_or(0.0, |f| f.moments(|h| h.offset_db).0);
+        let var_db2 = soft.pattern().sd_db().powi(2);
+        let readings = std::mem::take(&mut self.readings);
+        let check = peel::check(
+            soft.pattern(),
+            &readings,
+            at,
+            (offset_db, var_db2),
+            self.belief.grid(),
+            self.config.assumed_path_loss_exponent,
+            &self.config.second_power_hypotheses_db,
+        );
+        self.second_check = check;
+        let threshold = self.config.second_source_threshold.unwrap_or(f64::INFINITY);
+        if !check.is_some_and(|c| c.statistic >= threshold) {
+            return false;
+        }
+        self.first_belief = Some(self.belief.clone());
+        self.peeled_from_s = t_s;
+        self.begin_peel(at, cell, &readings).is_ok()
+    }
+
+    /// Starts the hunt for a second transmitter beside the one at `at` (in `cell`): a prior without
+    /// the disc of `peel::SEPARATION_M` about it, one fine belief per noise hypothesis × second power
+    /// (or none), and `readings` folded in again under that model.
+    fn begin_peel(&mut self, at: Ne, cell: usize, readings: &[Reading]) -> Result<(), ConfigError> {
+        let grid = self.prior.grid();
+        let weights =
+            (0..grid.len())
+                .map(|i| {
+                    if grid.centre(i).distance_m(at) < peel::SEPARATION_M {
+                        0.0
+                    } else {
+                        self.prior.mass()[i]
+                    }
+                })
+                .collect();
+        let prior = Belief::from_weights(grid.clone(), weights).map_err(|_| {
+            ConfigError::new("area-m", "an area with room for a second transmitter", self.config.area_m)
+        })?;
+        let n = self.config.subcells.max(1);
+        let fine_prior = if n == 1 { prior.clone() } else { finer(&prior, n)? };
+        let hypotheses = hypotheses::peel_hypotheses(&self.config, &self.sensor)
+            .into_iter()
+            .map(|noise| Hypothesis {
+                noise,
+                model: None,
+                belief: fine_prior.clone(),
+                log_weight: noise.log_prior,
+            })
+            .collect();
+        self.likelihood.resize(fine_prior.grid().len(), 0.0);
+        self.fine = Some(FineBelief { n, hypotheses, mixture: None });
+        self.peel_prior = Some(prior.clone());
+        self.belief = prior;
+        self.peeled = Some((Peeled::new(at, self.config.assumed_path_loss_exponent), cell));
+        self.peel_powers = std::iter::once(None)
+            .chain(self.config.second_power_hypotheses_db.iter().map(|&p| Some(p)))
+            .collect();
+        self.streak = None;
+        self.previous = None;
+        for r in readings {
+            let obs = Observation::Soft { diff_db: r.diff_db, noise_sd_db: r.thermal_var_db2.sqrt() };
+            // A reading the first model took is one this one takes; a refusal would leave it out.
+            let _ = self.fold_in(r.t_s, &r.pose, &obs);
+        }
+        Ok(())
+    }
+
+    /// While looking for a second transmitter: the posterior weight of "there is none".
+    fn no_second_weight(&self) -> f64 {
+        let Some(fine) = &self.fine else {
+            return 0.0;
+        };
+        fine.hypotheses
+            .iter()
+            .zip(fine.weights())
+            .filter(|(h, _)| h.noise.second_db.is_none())
+            .map(|(_, w)| w)
+            .sum()
+    }
+
+    /// Where the hunt has located transmitters, once it has concluded: the first, and with the
+    /// second-source check, a second if it found one. Empty before a verdict and for verdicts that
+    /// claim no cell.
+    pub fn located(&self) -> Vec<Ne> {
+        let Some(cell) = self.claimed_cell() else {
+            return Vec::new();
+        };
+        match &self.peeled {
+            Some((peeled, _)) => std::iter::once(peeled.at).chain(self.second_at).collect(),
+            None => vec![self.belief.grid().centre(cell)],
+        }
+    }
+
+    /// The belief the first location rests on, once the hunt has gone on to look for a second (then
+    /// `belief` is the second's).
+    pub fn first_belief(&self) -> Option<&Belief> {
+        self.first_belief.as_ref()
+    }
+
+    /// The second-source check's result, once it has run (at the first claimed location).
+    pub fn second_check(&self) -> Option<SecondCheck> {
+        self.second_check
+    }
+
+    /// Whether the hunt is looking for a second transmitter beside a located one, and where that one is.
+    pub fn peeled_at(&self) -> Option<Ne> {
+        self.peeled.as_ref().map(|(p, _)| p.at)
+    }
+
+    /// The greedy action while hunting a second transmitter: the peel model's information about it
+    /// (`peel::information_nats`), on the belief given that there is one, plus the approach bonus.
+    fn peel_action(&mut self, pose: &Pose, dt_s: f64) -> Option<Action> {
+        let (SensorModel::Soft(soft), Some((peeled, _)), Some(prior), Some(fine)) =
+            (&self.sensor, &self.peeled, &self.peel_prior, &self.fine)
+        else {
+            return None;
+        };
+        // The none hypotheses' beliefs are the prior: taking their share of it out of the mixture
+        // leaves the belief given a second.
+        let weights = fine.weights();
+        let none: f64 = fine
+            .hypotheses
+            .iter()
+            .zip(&weights)
+            .filter(|(h, _)| h.noise.second_db.is_none())
+            .map(|(_, w)| w)
+            .sum();
+        let mut given: Vec<f64> =
+            self.belief.mass().iter().zip(prior.mass()).map(|(b, p)| (b - none * p).max(0.0)).collect();
+        let total: f64 = given.iter().sum();
+        if total.is_nan() || total <= 0.0 {
+            return None;
+        }
+        given.iter_mut().for_each(|g| *g /= total);
+        let conditional = Belief::from_weights(self.belief.grid().clone(), given).ok()?;
+        let mut powers: Vec<(f64, f64)> = self
+            .config
+            .second_power_hypotheses_db
+            .iter()
+            .map(|&p| {
+                let w: f64 = fine
+                    .hypotheses
+                    .iter()
+                    .zip(&weights)
+                    .filter(|(h, _)| h.noise.second_db == Some(p))
+                    .map(|(_, w)| w)
+                    .sum();
+                (p, w)
+            })
+            .collect();
+        let sum: f64 = powers.iter().map(|p| p.1).sum();
+        powers.iter_mut().for_each(|p| p.1 /= sum.max(f64::MIN_POSITIVE));
+        let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));
+        let actions = fenced.as_ref().unwrap_or(&self.actions);
+        let exponent = self.config.assumed_path_loss_exponent;
+        // The information is summed on cells twice as wide, a quarter of the work: each pose costs a
+        // bearing, a distance and a logarithm per cell and power, for every action.
+        let planning = coarser(&conditional, 2).unwrap_or_else(|| conditional.clone());
+        let mut gains: Vec<f64> = actions
+            .actions()
+            .iter()
+            .map(|a| {
+                let cells = (planning.grid(), planning.mass());
+                peel::information_nats(
+                    soft,
+                    &a.apply(pose, dt_s),
+                    peeled.at,
+                    exponent,
+                    cells,
+                    &powers,
+                    &mut self.peel_plan,
+                )
+            })
+            .collect();
+        Decision::new(&conditional, pose, &self.sensor, actions, dt_s)
+            .with_approach(self.approach)
+            .add_approach_bonus(&mut gains);
+        Some(actions.actions()[crate::planner::argmax(gains)])
+    }
+
     /// The action to hold for the next `dt_s` seconds.
     fn next_action(&mut self, pose: &Pose, dt_s: f64, rng: &mut impl Rng) -> Action {
+        if self.peeled.is_some()
+            && let Some(action) = self.peel_action(pose, dt_s)
+        {
+            return action;
+        }
         let link = self.planning_link();
         // The paper's FOV sensor plans on the fine belief: its information is two cone-mass sums, cheap
         // on any grid, and a coarse view of a fine belief misleads it (it keeps cutting between cell

@@ -30,6 +30,9 @@ pub struct NoiseHypothesis {
     pub mistake_rate: f64,
     /// Scale of the link model's range (`HuntConfig::assumed_range_scales`; 1 without them).
     pub range_scale: f64,
+    /// While a located transmitter is explained away (`peel`): a second one's power over it, dB;
+    /// `None`: there is no second (or no peel).
+    pub second_db: Option<f64>,
     /// Log of the prior weight, up to a constant.
     pub log_prior: f64,
 }
@@ -61,6 +64,26 @@ pub fn hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothe
         .collect()
 }
 
+/// The hypotheses of a hunt for a second transmitter beside a located one (`peel`): the sensor's own,
+/// each with no second (half the prior) or a second of each of `second_power_hypotheses_db` (the
+/// other half, shared equally).
+pub fn peel_hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothesis> {
+    let powers = &config.second_power_hypotheses_db;
+    let second = |p: f64| (Some(p), (0.5 / powers.len() as f64).ln());
+    let options: Vec<(Option<f64>, f64)> =
+        std::iter::once((None, 0.5f64.ln())).chain(powers.iter().map(|&p| second(p))).collect();
+    sensor_hypotheses(config, sensor)
+        .into_iter()
+        .flat_map(|h| {
+            options.iter().map(move |&(second_db, lp)| NoiseHypothesis {
+                second_db,
+                log_prior: h.log_prior + lp,
+                ..h
+            })
+        })
+        .collect()
+}
+
 /// The sensor's own hypotheses (`hypotheses` without the range scales).
 fn sensor_hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothesis> {
     let nominal = NoiseHypothesis {
@@ -69,6 +92,7 @@ fn sensor_hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypo
         rho: 0.0,
         mistake_rate: config.mistake_rate,
         range_scale: 1.0,
+        second_db: None,
         log_prior: 0.0,
     };
     let scales = list_or(&config.sd_scale_hypotheses, 1.0);
@@ -288,6 +312,25 @@ mod tests {
     }
 
     #[test]
+    fn a_peel_weighs_no_second_as_likely_as_all_the_powers_together() {
+        let mut c = HuntConfig::preset(crate::Preset::Product);
+        c.second_power_hypotheses_db = vec![-6.0, 0.0, 6.0];
+        let s = c.build().unwrap().sensor;
+        let set = peel_hypotheses(&c, &s);
+        // Two σ scales, each with none and three powers.
+        assert_eq!(set.len(), 2 * 4);
+        let weight = |f: &dyn Fn(&NoiseHypothesis) -> bool| -> f64 {
+            set.iter().filter(|h| f(h)).map(|h| h.log_prior.exp()).sum()
+        };
+        let total = weight(&|_| true);
+        assert!((weight(&|h| h.second_db.is_none()) / total - 0.5).abs() < 1e-12);
+        assert!((weight(&|h| h.second_db == Some(6.0)) / total - 0.5 / 3.0).abs() < 1e-12);
+        // The σ scales keep their own prior (3 : 1) under each.
+        let big = set.iter().filter(|h| h.sd_db > 6.0).map(|h| h.log_prior.exp()).sum::<f64>();
+        assert!((big / total - 0.25).abs() < 1e-12);
+    }
+
+    #[test]
     fn the_soft_likelihood_is_a_normalised_density() {
         let h = NoiseHypothesis {
             offset_db: 0.5,
@@ -295,6 +338,7 @@ mod tests {
             rho: 0.0,
             mistake_rate: 0.1,
             range_scale: 1.0,
+            second_db: None,
             log_prior: 0.0,
         };
         // Integrate over the reading for one cell of mean 2 dB: the density sums to 1 over the
@@ -324,6 +368,7 @@ mod tests {
             rho: 0.8,
             mistake_rate: 0.1,
             range_scale: 1.0,
+            second_db: None,
             log_prior: 0.0,
         };
         // A cell whose mean was 1 dB and is 3 dB; readings 6 dB then 7 dB: residuals 5 and 4, the
@@ -360,6 +405,7 @@ mod tests {
             rho: 0.0,
             mistake_rate: 0.1,
             range_scale: 1.0,
+            second_db: None,
             log_prior: 0.0,
         };
         let mut out = [0.0; 2];

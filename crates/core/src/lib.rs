@@ -17,6 +17,7 @@ pub mod hypotheses;
 pub mod link;
 pub mod motion;
 pub mod normal;
+pub mod peel;
 pub mod planner;
 pub mod rotation;
 pub mod sensor;

@@ -62,6 +62,17 @@ pub struct TruthConfig {
     pub path_loss_exponent: f64,
     /// Tick-to-tick deviation of the SNR (shadowing, fading), dB [4].
     pub shadow_sd_db: f64,
+    /// How many transmitters share the frequency: 1, or 2 (`truth::World::observe`: each antenna
+    /// receives both) [1].
+    pub targets: usize,
+    /// With two: the second's power over the first's, dB [0].
+    pub second_power_db: f64,
+    /// With two: the second is drawn uniformly over the area at least this far from the first, m
+    /// [60].
+    pub target_separation_m: f64,
+    /// With two: their carriers' spacing, Hz. Within one FFT bin (`BIN_HZ`) a channel's strength is
+    /// their power sum; further apart, the larger of the two peaks [0].
+    pub carrier_spacing_hz: f64,
 }
 
 /// The success radius a trial is scored with unless told otherwise (`TruthConfig::success_radius_m`).
@@ -72,6 +83,10 @@ pub const SNR_MARGIN_DB: f64 = 6.0;
 
 /// The distance at which `TruthConfig::ref_snr_db` holds, m (as in the synthetic radio).
 pub const REFERENCE_DISTANCE_M: f64 = 100.0;
+
+/// The radio's FFT bin at its defaults (2.4 MS/s, 1024 points), Hz: two carriers closer than this
+/// fall in one bin.
+pub const BIN_HZ: f64 = 2.4e6 / 1024.0;
 
 /// The share of the wind speed left as the standard deviation of the gust velocity error.
 pub const GUST_SHARE: f64 = 1.0 / 3.0;
@@ -97,6 +112,10 @@ impl Default for TruthConfig {
             ref_snr_db: None,
             path_loss_exponent: 2.0,
             shadow_sd_db: 4.0,
+            targets: 1,
+            second_power_db: 0.0,
+            target_separation_m: 60.0,
+            carrier_spacing_hz: 0.0,
         }
     }
 }
@@ -198,8 +217,55 @@ impl SimConfig {
         if !(t.shadow_sd_db.is_finite() && (0.0..=20.0).contains(&t.shadow_sd_db)) {
             return Err(ConfigError::new("shadow-sd-db", "a deviation from 0 to 20 dB", t.shadow_sd_db));
         }
+        check_two_targets(self)?;
         Ok(Scenario { config: self.clone(), hunt, pattern: h.pattern()?, fov: h.fov_sensor()? })
     }
+}
+
+/// Two transmitters are drawn in a world of dB differences, still, always on and inside the area: the
+/// cone world has no strengths to add, and the other departures are measured one at a time.
+fn check_two_targets(c: &SimConfig) -> Result<(), ConfigError> {
+    let t = &c.truth;
+    if !(1..=2).contains(&t.targets) {
+        return Err(ConfigError::new("targets", "1 or 2 transmitters", t.targets));
+    }
+    if !(t.second_power_db.is_finite() && t.second_power_db.abs() <= 60.0) {
+        return Err(ConfigError::new("second-power-db", "a power ratio within ±60 dB", t.second_power_db));
+    }
+    if !(t.target_separation_m.is_finite() && (0.0..=c.hunt.area_m / 2.0).contains(&t.target_separation_m)) {
+        return Err(ConfigError::new(
+            "target-separation-m",
+            format!("a distance from 0 to half the area ({} m)", c.hunt.area_m / 2.0),
+            t.target_separation_m,
+        ));
+    }
+    if !(t.carrier_spacing_hz.is_finite() && t.carrier_spacing_hz >= 0.0) {
+        return Err(ConfigError::new("carrier-spacing-hz", "a spacing >= 0 Hz", t.carrier_spacing_hz));
+    }
+    if t.targets == 1 {
+        return Ok(());
+    }
+    use foxhunt_core::SensorKind::{Fov, FovCalibrated, Soft};
+    let db_world = matches!(c.hunt.sensor, Soft | FovCalibrated) || (c.hunt.sensor == Fov && t.antenna_world);
+    if !db_world {
+        return Err(ConfigError::new(
+            "targets",
+            "one transmitter with this sensor: two need a world of dB differences (soft, fov-calibrated, \
+             or fov with --antenna-world)",
+            t.targets,
+        ));
+    }
+    let alone =
+        t.duty == 1.0 && t.ref_snr_db.is_none() && t.target_speed_mps == 0.0 && t.target_outside_m.is_none();
+    if !alone {
+        return Err(ConfigError::new(
+            "targets",
+            "one transmitter with --duty, --ref-snr-db, --target-speed-mps or --target-outside-m \
+             (two are still, always on and inside the area)",
+            t.targets,
+        ));
+    }
+    Ok(())
 }
 
 impl Scenario {

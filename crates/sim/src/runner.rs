@@ -51,6 +51,16 @@ pub struct TrialOutcome {
     pub within_radius: bool,
     #[serde(default)]
     pub radius_mass: f64,
+    /// With two transmitters (`TruthConfig::targets`): where the second is. With two, `success` is
+    /// both found: each within the success radius of its own located estimate.
+    #[serde(default)]
+    pub second_target: Option<Ne>,
+    /// How many transmitters the hunt located (0, 1 or 2).
+    #[serde(default)]
+    pub located: u32,
+    /// The second-source check found a second transmitter (`Hunt::second_check`).
+    #[serde(default)]
+    pub second_suspected: bool,
 }
 
 /// Independent random streams of one trial. Every policy in a study gets the same streams for the
@@ -66,6 +76,8 @@ pub struct TrialStreams {
     pub motion: ChaCha8Rng,
     /// Whether each tick is heard (`TruthConfig::duty`, `ref_snr_db`).
     pub link: ChaCha8Rng,
+    /// Where a second transmitter is (`TruthConfig::targets`).
+    pub second: ChaCha8Rng,
 }
 
 /// SplitMix64: spreads (seed, trial, purpose) over the seed space so streams never overlap.
@@ -86,6 +98,7 @@ impl TrialStreams {
             world: ChaCha8Rng::seed_from_u64(mix(base ^ 4)),
             motion: ChaCha8Rng::seed_from_u64(mix(base ^ 5)),
             link: ChaCha8Rng::seed_from_u64(mix(base ^ 6)),
+            second: ChaCha8Rng::seed_from_u64(mix(base ^ 7)),
         }
     }
 }
@@ -115,6 +128,19 @@ pub fn draw_target(scenario: &Scenario, rng: &mut impl Rng) -> Ne {
             rng.random_range(lo.east_m - band_m..hi.east_m + band_m),
         );
         if !area.contains(p) && (min_m == 0.0 || beyond_min(p)) {
+            return p;
+        }
+    }
+}
+
+/// A second transmitter: uniform over the search area, at least `TruthConfig::target_separation_m`
+/// from `first` (which the validated separation, at most half the area, always leaves room for).
+pub fn draw_second(scenario: &Scenario, first: Ne, rng: &mut impl Rng) -> Ne {
+    let area = scenario.area();
+    let (lo, hi) = (area.origin(), area.far_corner());
+    loop {
+        let p = Ne::new(rng.random_range(lo.north_m..hi.north_m), rng.random_range(lo.east_m..hi.east_m));
+        if p.distance_m(first) >= scenario.config.truth.target_separation_m {
             return p;
         }
     }
@@ -156,13 +182,33 @@ struct End<'a> {
     observations: u32,
     /// The verdict claimed a cell (`Hunt::claimed_cell`).
     claimed_cell: bool,
+    /// A second transmitter, where the hunt located transmitters, and whether it suspected a second.
+    second: Option<Ne>,
+    located: Vec<Ne>,
+    second_suspected: bool,
 }
 
 /// `radius_m`: the success radius.
 fn outcome(end: End, radius_m: f64) -> TrialOutcome {
-    let End { belief, start, now, time_s, verdict, observations, claimed_cell } = end;
+    let End {
+        belief,
+        start,
+        now,
+        time_s,
+        verdict,
+        observations,
+        claimed_cell,
+        second,
+        located,
+        second_suspected,
+    } = end;
     let grid = belief.grid();
     let best = belief.argmax();
+    // With two transmitters, the final belief is scored against the nearer of them.
+    let now = match second {
+        Some(b) if b.distance_m(grid.centre(best)) < now.distance_m(grid.centre(best)) => b,
+        _ => now,
+    };
     let truth = grid.cell_of(now);
     let error_m = grid.centre(best).distance_m(now);
     let within_radius = error_m <= radius_m;
@@ -176,9 +222,24 @@ fn outcome(end: End, radius_m: f64) -> TrialOutcome {
         in_cred95: truth.is_some_and(|t| belief.in_credible_region(t, 0.95)),
         error_m,
         target: start,
-        success: within_radius && claimed_cell,
+        success: match second {
+            None => claimed_cell && located.first().is_some_and(|x| x.distance_m(now) <= radius_m),
+            Some(b) => both_found(&located, [start, b], radius_m),
+        },
         within_radius,
         radius_mass: belief.mass_within_m(grid.centre(best), radius_m),
+        second_target: second,
+        located: located.len() as u32,
+        second_suspected,
+    }
+}
+
+/// Two estimates, each within `radius_m` of its own transmitter (either pairing).
+fn both_found(located: &[Ne], [a, b]: [Ne; 2], radius_m: f64) -> bool {
+    let near = |x: Ne, t: Ne| x.distance_m(t) <= radius_m;
+    match located {
+        &[x, y] => (near(x, a) && near(y, b)) || (near(x, b) && near(y, a)),
+        _ => false,
     }
 }
 
@@ -203,6 +264,8 @@ pub fn run_trial(
     let mut walked_to_s = None;
     let mut transmitter = Transmitter::new(scenario);
     let segments = segments_per_window(cfg.rate_hz);
+    let second =
+        (scenario.config.truth.targets == 2).then(|| draw_second(scenario, target, &mut streams.second));
     loop {
         // Each observation costs its period; a bearing costs the rotation it is taken in.
         time_s = if rotate_for_bearing { time_s + cfg.rotation_s } else { (observations + 1) as f64 * dt_s };
@@ -210,7 +273,12 @@ pub fn run_trial(
             walker.advance(time_s - from_s, &mut streams.motion);
         }
         let now = walker.position();
-        let end = |belief, verdict, observations, claimed_cell| End {
+        // Scored on the belief the first location rests on (the second's, once the hunt looks for
+        // one, is scored by `success` alone).
+        fn ended(hunt: &foxhunt_core::Hunt) -> (&foxhunt_core::Belief, Vec<Ne>, bool) {
+            (hunt.first_belief().unwrap_or(hunt.belief()), hunt.located(), hunt.peeled_at().is_some())
+        }
+        let end = |(belief, located, second_suspected), verdict, observations, claimed_cell| End {
             belief,
             start: target,
             now,
@@ -218,10 +286,13 @@ pub fn run_trial(
             verdict,
             observations,
             claimed_cell,
+            second,
+            located,
+            second_suspected,
         };
         // The reading is drawn whether or not it is heard, so that worlds that differ only in what is
         // heard share every reading's noise.
-        let reading = world.observe(scenario, hunt.sensor(), &pose, now, &mut streams.observations);
+        let reading = world.observe(scenario, hunt.sensor(), &pose, now, second, &mut streams.observations);
         let obs = match transmitter.heard(pose.pos, now, &mut streams.link) {
             Some(louder_db) => with_thermal_noise(reading, louder_db, segments, &mut streams.link),
             None => Observation::Silent,
@@ -234,7 +305,7 @@ pub fn run_trial(
         let step = hunt.step(time_s, &told, Some(&obs), &mut streams.policy);
         observer.on_step(time_s, &told, &obs, &step, hunt.belief());
         if let Some(v) = step.verdict {
-            return outcome(end(hunt.belief(), v, observations, hunt.claimed_cell().is_some()), radius_m);
+            return outcome(end(ended(&hunt), v, observations, hunt.claimed_cell().is_some()), radius_m);
         }
         match step.command {
             Command::Move(action) => {
@@ -247,7 +318,7 @@ pub fn run_trial(
             }
             // `step` holds only with a verdict, handled above.
             Command::Hold => {
-                return outcome(end(hunt.belief(), Verdict::Capped, observations, false), radius_m);
+                return outcome(end(ended(&hunt), Verdict::Capped, observations, false), radius_m);
             }
         }
     }

@@ -40,6 +40,10 @@ pub struct Summary {
     pub within_radius_rate: Option<f64>,
     #[serde(default)]
     pub mean_radius_mass: Option<f64>,
+    /// Fraction of trials in which the second-source check found a second transmitter (its
+    /// detection rate with two, its false-alarm rate with one).
+    #[serde(default)]
+    pub second_rate: Option<f64>,
 }
 
 pub fn mean(x: &[f64]) -> Option<f64> {
@@ -108,6 +112,7 @@ impl Summary {
             success_rate: frac(|o| o.success),
             within_radius_rate: frac(|o| o.within_radius),
             mean_radius_mass: mean(&outcomes.iter().map(|o| o.radius_mass).collect::<Vec<_>>()),
+            second_rate: frac(|o| o.second_suspected),
         }
     }
 }

@@ -2,14 +2,14 @@
 //! `TruthConfig` makes the world differ from the model (a wrong mistake rate or noise, an uncalibrated
 //! channel offset, noise correlated over ticks) to measure robustness.
 
+use foxhunt_core::sensor::Pattern;
 use foxhunt_core::sensor::fov::FovSensor;
-use foxhunt_core::sensor::pattern::difference_db;
 use foxhunt_core::{Ne, Observation, Pose, SensorKind, SensorModel, normal_cdf, snr};
 use rand::Rng;
 use rand::distr::Uniform;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::config::{GUST_SHARE, GUST_TAU_S, REFERENCE_DISTANCE_M, SNR_MARGIN_DB, Scenario};
+use crate::config::{BIN_HZ, GUST_SHARE, GUST_TAU_S, REFERENCE_DISTANCE_M, SNR_MARGIN_DB, Scenario};
 
 /// Generates one hunt's observations, carrying the AR(1) noise state from tick to tick.
 pub struct World {
@@ -21,6 +21,11 @@ pub struct World {
     gust_mps: Ne,
     gust_sd_mps: f64,
     pose_sd_m: f64,
+    /// A second transmitter's power over the first's, dB, the path-loss exponent, and whether their
+    /// carriers share an FFT bin (their powers add) or not (each channel reads the larger).
+    second_power_db: f64,
+    exponent: f64,
+    one_bin: bool,
 }
 
 impl World {
@@ -33,6 +38,9 @@ impl World {
             gust_mps: Ne::new(0.0, 0.0),
             gust_sd_mps: GUST_SHARE * truth.wind_mps,
             pose_sd_m: truth.pose_sd_m,
+            second_power_db: truth.second_power_db,
+            exponent: truth.path_loss_exponent,
+            one_bin: truth.carrier_spacing_hz < BIN_HZ,
         }
     }
 
@@ -70,13 +78,15 @@ impl World {
         g
     }
 
-    /// The observation the filter receives from `pose` with the transmitter at `target`.
+    /// The observation the filter receives from `pose` with the transmitter at `target`, and a
+    /// second one on the same frequency at `second` (`TruthConfig::targets`; dB worlds only).
     pub fn observe(
         &mut self,
         scenario: &Scenario,
         model: &SensorModel,
         pose: &Pose,
         target: Ne,
+        second: Option<Ne>,
         rng: &mut impl Rng,
     ) -> Observation {
         let truth = &scenario.config.truth;
@@ -87,7 +97,11 @@ impl World {
             _ if db_world => {
                 let sd = truth.soft_sd_db.unwrap_or(scenario.config.hunt.soft_sd_db);
                 let noise = sd * self.next_normal(rng);
-                let d = difference_db(&scenario.pattern, pose, target, noise) + truth.offset_error_db;
+                let mean_db = match second {
+                    None => scenario.pattern.mean_db(pose.relative_bearing_deg(target)),
+                    Some(b) => self.pair_mean_db(&scenario.pattern, pose, target, b),
+                };
+                let d = mean_db + noise + truth.offset_error_db;
                 if self.sensor == SensorKind::Soft {
                     Observation::soft(d)
                 } else {
@@ -104,6 +118,29 @@ impl World {
             }
         }
     }
+
+    /// The front-minus-rear difference with transmitters at `a` and `b` (of `second_power_db` more
+    /// power) both on the air. Each antenna's gain is taken as half the pattern's difference m above
+    /// (front) or below (rear) their common gain, the one split that keeps the pattern's difference
+    /// and, like the link model, the same louder-channel gain at every bearing; each transmitter's
+    /// power falls as r^−n. In one bin the channel reads their power sum, else its larger peak.
+    fn pair_mean_db(&self, pattern: &Pattern, pose: &Pose, a: Ne, b: Ne) -> f64 {
+        let levels = |t: Ne, power_db: f64| {
+            let r_m = pose.pos.distance_m(t).max(1.0);
+            let level_db = power_db - 10.0 * self.exponent * r_m.log10();
+            let m_db = pattern.mean_db(pose.relative_bearing_deg(t));
+            (level_db + 0.5 * m_db, level_db - 0.5 * m_db)
+        };
+        let ((fa, ra), (fb, rb)) = (levels(a, 0.0), levels(b, self.second_power_db));
+        let combine = |x: f64, y: f64| if self.one_bin { power_sum_db(x, y) } else { x.max(y) };
+        combine(fa, fb) - combine(ra, rb)
+    }
+}
+
+/// 10 log10(10^(x/10) + 10^(y/10)), without overflow.
+fn power_sum_db(x: f64, y: f64) -> f64 {
+    let (hi, lo) = if x >= y { (x, y) } else { (y, x) };
+    hi + 10.0 * (1.0 + 10f64.powf((lo - hi) / 10.0)).log10()
 }
 
 /// Whether the radio hears the transmitter on a tick: on the air (`TruthConfig::duty`, in bursts) and
@@ -340,6 +377,68 @@ mod tests {
         );
         let bit = Observation::Fov { front_louder: true };
         assert_eq!(with_thermal_noise(bit, 8.0, k, &mut rng), bit);
+    }
+
+    #[test]
+    fn two_transmitters_add_in_one_bin_and_the_louder_peak_wins_in_two() {
+        let pose = Pose::new(Ne::new(0.0, 0.0), 0.0);
+        let (ahead, astern) = (Ne::new(50.0, 0.0), Ne::new(-50.0, 0.0));
+        let world = |f: &dyn Fn(&mut crate::SimConfig)| {
+            let s = scenario(|c| {
+                c.truth.targets = 2;
+                f(c);
+            });
+            (World::new(&s), s)
+        };
+        let (w, s) = world(&|_| {});
+        let p = &s.pattern;
+        let (m_ahead, m_astern) = (p.mean_db(0.0), p.mean_db(180.0));
+        // Alone, each reads its own pattern difference; together and equally far, in one bin each
+        // channel reads the sum of both, 10 log10 of (10^(m1/20) + 10^(m2/20)) over (10^(−m1/20) +
+        // 10^(−m2/20)): near 0 dB, for the two nearly cancel.
+        let lin = |db: f64| 10f64.powf(db / 20.0);
+        let sum = 10.0 * ((lin(m_ahead) + lin(m_astern)) / (lin(-m_ahead) + lin(-m_astern))).log10();
+        assert!((w.pair_mean_db(p, &pose, ahead, astern) - sum).abs() < 1e-9);
+        assert!(sum.abs() < 3.0 && m_ahead > 8.0, "{sum} {m_ahead}");
+        // A second 30 dB weaker leaves the first's difference; one 30 dB louder gives its own.
+        let (w, _) = world(&|c| c.truth.second_power_db = -30.0);
+        assert!((w.pair_mean_db(p, &pose, ahead, astern) - m_ahead).abs() < 0.2);
+        let (w, _) = world(&|c| c.truth.second_power_db = 30.0);
+        assert!((w.pair_mean_db(p, &pose, ahead, astern) - m_astern).abs() < 0.2);
+        // Carriers two bins apart: each channel reads its larger peak, the front the one ahead and
+        // the rear the one astern, so the difference is the halves of both differences.
+        let (w, _) = world(&|c| c.truth.carrier_spacing_hz = 2.0 * crate::config::BIN_HZ);
+        let apart = w.pair_mean_db(p, &pose, ahead, astern);
+        assert!((apart - (0.5 * m_ahead - 0.5 * m_astern.abs())).abs() < 1e-9, "{apart}");
+        // Path loss: the nearer one dominates (n = 2: 20 dB nearer at a tenth of the distance).
+        let (w, _) = world(&|_| {});
+        let near = w.pair_mean_db(p, &pose, Ne::new(5.0, 0.0), astern);
+        assert!((near - m_ahead).abs() < 0.5, "{near}");
+    }
+
+    #[test]
+    fn two_transmitters_need_a_db_world_still_and_always_on() {
+        let refused = |f: &dyn Fn(&mut crate::SimConfig)| {
+            let mut c = crate::SimConfig::preset(foxhunt_core::Preset::Product);
+            c.truth.targets = 2;
+            f(&mut c);
+            c.validate().map(|_| ()).map_err(|e| e.name)
+        };
+        assert_eq!(refused(&|_| {}), Ok(()));
+        assert_eq!(refused(&|c| c.truth.targets = 3), Err("targets"));
+        assert_eq!(refused(&|c| c.hunt.sensor = foxhunt_core::SensorKind::Fov), Err("targets"));
+        assert_eq!(refused(&|c| c.truth.duty = 0.5), Err("targets"));
+        assert_eq!(refused(&|c| c.truth.target_speed_mps = 1.0), Err("targets"));
+        assert_eq!(refused(&|c| c.truth.target_separation_m = 150.0), Err("target-separation-m"));
+        assert_eq!(refused(&|c| c.truth.second_power_db = f64::NAN), Err("second-power-db"));
+        assert_eq!(refused(&|c| c.truth.carrier_spacing_hz = -1.0), Err("carrier-spacing-hz"));
+        assert_eq!(
+            refused(&|c| {
+                c.hunt.sensor = foxhunt_core::SensorKind::Fov;
+                c.truth.antenna_world = true;
+            }),
+            Ok(())
+        );
     }
 
     #[test]

@@ -232,3 +232,34 @@ fn range_hypotheses_keep_a_wrong_range_honest() {
     eprintln!("coverage {before} -> {after}, {z:.1} se");
     assert!(z > 3.0 && after >= 0.9 && before < 0.6, "coverage {before} -> {after}, {z:.1} se");
 }
+
+#[test]
+fn looking_for_a_second_transmitter_finds_both() {
+    // Two equally strong transmitters at least 60 m apart: a hunt of one finds one (never both); one
+    // that always looks for a second after the first (threshold 0) finds both in about half of the
+    // hunts within its 40 s look (0.52 at 500 trials).
+    let one = product(|c| {
+        c.truth.targets = 2;
+        c.hunt.second_source_threshold = None;
+    });
+    let look = product(|c| {
+        c.truth.targets = 2;
+        c.hunt.second_source_threshold = Some(0.0);
+    });
+    let r = run(3, 40, vec![case("one", one), case("look", look)]);
+    let (before, after, se) = rate_gain(&r[0], &r[1], |t| t.success);
+    assert_eq!(before, 0.0);
+    assert!(se > 3.0 && after > 0.3, "both found: {before} → {after} ({se:.1} se)");
+    assert!(r[1].iter().all(|t| t.second_suspected && t.located >= 1));
+    assert!(r[1].iter().filter(|t| t.success).all(|t| t.located == 2));
+}
+
+#[test]
+fn the_second_source_check_flags_two_transmitters_and_rarely_one() {
+    // The product's check (threshold 10) at the first location: its false-alarm rate with one
+    // transmitter (0.006 at 500 trials) against its detection rate with two (0.19).
+    let r = run(4, 120, vec![case("one", product(|_| {})), case("two", product(|c| c.truth.targets = 2))]);
+    let (false_alarm, detection, se) = rate_gain(&r[0], &r[1], |t| t.second_suspected);
+    assert!(false_alarm <= 0.03, "false alarms {false_alarm}");
+    assert!(se > 3.0, "false alarms {false_alarm}, detections {detection} ({se:.1} se)");
+}

@@ -88,6 +88,8 @@ pub struct Outcome {
     pub dash: Option<foxhunt_dash::Dashboard>,
     /// What the filter learnt of its sensor's noise, in words, when it weighed model hypotheses.
     pub noise: Option<String>,
+    /// What the second-source check found, in words, when it found a second transmitter.
+    pub second: Option<String>,
 }
 
 impl Flight {
@@ -207,6 +209,7 @@ impl Flight {
         let mut rng = ChaCha8Rng::seed_from_u64(fly.seed);
         let mut ticks = Vec::new();
         let mut end = End::Interrupted;
+        let mut announced_second = false;
         for event in capture {
             if stop.load(Ordering::SeqCst) {
                 break;
@@ -274,6 +277,23 @@ impl Flight {
             };
             let n = log.tick(journalled, &record, hunt.belief())?;
             log.vehicle_events(link.drain_events())?;
+            if let (Some(at), false) = (hunt.peeled_at(), announced_second) {
+                // The first transmitter is located and the readings do not fit it alone: the hunt
+                // goes on for a second (the terminal, the journal and the live map are told).
+                announced_second = true;
+                let statistic = hunt.second_check().map_or(0.0, |c| c.statistic);
+                log.event(
+                    time_s,
+                    "second_source",
+                    format!(
+                        "        first transmitter located at {} ({:.1} m N, {:.1} m E); the readings do not fit \
+                         one transmitter (residuals lower by {statistic:.1} with a second): looking for it",
+                        frame.to_lat_lon(at),
+                        at.north_m,
+                        at.east_m
+                    ),
+                )?;
+            }
             if let Some(refused) = &step.refused {
                 log.event(
                     time_s,
@@ -287,7 +307,8 @@ impl Flight {
             }
         }
         let time_s = clock.now_s() - t0;
-        let belief = hunt.belief().clone();
+        // The first transmitter's belief: once the hunt has gone on to a second, `belief` is that one's.
+        let belief = hunt.first_belief().unwrap_or(hunt.belief()).clone();
         let best = belief.grid().centre(belief.argmax());
         let estimate = Estimate {
             ne: best,
@@ -308,7 +329,8 @@ impl Flight {
         let noise = hunt.noise_estimate().map(|n| super::report::noise_note(&n, hunt.config().sensor));
         let claimed_cell = hunt.claimed_cell().is_some();
         let area = hunt.area().clone();
-        Ok(Outcome { end, time_s, belief, area, estimate, claimed_cell, ticks, run_dir, dash, noise })
+        let second = super::report::second_note(&hunt, &frame);
+        Ok(Outcome { end, time_s, belief, area, estimate, claimed_cell, ticks, run_dir, dash, noise, second })
     }
 }
 

@@ -1,7 +1,7 @@
 //! The hunt's result in words: the closing line. (Its map, `estimate.geojson`, is exported from the
 //! journal: `foxhunt_journal::export`.)
 
-use foxhunt_core::{NoiseEstimate, SensorKind, Verdict};
+use foxhunt_core::{Hunt, LocalFrame, NoiseEstimate, SensorKind, Verdict};
 
 use super::flight::{End, Outcome};
 
@@ -29,13 +29,33 @@ pub fn noise_note(n: &NoiseEstimate, sensor: SensorKind) -> String {
     format!("the filter's noise estimate over {} hypotheses: {what}", n.hypotheses)
 }
 
-/// The closing line: what the hunt concluded, honestly (and what the filter learnt of its noise).
+/// What the second-source check found (`HuntConfig::second_source_threshold`), when it found that
+/// the readings do not fit one transmitter: where the second is, or that it was not located.
+pub fn second_note(hunt: &Hunt, frame: &LocalFrame) -> Option<String> {
+    let check = hunt.second_check()?;
+    hunt.peeled_at()?;
+    let why = format!(
+        "the readings do not fit one transmitter (a second lowers their squared residuals by {:.1} over {} readings)",
+        check.statistic, check.readings
+    );
+    Some(match hunt.located().get(1) {
+        Some(&at) => format!(
+            "{why}: a second transmitter on the frequency located at {}, {:.1} m N, {:.1} m E",
+            frame.to_lat_lon(at),
+            at.north_m,
+            at.east_m
+        ),
+        None => format!("{why}; a second transmitter was looked for and not located"),
+    })
+}
+
+/// The closing line: what the hunt concluded, honestly (and what the filter learnt of its noise, and
+/// of a second transmitter).
 pub fn summary(outcome: &Outcome) -> String {
-    let line = verdict_line(outcome);
-    match &outcome.noise {
-        Some(note) => format!("{line}\n{note}"),
-        None => line,
-    }
+    let mut lines = vec![verdict_line(outcome)];
+    lines.extend(outcome.second.clone());
+    lines.extend(outcome.noise.clone());
+    lines.join("\n")
 }
 
 fn verdict_line(outcome: &Outcome) -> String {

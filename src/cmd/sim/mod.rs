@@ -178,6 +178,19 @@ struct WorldArgs {
     /// World: tick-to-tick deviation of the SNR, dB [4].
     #[arg(long)]
     shadow_sd_db: Option<f64>,
+    /// World: transmitters on the frequency, 1 or 2 (each antenna receives both) [1].
+    #[arg(long)]
+    targets: Option<usize>,
+    /// World: with two, the second's power over the first's, dB [0].
+    #[arg(long)]
+    second_power_db: Option<f64>,
+    /// World: with two, the second at least this far from the first, m [60].
+    #[arg(long)]
+    target_separation_m: Option<f64>,
+    /// World: with two, their carriers' spacing, Hz; within a bin (2344 Hz) their powers add, further
+    /// apart each channel reads the larger [0].
+    #[arg(long)]
+    carrier_spacing_hz: Option<f64>,
 }
 
 impl ModelArgs {
@@ -204,6 +217,9 @@ impl ModelArgs {
         if w.ref_snr_db.is_some() {
             t.ref_snr_db = w.ref_snr_db;
         }
+        if let Some(n) = w.targets {
+            t.targets = n;
+        }
         for (v, field) in [
             (w.target_outside_min_m, &mut t.target_outside_min_m),
             (w.wind_mps, &mut t.wind_mps),
@@ -214,6 +230,9 @@ impl ModelArgs {
             (w.burst_s, &mut t.burst_s),
             (w.path_loss_exponent, &mut t.path_loss_exponent),
             (w.shadow_sd_db, &mut t.shadow_sd_db),
+            (w.second_power_db, &mut t.second_power_db),
+            (w.target_separation_m, &mut t.target_separation_m),
+            (w.carrier_spacing_hz, &mut t.carrier_spacing_hz),
         ] {
             if let Some(v) = v {
                 *field = v;
@@ -445,7 +464,7 @@ fn compare_text(result: &StudyResult) -> String {
         result.seed, result.trials
     );
     s.push_str(&format!(
-        "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6}\n",
+        "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6} {:>6}\n",
         "variant",
         "mean s",
         "± se",
@@ -460,12 +479,13 @@ fn compare_text(result: &StudyResult) -> String {
         "outside",
         "success",
         "in R",
-        "R mass"
+        "R mass",
+        "2nd"
     ));
     for v in foxhunt_sim::compare::compare(result) {
         let m = &v.summary;
         s.push_str(&format!(
-            "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6}\n",
+            "{:<22} {:>9} {:>7} {:>10} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6} {:>6}\n",
             v.name,
             fixed(m.mean_s, 2),
             fixed(m.stderr_s, 2),
@@ -480,7 +500,8 @@ fn compare_text(result: &StudyResult) -> String {
             m.outside,
             fixed(m.success_rate, 3),
             fixed(m.within_radius_rate, 3),
-            fixed(m.mean_radius_mass, 3)
+            fixed(m.mean_radius_mass, 3),
+            fixed(m.second_rate, 3)
         ));
     }
     s

@@ -404,6 +404,22 @@ impl SoftSensor {
         self.information_from_slots(sums)
     }
 
+    /// The information of the binned difference where each of some hypotheses about the transmitter
+    /// (cells, or cells × a second transmitter's power: `peel`) predicts a mean difference
+    /// `means_db[i]` and holds belief `mass[i]`; the means are slotted as m(b) is, clamped to the
+    /// pattern's range (a peel's means lie within it). `weight` is scratch.
+    pub fn information_from_means(&self, means_db: &[f64], mass: &[f64], weight: &mut Vec<f64>) -> f64 {
+        let slots = self.slot_entropy_nats.len();
+        let lo = self.pattern.range_db.0;
+        weight.clear();
+        weight.resize(slots, 0.0);
+        for (&m, &w) in means_db.iter().zip(mass) {
+            let x = ((m - lo) / self.slot_db + 0.5).max(0.0);
+            weight[(x as usize).min(slots - 1)] += w;
+        }
+        self.information_from_slots(weight)
+    }
+
     /// The information of the binned difference from the belief mass per m(b) slot.
     fn information_from_slots(&self, weight: &[f64]) -> f64 {
         let mut p_bins = vec![0.0; self.bins];
