@@ -936,7 +936,8 @@ impl Hunt {
         self.second_check
     }
 
-    /// Whether the hunt is looking for a second transmitter beside a located one, and where that one is.
+    /// Where the first transmitter is, once the check has found a second and the hunt has gone on to
+    /// look for it (to the end of the hunt, whatever that look found).
     pub fn peeled_at(&self) -> Option<Ne> {
         self.peeled.as_ref().map(|(p, _)| p.at)
     }
