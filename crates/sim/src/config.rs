@@ -232,7 +232,10 @@ fn check_two_targets(c: &SimConfig) -> Result<(), ConfigError> {
     if !(t.second_power_db.is_finite() && t.second_power_db.abs() <= 60.0) {
         return Err(ConfigError::new("second-power-db", "a power ratio within ±60 dB", t.second_power_db));
     }
-    if !(t.target_separation_m.is_finite() && (0.0..=c.hunt.area_m / 2.0).contains(&t.target_separation_m)) {
+    // The separation is checked against the area only where a second is drawn: a small area of one
+    // transmitter keeps the default.
+    let room_m = if t.targets == 2 { c.hunt.area_m / 2.0 } else { f64::MAX };
+    if !(t.target_separation_m.is_finite() && (0.0..=room_m).contains(&t.target_separation_m)) {
         return Err(ConfigError::new(
             "target-separation-m",
             format!("a distance from 0 to half the area ({} m)", c.hunt.area_m / 2.0),
