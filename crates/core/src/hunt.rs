@@ -212,6 +212,11 @@ impl FineBelief {
         w.into_iter().map(|x| x / total).collect()
     }
 
+    /// The posterior weight (of `weights`, from `weights()`) of the hypotheses `keep` picks.
+    fn weight_of(&self, weights: &[f64], keep: impl Fn(&NoiseHypothesis) -> bool) -> f64 {
+        self.hypotheses.iter().zip(weights).filter(|(h, _)| keep(&h.noise)).map(|(_, w)| w).sum()
+    }
+
     /// Posterior mean and standard deviation of `f` over the hypotheses.
     fn moments(&self, f: impl Fn(&NoiseHypothesis) -> f64) -> (f64, f64) {
         let w = self.weights();
@@ -774,14 +779,7 @@ impl Hunt {
             (_, Some(fine)) => fine,
         };
         let weights = fine.weights();
-        let weight_of = |scale: f64| -> f64 {
-            fine.hypotheses
-                .iter()
-                .zip(&weights)
-                .filter(|(h, _)| h.noise.range_scale == scale)
-                .map(|(_, w)| w)
-                .sum()
-        };
+        let weight_of = |scale: f64| fine.weight_of(&weights, |h| h.range_scale == scale);
         (0..self.links.len())
             .max_by(|&a, &b| weight_of(self.links[a].0).total_cmp(&weight_of(self.links[b].0)))
     }
@@ -910,12 +908,7 @@ impl Hunt {
         let Some(fine) = &self.fine else {
             return 0.0;
         };
-        fine.hypotheses
-            .iter()
-            .zip(fine.weights())
-            .filter(|(h, _)| h.noise.second_db.is_none())
-            .map(|(_, w)| w)
-            .sum()
+        fine.weight_of(&fine.weights(), |h| h.second_db.is_none())
     }
 
     /// Where the hunt has located transmitters, once it has concluded: the first, and with the
@@ -959,13 +952,7 @@ impl Hunt {
         // The none hypotheses' beliefs are the prior: taking their share of it out of the mixture
         // leaves the belief given a second.
         let weights = fine.weights();
-        let none: f64 = fine
-            .hypotheses
-            .iter()
-            .zip(&weights)
-            .filter(|(h, _)| h.noise.second_db.is_none())
-            .map(|(_, w)| w)
-            .sum();
+        let none = fine.weight_of(&weights, |h| h.second_db.is_none());
         let mut given: Vec<f64> =
             self.belief.mass().iter().zip(prior.mass()).map(|(b, p)| (b - none * p).max(0.0)).collect();
         let total: f64 = given.iter().sum();
@@ -978,16 +965,7 @@ impl Hunt {
             .config
             .second_power_hypotheses_db
             .iter()
-            .map(|&p| {
-                let w: f64 = fine
-                    .hypotheses
-                    .iter()
-                    .zip(&weights)
-                    .filter(|(h, _)| h.noise.second_db == Some(p))
-                    .map(|(_, w)| w)
-                    .sum();
-                (p, w)
-            })
+            .map(|&p| (10f64.powf(p / 10.0), fine.weight_of(&weights, |h| h.second_db == Some(p))))
             .collect();
         let sum: f64 = powers.iter().map(|p| p.1).sum();
         powers.iter_mut().for_each(|p| p.1 /= sum.max(f64::MIN_POSITIVE));

@@ -62,6 +62,13 @@ fn channel_powers(r2_m2: f64, m_db: f64, exponent: f64) -> (f64, f64) {
     (level * half, level / half)
 }
 
+/// The difference, dB, with the located transmitter's (front, rear) powers `a` and a second one's `b`
+/// of power ratio `rho` (linear).
+#[inline]
+fn pair_mean_db((fa, ra): (f64, f64), (fb, rb): (f64, f64), rho: f64) -> f64 {
+    10.0 * ((fa + rho * fb) / (ra + rho * rb)).log10()
+}
+
 /// Squared distance, floored at 1 m² (a transmitter under the vehicle is not infinitely loud).
 #[inline]
 fn r2_m2(from: Ne, to: Ne) -> f64 {
@@ -101,15 +108,15 @@ impl Peeled {
             return;
         };
         let rho = 10f64.powf(ratio_db / 10.0);
-        for (o, &(fb, rb)) in out.iter_mut().zip(&self.cells) {
-            *o = 10.0 * ((fa + rho * fb) / (ra + rho * rb)).log10();
+        for (o, &b) in out.iter_mut().zip(&self.cells) {
+            *o = pair_mean_db((fa, ra), b, rho);
         }
     }
 }
 
 /// The information of a reading from `pose` about a second transmitter beside the one at `at`: the
-/// belief `mass` over the cells of `grid` given that there is a second, at each of `powers` (dB over
-/// the located one, with weights summing to 1), under the peel's model. The single-source planner
+/// belief `mass` over the cells of `grid` given that there is a second, at each of `powers` (its power
+/// over the located one's, linear, with weights summing to 1), under the peel's model. The single-source planner
 /// would count readings near the located transmitter as informative about the second; they are
 /// not, for the located one drowns it there, and this is what steers the vehicle away.
 pub fn information_nats(
@@ -122,8 +129,7 @@ pub fn information_nats(
     scratch: &mut PlanScratch,
 ) -> f64 {
     let pattern = soft.pattern();
-    let (fa, ra) =
-        channel_powers(r2_m2(pose.pos, at), pattern.mean_db(pose.relative_bearing_deg(at)), exponent);
+    let a = channel_powers(r2_m2(pose.pos, at), pattern.mean_db(pose.relative_bearing_deg(at)), exponent);
     let floor = crate::sensor::pattern::PLANNING_NEGLECTED_MASS / mass.len() as f64;
     let PlanScratch { means, masses, weight } = scratch;
     means.clear();
@@ -133,11 +139,10 @@ pub fn information_nats(
             continue;
         }
         let cell = grid.centre(i);
-        let (fb, rb) =
+        let b =
             channel_powers(r2_m2(pose.pos, cell), pattern.mean_db(pose.relative_bearing_deg(cell)), exponent);
-        for &(power_db, w) in powers {
-            let rho = 10f64.powf(power_db / 10.0);
-            means.push(10.0 * ((fa + rho * fb) / (ra + rho * rb)).log10());
+        for &(rho, w) in powers {
+            means.push(pair_mean_db(a, b, rho));
             masses.push(m * w);
         }
     }
@@ -196,7 +201,7 @@ pub fn check(
             let m_b = pattern.mean_db(r.pose.relative_bearing_deg(*cell));
             let (fb, rb) = channel_powers(r2_m2(r.pose.pos, *cell), m_b, exponent);
             for (k, &rho) in rhos.iter().enumerate() {
-                let u = y - 10.0 * ((fa + rho * fb) / (ra + rho * rb)).log10();
+                let u = y - pair_mean_db((fa, ra), (fb, rb), rho);
                 ssr[c * rhos.len() + k] += u * u * inv_var;
             }
         }
