@@ -45,6 +45,7 @@ fn scenario() -> Arc<Scenario> {
         rear_pattern: GainPattern::cardioid(BORESIGHT_DEG + 180.0),
         dc_spike_db: 10.0,
         seed: 8,
+        second: None,
     })
 }
 

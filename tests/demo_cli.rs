@@ -98,6 +98,63 @@ fn a_transmitter_outside_the_area_is_not_found() {
 /// Issue 10's demo items and the targets a demo cannot hunt: exit code 1 (2 for the argument
 /// parser), a message naming the problem, no panic, and nothing flown or drawn.
 #[test]
+fn two_transmitters_on_one_frequency_are_both_found_and_mapped() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo.png");
+    // The field setting when two are expected: always look for a second, for up to 80 s.
+    let args =
+        ["--target-ne-m", "40,50", "--second-target-ne-m", "150,140", "--second-source-threshold", "0"];
+    let (code, stdout, stderr) =
+        demo(&[&args[..], &["--second-source-look-s", "80", "--format", "json"]].concat(), &out);
+    assert_eq!(code, Some(0), "{stdout}\n{stderr}");
+    assert!(stderr.contains("the readings do not fit one transmitter"), "{stderr}");
+    let s = summary(&stdout);
+    assert_eq!(s["verdict"], "located", "{s}");
+    let targets = [(40.0, 50.0), (150.0, 140.0)];
+    let located: Vec<(f64, f64)> = s["located"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["north_m"].as_f64().unwrap(), p["east_m"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(located.len(), 2, "both located: {s}\n{stderr}");
+    // Each within 15 m of its own transmitter (the hunt does not know which is which).
+    let off = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).hypot(a.1 - b.1);
+    let worst = |p: usize| off(located[0], targets[p]).max(off(located[1], targets[1 - p]));
+    assert!(worst(0).min(worst(1)) < 15.0, "{located:?} against {targets:?}");
+    // The journal's end holds both (the first's belief and the second's), and the map draws both.
+    let journal = std::fs::read_to_string(dir.path().join("journal.jsonl")).unwrap();
+    let end: serde_json::Value =
+        serde_json::from_str(journal.lines().find(|l| l.contains("\"record\":\"end\"")).unwrap()).unwrap();
+    assert_eq!(end["second"]["located"], true, "{end}");
+    // From the second-source event on, each tick carries the first's estimate beside its own belief.
+    let ticks: Vec<serde_json::Value> = journal
+        .lines()
+        .filter(|l| l.contains("\"record\":\"tick\""))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let peeled = ticks
+        .iter()
+        .position(|t| t["filter"]["first"].is_object())
+        .expect("a tick with the first's estimate");
+    assert!(
+        peeled > 0 && ticks[peeled..].iter().all(|t| t["filter"]["first"] == end["belief"]),
+        "{}",
+        ticks[peeled]
+    );
+    assert!(ticks.iter().all(|t| t["filter"]["noise"]["hypotheses"].as_u64().is_some()), "{}", ticks[0]);
+    let geojson = std::fs::read_to_string(dir.path().join("estimate.geojson")).unwrap();
+    for name in ["first transmitter estimate", "second transmitter estimate"] {
+        assert!(geojson.contains(&format!("\"name\": \"{name}\"")), "{name}: {geojson}");
+    }
+    // The truth of both, for `analyze` and the live map.
+    let header: serde_json::Value = serde_json::from_str(journal.lines().next().unwrap()).unwrap();
+    let second_north_m = header["truth"]["second_tx_ne"]["north_m"].as_f64().unwrap_or(f64::NAN);
+    assert!((second_north_m - 150.0).abs() < 0.01, "{}", header["truth"]);
+    assert_png(&out);
+}
+
+#[test]
 fn bad_inputs_are_clear_errors_before_the_flight() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo.png");
@@ -128,6 +185,7 @@ fn bad_inputs_are_clear_errors_before_the_flight() {
         ("18", vec!["--area-m".into(), "1e30".into()], 1, "area-m"),
         ("10", vec!["--rate-hz".into(), "1e-9".into(), "--max-time-s".into(), "0.5".into()], 1, "max-time-s"),
         ("-", vec!["--format".into(), "xml".into()], 2, "--format"),
+        ("-", vec!["--second-target-ne-m".into(), "NaN,5".into()], 1, "--second-target-ne-m"),
     ];
     for (item, args, expected, problem) in &table {
         let started = std::time::Instant::now();

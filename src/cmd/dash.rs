@@ -10,7 +10,7 @@ use std::time::Duration;
 use anyhow::Context;
 use foxhunt_core::{Belief, Command, Verdict};
 use foxhunt_dash::{DashConfig, Dashboard, Radio, Setup, TickView};
-use foxhunt_journal::{BeliefStats, Tick};
+use foxhunt_journal::{BeliefStats, FilterState, Tick};
 
 /// Where `fly` and `demo` serve the live map unless told otherwise: this machine only.
 pub const DEFAULT_BIND: &str = "127.0.0.1:8080";
@@ -115,12 +115,13 @@ fn addresses_for_others(url: &str, bound: SocketAddr, interfaces: &[IpAddr]) -> 
         .collect()
 }
 
-/// A journalled tick as the live map shows it, over `belief`; `stats`, `verdict` and `command` are the
-/// hunt's (the recorded ones live, the replayed ones in a replay).
+/// A journalled tick as the live map shows it, over `belief`; `stats`, `filter`, `verdict` and
+/// `command` are the hunt's (the recorded ones live, the replayed ones in a replay).
 pub fn tick_view<'a>(
     tick: &Tick,
     belief: &'a Belief,
     stats: &BeliefStats,
+    filter: &FilterState,
     verdict: Option<Verdict>,
     command: Command,
 ) -> TickView<'a> {
@@ -144,6 +145,8 @@ pub fn tick_view<'a>(
         entropy_nats: stats.entropy_nats,
         estimate: stats.estimate,
         radius95_m: stats.radius95_m,
+        first: filter.first.map(|f| (f.estimate, f.radius95_m)),
+        noise: filter.noise,
     }
 }
 

@@ -45,6 +45,11 @@ pub struct DemoArgs {
     /// corner. With the product preset it may lie outside the area, to see the hunt say "not found".
     #[arg(long, value_name = "N,E", value_delimiter = ',')]
     target_ne_m: Option<Vec<f64>>,
+    /// A second virtual transmitter on the same frequency, N,E metres as --target-ne-m, always on and
+    /// as loud, its carrier 50 Hz from the first's (their powers add): a rehearsal of a hunt for two
+    /// handhelds on one channel.
+    #[arg(long, value_name = "N,E", value_delimiter = ',')]
+    second_target_ne_m: Option<Vec<f64>>,
     /// The hunt's settings (default: the product preset; `--preset paper` for the paper's FOV hunt).
     #[command(flatten)]
     hunt: HuntFlags,
@@ -87,8 +92,11 @@ pub struct DemoArgs {
 
 /// The virtual transmitter's address: at `tx`, seeded, in the world the flags ask for (the cone
 /// world with the model's cone width).
-fn radio_address(args: &DemoArgs, tx: LatLon, cone_width_deg: f64) -> String {
+fn radio_address(args: &DemoArgs, tx: LatLon, second: Option<LatLon>, cone_width_deg: f64) -> String {
     let mut address = format!("sim:tx={tx}&seed={}", args.seed);
+    if let Some(tx2) = second {
+        address.push_str(&format!("&tx2={tx2}"));
+    }
     if let Some(mu) = args.true_mistake_rate {
         address.push_str(&format!("&mistake_rate={mu}&cone_width_deg={cone_width_deg}"));
     }
@@ -104,13 +112,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let scenario = SimConfig { hunt: hunt.clone(), ..SimConfig::default() }.validate()?;
     let target = match &args.target_ne_m {
         Some(v) => {
-            let &[north_m, east_m] = v.as_slice() else {
-                bail!("--target-ne-m: expected two numbers N,E in metres, got {} values", v.len());
-            };
-            if !(north_m.is_finite() && east_m.is_finite()) {
-                bail!("--target-ne-m: N,E must be finite numbers of metres, got {north_m},{east_m}");
-            }
-            let t = Ne::new(north_m, east_m);
+            let t = parse_ne("--target-ne-m", v)?;
+            let Ne { north_m, east_m } = t;
             // Without the outside ring a transmitter outside the area can only be misplaced inside it.
             if hunt.outside_margin_m == 0.0 && !scenario.area().contains(t) {
                 bail!(
@@ -125,6 +128,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         }
         None => draw_target(&scenario, &mut TrialStreams::new(args.seed, 0).target),
     };
+    let second_target =
+        args.second_target_ne_m.as_deref().map(|v| parse_ne("--second-target-ne-m", v)).transpose()?;
     // Where the picture goes is checked before the flight, not after it.
     output::prepare_png("--out", &args.out)?;
     let home = LatLon::parse("--home", &args.home)?;
@@ -168,7 +173,12 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let run_dir = args.journal.clone().unwrap_or_else(|| run_dir_of(&args.out));
     let fly = FlyConfig {
         mavlink: Some(copter.peer_address()),
-        radio: Some(radio_address(&args, frame.to_lat_lon(target), hunt.cone_width_deg)),
+        radio: Some(radio_address(
+            &args,
+            frame.to_lat_lon(target),
+            second_target.map(|t| frame.to_lat_lon(t)),
+            hunt.cone_width_deg,
+        )),
         on_done: OnDone::Exit,
         journal: Some(run_dir.clone()),
         wait_s: 10.0,
@@ -193,13 +203,17 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     copter.shutdown().context("stopping the simulated copter")?;
     let error_m = outcome.estimate.ne.distance_m(target);
     writeln!(lines, "{}", report::summary(&outcome))?;
-    writeln!(lines, "error {error_m:.1} m from the hidden transmitter")?;
-    draw(&args.out, &outcome.belief, &outcome.area, &outcome.ticks, target)
+    match second_target {
+        None => writeln!(lines, "error {error_m:.1} m from the hidden transmitter")?,
+        Some(second) => writeln!(lines, "{}", two_errors(&outcome.located, target, second))?,
+    }
+    let targets: Vec<Ne> = std::iter::once(target).chain(second_target).collect();
+    draw(&args.out, &outcome.belief, &outcome.area, &outcome.ticks, (&targets, &outcome.located))
         .with_context(|| format!("writing {}", args.out.display()))?;
     let geojson = outcome.run_dir.join("estimate.geojson");
     writeln!(lines, "wrote {} and {}", args.out.display(), geojson.display())?;
     if json {
-        let summary = summary_json(&outcome, target, error_m, &args, preset, &geojson);
+        let summary = summary_json(&outcome, (target, second_target), error_m, &args, preset, &geojson);
         println!("{}", serde_json::to_string_pretty(&summary)?);
     }
     if let Some(map) = &outcome.dash
@@ -210,10 +224,45 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     Ok(exit_code(outcome.end))
 }
 
+/// A transmitter position given on the command line as N,E metres.
+fn parse_ne(flag: &str, v: &[f64]) -> anyhow::Result<Ne> {
+    let &[north_m, east_m] = v else {
+        bail!("{flag}: expected two numbers N,E in metres, got {} values", v.len());
+    };
+    if !(north_m.is_finite() && east_m.is_finite()) {
+        bail!("{flag}: N,E must be finite numbers of metres, got {north_m},{east_m}");
+    }
+    Ok(Ne::new(north_m, east_m))
+}
+
+/// How far each location is from the hidden transmitters, with two of them: the pairing that fits
+/// best (the hunt does not know which is which).
+fn two_errors(located: &[Ne], first: Ne, second: Ne) -> String {
+    match located {
+        [a, b] => {
+            let (ea, eb) = best_pairing(*a, *b, first, second);
+            format!("errors {ea:.1} m and {eb:.1} m from the two hidden transmitters")
+        }
+        [a] => format!(
+            "error {:.1} m from the nearer hidden transmitter; the other was not located",
+            a.distance_m(first).min(a.distance_m(second))
+        ),
+        _ => "no transmitter located".to_string(),
+    }
+}
+
+/// The errors of locations `a` and `b` against transmitters `p` and `q`, paired the way whose larger
+/// error is smaller.
+fn best_pairing(a: Ne, b: Ne, p: Ne, q: Ne) -> (f64, f64) {
+    let straight = (a.distance_m(p), b.distance_m(q));
+    let crossed = (a.distance_m(q), b.distance_m(p));
+    if straight.0.max(straight.1) <= crossed.0.max(crossed.1) { straight } else { crossed }
+}
+
 /// The one-object summary of `--format json`.
 fn summary_json(
     outcome: &Outcome,
-    target: Ne,
+    (target, second_target): (Ne, Option<Ne>),
     error_m: f64,
     args: &DemoArgs,
     preset: Preset,
@@ -234,6 +283,8 @@ fn summary_json(
             "max_norm": e.max_norm,
         },
         "target": { "north_m": target.north_m, "east_m": target.east_m },
+        "second_target": second_target.map(|t| serde_json::json!({ "north_m": t.north_m, "east_m": t.east_m })),
+        "located": outcome.located.iter().map(|p| serde_json::json!({ "north_m": p.north_m, "east_m": p.east_m })).collect::<Vec<_>>(),
         "error_m": error_m,
         "ticks": outcome.ticks.len(),
         "picture": args.out,
@@ -247,13 +298,14 @@ fn run_dir_of(picture: &std::path::Path) -> PathBuf {
     picture.parent().filter(|d| !d.as_os_str().is_empty()).map_or_else(|| PathBuf::from("."), PathBuf::from)
 }
 
-/// The final belief as a heat map, the flight path with the observations on it, truth and estimate.
+/// The final belief as a heat map, the flight path with the observations on it, the transmitters and
+/// the estimates (the located ones; else the most probable cell).
 fn draw(
     path: &std::path::Path,
     belief: &Belief,
     area: &Grid,
     ticks: &[Tick],
-    target: Ne,
+    (targets, located): (&[Ne], &[Ne]),
 ) -> anyhow::Result<()> {
     crate::plot::init_fonts();
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -313,15 +365,16 @@ fn draw(
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
     }
     chart
-        .draw_series(std::iter::once(TriangleMarker::new((target.east_m, target.north_m), 9, BLACK.filled())))
+        .draw_series(targets.iter().map(|t| TriangleMarker::new((t.east_m, t.north_m), 9, BLACK.filled())))
         .map_err(|e| err(&e))?
         .label("transmitter (truth)")
         .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, BLACK.filled()));
-    let est = grid.centre(belief.argmax());
+    let peak = [grid.centre(belief.argmax())];
+    let estimates = if located.is_empty() { &peak[..] } else { located };
     chart
-        .draw_series(std::iter::once(Cross::new((est.east_m, est.north_m), 9, GREEN.stroke_width(3))))
+        .draw_series(estimates.iter().map(|e| Cross::new((e.east_m, e.north_m), 9, GREEN.stroke_width(3))))
         .map_err(|e| err(&e))?
-        .label("estimate (most probable cell)")
+        .label(if located.is_empty() { "most probable cell (not a claim)" } else { "estimate" })
         .legend(|(x, y)| Cross::new((x + 10, y), 6, GREEN.stroke_width(3)));
     chart
         .configure_series_labels()

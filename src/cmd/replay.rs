@@ -63,6 +63,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
                 recorded,
                 hunt.belief(),
                 &replayed.belief,
+                &replayed.filter,
                 replayed.verdict,
                 replayed.command,
             );
@@ -80,6 +81,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         (None, Some(t), _) => Some(t.tx_ne),
         (None, None, _) => None,
     };
+    let second_truth = journal.header.truth.as_ref().and_then(|t| t.second_tx_ne);
     let code = if config == recorded {
         match first_difference(&journal, &replayed) {
             None => {
@@ -118,7 +120,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         println!("wrote {}", path.display());
     }
     if let Some(dash_config) = dash_config {
-        serve(&journal, &config, &replayed, recording, frame, truth, &dash_config)?;
+        serve(&journal, &config, &replayed, recording, frame, (truth, second_truth), &dash_config)?;
     }
     Ok(code)
 }
@@ -130,7 +132,7 @@ fn serve(
     replayed: &foxhunt_journal::Replay,
     mut recording: foxhunt_dash::Recording,
     frame: Option<foxhunt_core::LocalFrame>,
-    truth: Option<Ne>,
+    (truth, second_truth): (Option<Ne>, Option<Ne>),
     dash_config: &foxhunt_dash::DashConfig,
 ) -> anyhow::Result<()> {
     anyhow::ensure!(!recording.is_empty(), "--dash: the journal has no ticks to show");
@@ -159,6 +161,7 @@ fn serve(
         frame,
         cone_width_deg: config.cone_width_deg,
         truth,
+        second_truth,
     };
     let stdout = std::io::stdout();
     let mut out = stdout.lock();

@@ -132,10 +132,15 @@ pub struct HuntFlags {
     /// Link model: tick-to-tick deviation of the SNR, dB [4].
     #[arg(long)]
     pub assumed_shadow_sd_db: Option<f64>,
-    /// Link model: share of ticks the transmitter is on the air; when unsure, a low one (too high
-    /// reads every tick off the air as "not within hearing") [1].
+    /// Link model: share of ticks the transmitter is on the air, when it is known (the product
+    /// weighs several otherwise, --assumed-duty-hypotheses) [1].
     #[arg(long)]
     pub assumed_duty: Option<f64>,
+    /// Link model: duties it weighs, equally likely, in place of --assumed-duty, when the duty is
+    /// not known (comma-separated; --assumed-duty alone weighs that one) [paper none; product
+    /// 1,0.5,0.25,0.1].
+    #[arg(long, value_delimiter = ',')]
+    pub assumed_duty_hypotheses: Option<Vec<f64>>,
     /// Two transmitters: at a claimed location, look for a second one when it would lower the
     /// readings' squared standardised residuals by this much (0: always look) [paper none;
     /// product 10].
@@ -182,13 +187,20 @@ impl HuntFlags {
         if self.no_second_source_check {
             c.second_source_threshold = None;
         }
-        c.weights_follow_scales(self.sd_scale_hypotheses.is_some(), self.sd_scale_weights.is_some());
+        c.follow_given(|field| match field {
+            "sd_scale_hypotheses" => self.sd_scale_hypotheses.is_some(),
+            "sd_scale_weights" => self.sd_scale_weights.is_some(),
+            "assumed_duty" => self.assumed_duty.is_some(),
+            "assumed_duty_hypotheses" => self.assumed_duty_hypotheses.is_some(),
+            _ => false,
+        });
         for (list, field) in [
             (&self.sd_scale_hypotheses, &mut c.sd_scale_hypotheses),
             (&self.sd_scale_weights, &mut c.sd_scale_weights),
             (&self.rho_hypotheses, &mut c.rho_hypotheses),
             (&self.mistake_rate_hypotheses, &mut c.mistake_rate_hypotheses),
             (&self.assumed_range_scales, &mut c.assumed_range_scales),
+            (&self.assumed_duty_hypotheses, &mut c.assumed_duty_hypotheses),
             (&self.second_power_hypotheses_db, &mut c.second_power_hypotheses_db),
         ] {
             if let Some(v) = list {
@@ -313,7 +325,16 @@ pub fn describe_hunt(h: &HuntConfig) -> String {
         s.push_str(&format!(", moving transmitter (random walk {} m/√s)", h.motion_sd_mps));
     }
     if let Some(range_m) = h.assumed_range_m {
-        s.push_str(&format!(", heard to {range_m} m, on {:.0}% of ticks", 100.0 * h.assumed_duty));
+        let duties = h.duties();
+        let (lo, hi) = duties.iter().fold((1.0f64, 0.0f64), |(lo, hi), &d| (lo.min(d), hi.max(d)));
+        match duties.len() {
+            1 => s.push_str(&format!(", heard to {range_m} m, on {:.0}% of ticks", 100.0 * h.assumed_duty)),
+            _ => s.push_str(&format!(
+                ", heard to {range_m} m, on {:.0}–{:.0}% of ticks (weighed)",
+                100.0 * lo,
+                100.0 * hi
+            )),
+        }
     }
     s
 }

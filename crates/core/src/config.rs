@@ -104,6 +104,10 @@ pub const PRODUCT_APPROACH_NATS: f64 = 0.3;
 /// single-source hunts (README, "Two transmitters on one frequency").
 pub const PRODUCT_SECOND_SOURCE_THRESHOLD: f64 = 10.0;
 
+/// The duties the product preset's link model weighs (`assumed_duty_hypotheses`), set by paired
+/// trials (README, "Weak and intermittent transmitters").
+pub const PRODUCT_DUTY_HYPOTHESES: [f64; 4] = [1.0, 0.5, 0.25, 0.1];
+
 /// The most channel-offset hypotheses the soft sensor's filter may weigh (`offset_prior_sd_db`).
 pub const MAX_OFFSET_HYPOTHESES: i64 = 121;
 
@@ -226,6 +230,11 @@ pub struct HuntConfig {
     /// The link model's share of ticks the transmitter is on the air (a duty-cycled or bursty
     /// source) [1].
     pub assumed_duty: f64,
+    /// Duties the link model weighs, equally likely a priori, in place of `assumed_duty`: a collar's
+    /// or a hiker's radio's duty is rarely known, and one assumed too high reads every tick off the
+    /// air as "not within hearing" (`hypotheses`; empty: `assumed_duty` exactly; giving
+    /// `assumed_duty` alone empties it) [paper none; product 1,0.5,0.25,0.1].
+    pub assumed_duty_hypotheses: Vec<f64>,
     /// Two transmitters on one frequency (`peel`): when a location is claimed, the soft readings so
     /// far are checked against one transmitter there, and when the best second transmitter lowers
     /// their sum of squared standardised residuals by this much or more, the located one is explained
@@ -282,6 +291,7 @@ impl Default for HuntConfig {
             assumed_path_loss_exponent: 2.0,
             assumed_shadow_sd_db: 4.0,
             assumed_duty: 1.0,
+            assumed_duty_hypotheses: Vec::new(),
             second_source_threshold: None,
             second_power_hypotheses_db: vec![-6.0, 0.0, 6.0],
             second_source_look_s: 40.0,
@@ -305,8 +315,10 @@ impl HuntConfig {
                 // Honest when the sky is noisier than the bench (issue 14): σ or 1.6 σ, 3 : 1.
                 sd_scale_hypotheses: vec![1.0, 1.6],
                 sd_scale_weights: vec![3.0, 1.0],
-                // Weighed only with a link model (`assumed_range_m`): a range given as a guess.
+                // Weighed only with a link model (`assumed_range_m`): a range given as a guess, and
+                // a duty not known at all (README, "Weak and intermittent transmitters").
                 assumed_range_scales: vec![0.5, 1.0, 2.0],
+                assumed_duty_hypotheses: PRODUCT_DUTY_HYPOTHESES.to_vec(),
                 // A location claimed while the outside hypothesis still holds 1% must hold for one
                 // more observation.
                 confirm_observations: 1,
@@ -326,21 +338,26 @@ impl HuntConfig {
     /// `base` with the fields of `patch` replaced, checked.
     pub fn from_table_over(base: &HuntConfig, patch: toml::Table) -> Result<Self, ConfigFileError> {
         let mut table = toml::Table::try_from(base).map_err(|e| ConfigFileError::Write(e.to_string()))?;
-        let given = (patch.contains_key("sd_scale_hypotheses"), patch.contains_key("sd_scale_weights"));
+        let given: Vec<String> = patch.keys().cloned().collect();
         for (key, value) in patch {
             table.insert(key, value);
         }
         let mut config: HuntConfig = table.try_into()?;
-        config.weights_follow_scales(given.0, given.1);
+        config.follow_given(|key| given.iter().any(|k| k == key));
         config.validate()?;
         Ok(config)
     }
 
-    /// Weights belong to their list: new `sd_scale_hypotheses` given without `sd_scale_weights` are
-    /// weighed equally, not by the weights of the list they replace (flags and files alike).
-    pub fn weights_follow_scales(&mut self, scales_given: bool, weights_given: bool) {
-        if scales_given && !weights_given {
+    /// Settings that belong to others follow them, for flags and files alike (`given`: whether a
+    /// field, by its name here, was given): new `sd_scale_hypotheses` given without `sd_scale_weights`
+    /// are weighed equally, not by the weights of the list they replace; an `assumed_duty` given
+    /// without `assumed_duty_hypotheses` is the duty, exactly, not one the product's list replaces.
+    pub fn follow_given(&mut self, given: impl Fn(&str) -> bool) {
+        if given("sd_scale_hypotheses") && !given("sd_scale_weights") {
             self.sd_scale_weights.clear();
+        }
+        if given("assumed_duty") && !given("assumed_duty_hypotheses") {
+            self.assumed_duty_hypotheses.clear();
         }
     }
 
@@ -362,7 +379,15 @@ impl HuntConfig {
     /// The paper's cone model with the configured α and μ.
     /// The link model, if `assumed_range_m` sets one; its other fields are checked either way.
     pub fn link(&self) -> Result<Option<Link>, ConfigError> {
-        self.link_at_scale(1.0)
+        self.link_at(1.0, self.assumed_duty)
+    }
+
+    /// The duties the link model weighs: `assumed_duty_hypotheses`, or `assumed_duty` alone.
+    pub fn duties(&self) -> Vec<f64> {
+        match self.assumed_duty_hypotheses.is_empty() {
+            true => vec![self.assumed_duty],
+            false => self.assumed_duty_hypotheses.clone(),
+        }
     }
 
     /// Whether the second-source check runs: it reads soft differences, and its peel's model has no
@@ -375,13 +400,14 @@ impl HuntConfig {
             && self.motion_sd_mps == 0.0
     }
 
-    /// The link model with its range scaled by `scale` (a range hypothesis, `assumed_range_scales`).
-    pub fn link_at_scale(&self, scale: f64) -> Result<Option<Link>, ConfigError> {
+    /// The link model with its range scaled by `scale` and on the air a share `duty` of the ticks (a
+    /// range and a duty hypothesis, `assumed_range_scales` and `assumed_duty_hypotheses`).
+    pub fn link_at(&self, scale: f64, duty: f64) -> Result<Option<Link>, ConfigError> {
         let link = Link::new(
             scale * self.assumed_range_m.unwrap_or(100.0),
             self.assumed_path_loss_exponent,
             self.assumed_shadow_sd_db,
-            self.assumed_duty,
+            duty,
         )?;
         Ok(self.assumed_range_m.is_some().then_some(link))
     }
@@ -428,6 +454,20 @@ impl HuntConfig {
         check_list("assumed-range-scales", &self.assumed_range_scales, "scales from 0.1 to 10", |s| {
             (0.1..=10.0).contains(&s)
         })?;
+        check_list(
+            "assumed-duty-hypotheses",
+            &self.assumed_duty_hypotheses,
+            "shares of ticks in (0, 1]",
+            |d| d > 0.0 && d <= 1.0,
+        )?;
+        // Both given: one of them would be ignored without a word.
+        if !self.assumed_duty_hypotheses.is_empty() && self.assumed_duty != 1.0 {
+            return Err(ConfigError::new(
+                "assumed-duty",
+                "either assumed-duty (a known duty) or assumed-duty-hypotheses (duties weighed), not both",
+                self.assumed_duty,
+            ));
+        }
         check_list("rho-hypotheses", &self.rho_hypotheses, "correlations in [0, 1)", |r| {
             (0.0..1.0).contains(&r)
         })?;

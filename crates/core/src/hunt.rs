@@ -113,9 +113,9 @@ pub struct Hunt {
     /// The time the belief has been predicted to (`motion_sd_mps`), and the prediction's scratch.
     predicted_to_s: Option<f64>,
     motion_scratch: Vec<f64>,
-    /// The link model (`assumed_range_m`) under each range scale the filter weighs (none without
+    /// The link model (`assumed_range_m`) under each range scale and duty the filter weighs (none without
     /// one), and each one's per-cell factor of this tick on the filter's grid.
-    links: Vec<(f64, Link)>,
+    links: Vec<(LinkKey, Link)>,
     heard: Vec<Vec<f64>>,
     /// The prior the hunt started from, for the hunt for a second transmitter.
     prior: Belief,
@@ -239,27 +239,47 @@ pub struct NoiseEstimate {
     /// over the range hypotheses, m.
     #[serde(default)]
     pub range_m: Option<f64>,
+    /// With a link model: the share of ticks the transmitter is on the air, posterior mean over the
+    /// duty hypotheses (the assumed duty without them).
+    #[serde(default)]
+    pub duty: Option<f64>,
     /// How many hypotheses are weighed.
     pub hypotheses: usize,
 }
 
-/// The link model under each of its range scales (`assumed_range_scales`); none without a link model.
-fn range_links(config: &HuntConfig) -> Result<Vec<(f64, Link)>, ConfigError> {
+/// One of the link model's hypotheses: a range scale (`assumed_range_scales`) and a duty
+/// (`HuntConfig::duties`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LinkKey {
+    range_scale: f64,
+    duty: f64,
+}
+
+impl LinkKey {
+    fn of(h: &NoiseHypothesis) -> Self {
+        Self { range_scale: h.range_scale, duty: h.duty }
+    }
+}
+
+/// The link model under each of its range scales and duties; none without a link model.
+fn hypothesis_links(config: &HuntConfig) -> Result<Vec<(LinkKey, Link)>, ConfigError> {
     let scales =
         if config.assumed_range_scales.is_empty() { vec![1.0] } else { config.assumed_range_scales.clone() };
     let mut links = Vec::new();
-    for scale in scales {
-        if let Some(link) = config.link_at_scale(scale)? {
-            links.push((scale, link));
+    for range_scale in scales {
+        for duty in config.duties() {
+            if let Some(link) = config.link_at(range_scale, duty)? {
+                links.push((LinkKey { range_scale, duty }, link));
+            }
         }
     }
     Ok(links)
 }
 
-/// Which of `links` a hypothesis hears by: its range scale's (the hypotheses are built from the same
-/// scales, so one always matches).
-fn link_of(links: &[(f64, Link)], h: &NoiseHypothesis) -> usize {
-    links.iter().position(|(scale, _)| *scale == h.range_scale).unwrap_or(0)
+/// Which of `links` a hypothesis hears by: its range scale's and duty's (the hypotheses are built
+/// from the same lists, so one always matches).
+fn link_of(links: &[(LinkKey, Link)], h: &NoiseHypothesis) -> usize {
+    links.iter().position(|(key, _)| *key == LinkKey::of(h)).unwrap_or(0)
 }
 
 /// Which of `powers` (a peel's second-transmitter powers) `second_db` is; the hypotheses are built
@@ -388,7 +408,7 @@ impl Hunt {
             streak: None,
             predicted_to_s: None,
             motion_scratch: Vec::new(),
-            links: range_links(config)?,
+            links: hypothesis_links(config)?,
             heard: Vec::new(),
             prior,
             readings: Vec::new(),
@@ -416,6 +436,7 @@ impl Hunt {
             rho: fine.moments(|h| h.rho).0,
             mistake_rate: fine.moments(|h| h.mistake_rate).0,
             range_m: self.config.assumed_range_m.map(|r| r * fine.moments(|h| h.range_scale).0),
+            duty: self.config.assumed_range_m.map(|_| fine.moments(|h| h.duty).0),
             hypotheses: fine.hypotheses.len(),
         })
     }
@@ -771,7 +792,8 @@ impl Hunt {
         true
     }
 
-    /// Which of `links` the planner plans with: the range scale the hypotheses' weights favour.
+    /// Which of `links` the planner plans with: the range scale and duty the hypotheses' weights
+    /// favour.
     fn planning_link(&self) -> Option<usize> {
         let fine = match (self.links.len(), &self.fine) {
             (0, _) => return None,
@@ -779,9 +801,19 @@ impl Hunt {
             (_, Some(fine)) => fine,
         };
         let weights = fine.weights();
-        let weight_of = |scale: f64| fine.weight_of(&weights, |h| h.range_scale == scale);
-        (0..self.links.len())
-            .max_by(|&a, &b| weight_of(self.links[a].0).total_cmp(&weight_of(self.links[b].0)))
+        // The range scale the weights favour, and the duty nearest their mean: the most likely pair
+        // would plan with duty 1 early on, when the few readings far away favour it and the
+        // silences near the transmitter that refute it have not come yet.
+        let range_weight = |scale: f64| fine.weight_of(&weights, |h| h.range_scale == scale);
+        let range_scale = self
+            .links
+            .iter()
+            .map(|(key, _)| key.range_scale)
+            .max_by(|&a, &b| range_weight(a).total_cmp(&range_weight(b)))?;
+        let duty = fine.moments(|h| h.duty).0;
+        (0..self.links.len()).filter(|&k| self.links[k].0.range_scale == range_scale).min_by(|&a, &b| {
+            (self.links[a].0.duty - duty).abs().total_cmp(&(self.links[b].0.duty - duty).abs())
+        })
     }
 
     /// Folds in a tick of silence at `pose`: with a link model, cells where the transmitter would

@@ -30,6 +30,9 @@ pub struct NoiseHypothesis {
     pub mistake_rate: f64,
     /// Scale of the link model's range (`HuntConfig::assumed_range_scales`; 1 without them).
     pub range_scale: f64,
+    /// The link model's share of ticks on the air (`HuntConfig::duties`; `assumed_duty` without
+    /// duty hypotheses).
+    pub duty: f64,
     /// While a located transmitter is explained away (`peel`): a second one's power over it, dB;
     /// `None`: there is no second (or no peel).
     pub second_db: Option<f64>,
@@ -54,13 +57,19 @@ pub fn outlier_width_db(sensor: &SensorModel) -> f64 {
 /// mistake rates for the cone model; one hypothesis (the configured model) otherwise.
 pub fn hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothesis> {
     let set = sensor_hypotheses(config, sensor);
-    // With a link model, each of those under each range scale, equally likely.
-    let ranges = match config.assumed_range_m {
-        Some(_) => list_or(&config.assumed_range_scales, 1.0),
-        None => vec![1.0],
+    // With a link model, each of those under each range scale and each duty, equally likely.
+    let links: Vec<(f64, f64)> = match config.assumed_range_m {
+        Some(_) => {
+            let duties = config.duties();
+            let ranges = list_or(&config.assumed_range_scales, 1.0);
+            ranges.iter().flat_map(|&r| duties.iter().map(move |&d| (r, d))).collect()
+        }
+        None => vec![(1.0, config.assumed_duty)],
     };
     set.into_iter()
-        .flat_map(|h| ranges.iter().map(move |&range_scale| NoiseHypothesis { range_scale, ..h }))
+        .flat_map(|h| {
+            links.iter().map(move |&(range_scale, duty)| NoiseHypothesis { range_scale, duty, ..h })
+        })
         .collect()
 }
 
@@ -92,6 +101,7 @@ fn sensor_hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypo
         rho: 0.0,
         mistake_rate: config.mistake_rate,
         range_scale: 1.0,
+        duty: config.assumed_duty,
         second_db: None,
         log_prior: 0.0,
     };
@@ -338,6 +348,7 @@ mod tests {
             rho: 0.0,
             mistake_rate: 0.1,
             range_scale: 1.0,
+            duty: 1.0,
             second_db: None,
             log_prior: 0.0,
         };
@@ -368,6 +379,7 @@ mod tests {
             rho: 0.8,
             mistake_rate: 0.1,
             range_scale: 1.0,
+            duty: 1.0,
             second_db: None,
             log_prior: 0.0,
         };
@@ -405,6 +417,7 @@ mod tests {
             rho: 0.0,
             mistake_rate: 0.1,
             range_scale: 1.0,
+            duty: 1.0,
             second_db: None,
             log_prior: 0.0,
         };

@@ -13,7 +13,7 @@
 //! The louder of two back-to-back directional antennas faces within 90° of any transmitter, so the
 //! model takes the louder channel's gain as the same at every bearing; the shadowing term absorbs
 //! what a real pattern leaves of that. A tick's likelihood is then P(heard | r) × P(reading | θ) for
-//! a reading, and 1 − duty × P(heard | on, r) for a silence (the duty cancels from the first).
+//! a reading, and 1 − duty × P(heard | on, r) for a silence.
 
 use crate::belief::binary_entropy_nats;
 use crate::error::{ConfigError, positive};
@@ -117,8 +117,9 @@ impl Link {
     }
 
     /// The likelihood, per cell of `grid`, of hearing the transmitter (`heard`) or not from `at`, up to
-    /// a constant: P(heard | on, r) for a reading (the duty cancels; never below `HEARD_FLOOR`),
-    /// 1 − duty · P(heard | on, r) for a silence.
+    /// a constant: duty · P(heard | on, r) for a reading (P never below `HEARD_FLOOR`), 1 − duty ·
+    /// P(heard | on, r) for a silence. The duty is a constant factor on a reading, which leaves one
+    /// belief where it was, but it is what weighs duty hypotheses against each other.
     pub fn likelihood(&self, at: Ne, heard: bool, grid: &Grid, out: &mut [f64]) {
         let ne = grid.n_east();
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
@@ -127,7 +128,7 @@ impl Link {
             for (o, &east_m) in cells.iter_mut().zip(grid.centres_east_m()) {
                 let de = east_m - at.east_m;
                 let p = self.p_heard_when_on((dn * dn + de * de).sqrt());
-                *o = if heard { p.max(HEARD_FLOOR) } else { 1.0 - self.duty * p };
+                *o = if heard { self.duty * p.max(HEARD_FLOOR) } else { 1.0 - self.duty * p };
             }
         }
     }
@@ -193,7 +194,8 @@ mod tests {
         let far = 0;
         assert!(silent[near] < 0.51 && silent[near] > 0.5, "{}", silent[near]);
         assert!(silent[far] > 0.99 && heard[far] < 0.01);
-        assert!(heard[near] > 0.99);
+        // A reading close by: on the air (half the ticks) and heard.
+        assert!((heard[near] - 0.5).abs() < 0.005, "{}", heard[near]);
     }
 
     #[test]

@@ -284,11 +284,15 @@ fn a_moving_transmitter_s_belief_spreads_with_time_even_without_an_observation()
 fn a_silence_moves_belief_away_from_the_vehicle_only_with_a_link_model() {
     let product = HuntConfig::preset(foxhunt_core::Preset::Product);
     let mut plain = Hunt::new(&product).unwrap();
-    // One range, exactly (the product would weigh it × {0.5, 1, 2}).
+    // One range and one duty, exactly (the product would weigh the range × {0.5, 1, 2} and four
+    // duties; giving both a duty and its list is refused).
+    let both = HuntConfig { assumed_range_m: Some(40.0), assumed_duty: 0.5, ..product.clone() };
+    assert!(Hunt::new(&both).unwrap_err().to_string().contains("not both"));
     let exact = HuntConfig {
         assumed_range_m: Some(40.0),
         assumed_duty: 0.5,
         assumed_range_scales: Vec::new(),
+        assumed_duty_hypotheses: Vec::new(),
         ..product
     };
     let mut linked = Hunt::new(&exact).unwrap();
@@ -343,4 +347,50 @@ fn the_range_hypotheses_learn_how_far_the_transmitter_is_heard() {
     assert!(silent_m < 150.0, "{silent_m}");
     // Without a link model there is no range to estimate.
     assert_eq!(Hunt::new(&soft(1.0)).unwrap().noise_estimate().unwrap().range_m, None);
+}
+
+#[test]
+fn the_duty_hypotheses_learn_how_often_the_transmitter_is_on_the_air() {
+    let linked = |duties: Vec<f64>| {
+        config(|c| {
+            c.sensor = SensorKind::Soft;
+            c.subcells = 2;
+            // Heard almost surely anywhere in the 100 m area when on: what is silent is off the air.
+            c.assumed_range_m = Some(400.0);
+            c.assumed_duty_hypotheses = duties;
+        })
+    };
+    let duties = vec![1.0, 0.5, 0.25, 0.1];
+    let readings = circle_of_observations(0.0, Ne::new(60.0, 40.0), 60);
+    // Heard on every tick: on the air all the time.
+    let mut always = Hunt::new(&linked(duties.clone())).unwrap();
+    feed(&mut always, &readings);
+    let always_on = always.noise_estimate().unwrap().duty.unwrap();
+    assert!(always_on > 0.95, "{always_on}");
+    // Heard on one tick in three: between the hypotheses 0.25 and 0.5, nearer 0.25 (1/3 ≈ 0.33).
+    let mut third = Hunt::new(&linked(duties)).unwrap();
+    for (k, (pose, obs)) in readings.iter().enumerate() {
+        let obs = if k % 3 == 0 { *obs } else { Observation::Silent };
+        assert_eq!(third.step(k as f64, pose, Some(&obs), &mut rng()).refused, None);
+    }
+    let estimate = third.noise_estimate().unwrap();
+    let duty = estimate.duty.unwrap();
+    assert!((0.25..0.4).contains(&duty), "{duty}");
+    // σ pair absent here (the paper's default): 4 duties, one range.
+    assert_eq!(estimate.hypotheses, 4);
+    // Without duty hypotheses the link model's duty is the assumed one; without a link model, none.
+    let assumed = Hunt::new(&config(|c| {
+        c.sensor = SensorKind::Soft;
+        c.subcells = 2;
+        c.assumed_range_m = Some(400.0);
+        c.assumed_range_scales = vec![0.5, 1.0];
+        c.assumed_duty = 0.3;
+    }))
+    .unwrap();
+    assert_eq!(assumed.noise_estimate().unwrap().duty, Some(0.3));
+    assert_eq!(Hunt::new(&soft(1.0)).unwrap().noise_estimate().unwrap().duty, None);
+    // A duty outside (0, 1] is refused by name.
+    let bad = linked(vec![1.0, 1.5]);
+    let e = Hunt::new(&bad).unwrap_err().to_string();
+    assert!(e.contains("assumed-duty-hypotheses"), "{e}");
 }

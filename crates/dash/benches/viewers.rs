@@ -102,6 +102,8 @@ impl Hunts {
                 estimate,
                 // The journal's statistics are computed by the loop either way; not counted here.
                 radius95_m: 0.0,
+                first: None,
+                noise: None,
             });
         }
         let took = (stepped, started.elapsed() - stepped);
@@ -122,6 +124,7 @@ fn setup(hunt: &Hunt, config: &HuntConfig) -> Setup {
         frame: None,
         cone_width_deg: config.cone_width_deg,
         truth: None,
+        second_truth: None,
     }
 }
 

@@ -3,7 +3,7 @@
 //! a log-scale heat in the low six).
 
 use bytes::{BufMut, Bytes, BytesMut};
-use foxhunt_core::{Belief, Command, Grid, LocalFrame, Ne, Observation, Pose, Verdict};
+use foxhunt_core::{Belief, Command, Grid, LocalFrame, Ne, NoiseEstimate, Observation, Pose, Verdict};
 use serde::Serialize;
 
 /// The protocol's version, in `hello`.
@@ -33,6 +33,8 @@ pub struct Setup {
     pub cone_width_deg: f64,
     /// The transmitter's true position, in simulated hunts only.
     pub truth: Option<Ne>,
+    /// A second transmitter's, where the simulation has one.
+    pub second_truth: Option<Ne>,
 }
 
 /// One radio window as measured: strengths, SNR and the offset-corrected difference.
@@ -66,6 +68,11 @@ pub struct TickView<'a> {
     pub estimate: Ne,
     /// Radius about the estimate holding 95% of the belief, m.
     pub radius95_m: f64,
+    /// Once the hunt has gone on to a second transmitter: the first's estimate and 95% radius (the
+    /// belief and `estimate` are then the second's).
+    pub first: Option<(Ne, f64)>,
+    /// What the filter has learnt of its noise, duty and range, when it weighs hypotheses.
+    pub noise: Option<NoiseEstimate>,
 }
 
 /// A `TICK` object (`docs/dashboard.md`).
@@ -85,6 +92,10 @@ pub struct TickMeta {
     max_norm: f64,
     entropy_nats: f64,
     estimate: EstimateJson,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    first: Option<EstimateJson>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    noise: Option<NoiseEstimate>,
     verdict: Option<&'static str>,
     command: Option<CommandJson>,
 }
@@ -116,7 +127,17 @@ impl TickMeta {
     pub fn of(view: &TickView<'_>, frame: Option<&LocalFrame>) -> Self {
         let lat_lon = |p: Ne| frame.map(|f| f.to_lat_lon(p));
         let at = lat_lon(view.pose.pos);
-        let est = lat_lon(view.estimate);
+        let estimate = |at: Ne, radius95_m: f64| {
+            let ll = lat_lon(at);
+            EstimateJson {
+                north_m: at.north_m,
+                east_m: at.east_m,
+                lat_deg: ll.map(|p| p.lat_deg),
+                lon_deg: ll.map(|p| p.lon_deg),
+                // JSON has no infinity: a belief with less than 95% inside the grid has no radius.
+                radius95_m: radius95_m.is_finite().then_some(radius95_m),
+            }
+        };
         let command = match view.command {
             Command::Move(a) => Some(CommandJson {
                 north_mps: a.velocity_mps.north_m,
@@ -142,14 +163,9 @@ impl TickMeta {
             mode: view.mode.clone(),
             max_norm: view.max_norm,
             entropy_nats: view.entropy_nats,
-            estimate: EstimateJson {
-                north_m: view.estimate.north_m,
-                east_m: view.estimate.east_m,
-                lat_deg: est.map(|p| p.lat_deg),
-                lon_deg: est.map(|p| p.lon_deg),
-                // JSON has no infinity: a belief with less than 95% inside the grid has no radius.
-                radius95_m: view.radius95_m.is_finite().then_some(view.radius95_m),
-            },
+            estimate: estimate(view.estimate, view.radius95_m),
+            first: view.first.map(|(at, r)| estimate(at, r)),
+            noise: view.noise,
             verdict: view.verdict.map(|v| v.name()),
             command,
         }
@@ -211,6 +227,8 @@ pub struct Hello<'a> {
     cone_width_deg: f64,
     basemap: Option<&'a crate::basemap::Info>,
     truth: Option<NeJson>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    second_truth: Option<NeJson>,
     ticks: &'a [TickMeta],
     events: &'a [EventJson],
     end: Option<&'a EndJson>,
@@ -280,6 +298,7 @@ impl HelloParts<'_> {
             cone_width_deg: s.cone_width_deg,
             basemap: self.basemap,
             truth: s.truth.map(|t| NeJson { north_m: t.north_m, east_m: t.east_m }),
+            second_truth: s.second_truth.map(|t| NeJson { north_m: t.north_m, east_m: t.east_m }),
             ticks: self.ticks,
             events: self.events,
             end: self.end,
@@ -411,6 +430,58 @@ mod tests {
         assert!(bytes.iter().all(|b| b >> 6 != 3));
         let peak = grid.cell_of(Ne::new(120.0, 60.0)).unwrap();
         assert_eq!(bytes[peak] & 0x3F, HEAT_MAX);
+    }
+
+    #[test]
+    fn a_tick_carries_the_first_transmitter_and_the_noise_estimate_only_when_the_hunt_has_them() {
+        let grid = Grid::square(200.0, 5.0).unwrap();
+        let belief = peaked(&grid, Ne::new(50.0, 150.0), 10.0);
+        let frame = LocalFrame::new(
+            foxhunt_core::LatLon { lat_deg: 37.4275, lon_deg: -122.1697 },
+            Ne::new(100.0, 100.0),
+        );
+        let mut view = TickView {
+            tick: 3,
+            t_s: 3.0,
+            pose: Pose::new(Ne::new(100.0, 100.0), 0.0),
+            belief: &belief,
+            radio: None,
+            observation: None,
+            no_observation: None,
+            mode: None,
+            verdict: None,
+            command: Command::Hold,
+            max_norm: belief.max_norm(),
+            entropy_nats: belief.entropy_nats(),
+            estimate: Ne::new(52.5, 152.5),
+            radius95_m: 12.0,
+            first: None,
+            noise: None,
+        };
+        let plain = serde_json::to_value(TickMeta::of(&view, Some(&frame))).unwrap();
+        assert!(plain.get("first").is_none() && plain.get("noise").is_none(), "{plain}");
+        view.first = Some((Ne::new(20.0, 30.0), f64::INFINITY));
+        view.noise = Some(NoiseEstimate {
+            offset_db: 0.0,
+            offset_sd_db: 0.0,
+            sd_db: 5.0,
+            rho: 0.0,
+            mistake_rate: 0.1,
+            range_m: Some(40.0),
+            duty: Some(0.31),
+            hypotheses: 24,
+        });
+        let both = serde_json::to_value(TickMeta::of(&view, Some(&frame))).unwrap();
+        let first = &both["first"];
+        assert_eq!((first["north_m"].as_f64(), first["east_m"].as_f64()), (Some(20.0), Some(30.0)));
+        let at = frame.to_lat_lon(Ne::new(20.0, 30.0));
+        assert_eq!(first["lat_deg"].as_f64(), Some(at.lat_deg));
+        // No finite 95% radius: null, as the estimate's.
+        assert!(first["radius95_m"].is_null(), "{first}");
+        assert_eq!(both["noise"]["duty"].as_f64(), Some(0.31));
+        assert_eq!(both["noise"]["range_m"].as_f64(), Some(40.0));
+        // The estimate stays the belief's (the second's, once there is a first).
+        assert_eq!(both["estimate"]["north_m"].as_f64(), Some(52.5));
     }
 
     #[test]

@@ -27,6 +27,7 @@ fn setup(area_m: f64) -> Setup {
         )),
         cone_width_deg: 120.0,
         truth: Some(Ne::new(130.0, 50.0)),
+        second_truth: None,
     }
 }
 
@@ -52,6 +53,8 @@ fn view(tick: u64, belief: &Belief) -> TickView<'_> {
         entropy_nats: belief.entropy_nats(),
         estimate,
         radius95_m: belief.radius_containing_m(estimate, 0.95),
+        first: None,
+        noise: None,
     }
 }
 

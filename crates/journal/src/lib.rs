@@ -12,8 +12,8 @@ pub mod writer;
 pub use reader::{Journal, ReadError};
 pub use replay::{Replay, ReplayedTick, first_difference, replay, replay_each};
 pub use schema::{
-    BeliefStats, DEFAULT_SNAPSHOT_EVERY, End, Event, Header, Origin, OutOfBand, Radio, Record, SCHEMA,
-    Schema, Snapshot, Source, Tick, Truth,
+    BeliefStats, DEFAULT_SNAPSHOT_EVERY, End, Event, FilterState, Header, Origin, OutOfBand, Radio, Record,
+    SCHEMA, Schema, SecondEnd, Snapshot, Source, Tick, Truth,
 };
 pub use writer::{JOURNAL_FILE, JournalWriter, WriteError};
 pub mod analyze;

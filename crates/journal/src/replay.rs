@@ -8,7 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::reader::Journal;
-use crate::schema::{BeliefStats, Tick};
+use crate::schema::{BeliefStats, FilterState, Tick};
 
 /// One replayed step.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,6 +18,7 @@ pub struct ReplayedTick {
     pub verdict: Option<Verdict>,
     pub command: Command,
     pub belief: BeliefStats,
+    pub filter: FilterState,
 }
 
 /// A replayed hunt: its steps up to its verdict (or to the journal's last tick), and the hunt itself
@@ -66,6 +67,7 @@ pub fn replay_each(
             verdict: step.verdict,
             command: step.command,
             belief: BeliefStats::of(hunt.belief()),
+            filter: FilterState::of(&hunt),
         };
         each(t, &replayed, &hunt);
         ticks.push(replayed);

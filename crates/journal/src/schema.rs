@@ -5,13 +5,14 @@
 //! same bits), so a replay from the journal feeds the hunt exactly what it saw.
 
 use foxhunt_core::antenna::AntennaModel;
-use foxhunt_core::{Belief, Command, Grid, HuntConfig, Ne, Observation, Pose, Verdict};
+use foxhunt_core::{Belief, Command, Grid, Hunt, HuntConfig, Ne, NoiseEstimate, Observation, Pose, Verdict};
 use serde::{Deserialize, Serialize};
 
 /// The schema this build writes. A reader takes any minor version of its major and refuses a newer
 /// major (whose records it may misread). A minor only adds fields, which an older reader ignores (so
-/// the records do not deny unknown fields); 1.1 added `radio.out_of_band`.
-pub const SCHEMA: Schema = Schema { major: 1, minor: 1 };
+/// the records do not deny unknown fields); 1.1 added `radio.out_of_band`, 1.2 a tick's `filter` and
+/// the end's `second`.
+pub const SCHEMA: Schema = Schema { major: 1, minor: 2 };
 
 /// `major.minor`, written as the string "1.0".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -72,6 +73,9 @@ pub struct Truth {
     pub mistake_rate: Option<f64>,
     /// The world's noise σ of the dB difference, if not the model's.
     pub soft_sd_db: Option<f64>,
+    /// A second transmitter on the frequency, where there is one (schema 1.2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_tx_ne: Option<Ne>,
 }
 
 /// The first record: everything needed to replay and to interpret the rest.
@@ -154,6 +158,32 @@ impl BeliefStats {
     }
 }
 
+/// What the hunt holds besides its belief, after a tick (schema 1.2; empty: it holds nothing more).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct FilterState {
+    /// Once the hunt has gone on to a second transmitter (`Hunt::peeled_at`): the belief the first's
+    /// location rests on. The tick's `belief` is then the second's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first: Option<BeliefStats>,
+    /// What the filter has learnt of its sensor's noise, and of the transmitter's duty and range with
+    /// a link model, when it weighs hypotheses (`Hunt::noise_estimate`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseEstimate>,
+}
+
+impl FilterState {
+    pub fn of(hunt: &Hunt) -> Self {
+        Self {
+            first: hunt.peeled_at().and(hunt.first_belief()).map(BeliefStats::of),
+            noise: hunt.noise_estimate(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 /// One call of `Hunt::step`: what went in and what came out.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tick {
@@ -175,6 +205,8 @@ pub struct Tick {
     pub belief: BeliefStats,
     /// The autopilot's mode when the tick was taken.
     pub mode: Option<String>,
+    #[serde(default, skip_serializing_if = "FilterState::is_empty")]
+    pub filter: FilterState,
 }
 
 /// Something that happened: a failsafe, a mode change, a fence correction, the verdict.
@@ -236,6 +268,20 @@ pub struct End {
     pub t_s: f64,
     /// `located`, `outside`, `capped`, `interrupted` or `radio-failed`.
     pub end: String,
+    pub belief: BeliefStats,
+    pub lat_deg: Option<f64>,
+    pub lon_deg: Option<f64>,
+    /// Two transmitters (schema 1.2): when the hunt went on to look for a second, `belief` is the
+    /// first's and this the second's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second: Option<SecondEnd>,
+}
+
+/// The second transmitter's part of the end record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SecondEnd {
+    /// Whether the hunt located it (else `belief` is where it looked, not a claim).
+    pub located: bool,
     pub belief: BeliefStats,
     pub lat_deg: Option<f64>,
     pub lon_deg: Option<f64>,

@@ -32,7 +32,7 @@ fn header(truth: Option<Truth>, origin: Option<Origin>) -> Header {
 }
 
 fn truth() -> Option<Truth> {
-    Some(Truth { tx_ne: TX, mistake_rate: None, soft_sd_db: None })
+    Some(Truth { tx_ne: TX, mistake_rate: None, soft_sd_db: None, second_tx_ne: None })
 }
 
 /// A pose 40 m from the transmitter that sees it at relative bearing `rel_deg`.
@@ -69,6 +69,7 @@ fn tick(n: u64, pose: Pose, observation: Option<Observation>, radio_diff_db: Opt
             radius95_m: 10.0,
         },
         mode: None,
+        filter: Default::default(),
     }
 }
 
@@ -92,6 +93,7 @@ fn write(dir: &std::path::Path, header: &Header, ticks: Vec<Tick>, end: Option<N
             belief,
             lat_deg: None,
             lon_deg: None,
+            second: None,
         }))
         .unwrap();
     }

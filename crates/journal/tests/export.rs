@@ -86,6 +86,7 @@ fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
                 command: step.command,
                 belief: BeliefStats::of(hunt.belief()),
                 mode: Some("GUIDED".into()),
+                filter: Default::default(),
             })))
             .unwrap();
         if tick == 2 {
@@ -118,7 +119,14 @@ fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
     writer.write(Record::Snapshot(Snapshot::of(n - 1, t_s, hunt.belief()))).unwrap();
     let belief = BeliefStats::of(hunt.belief());
     writer
-        .write(Record::End(End { t_s, end: "capped".into(), belief, lat_deg: None, lon_deg: None }))
+        .write(Record::End(End {
+            t_s,
+            end: "capped".into(),
+            belief,
+            lat_deg: None,
+            lon_deg: None,
+            second: None,
+        }))
         .unwrap();
     Journal::read(dir).unwrap()
 }
@@ -435,6 +443,7 @@ proptest::proptest! {
             sensor: "soft".into(),
             track_ne: vec![Ne::default(), Ne::new(10.0, 10.0)],
             estimate: None,
+            second: None,
             events: vec![export::MapEvent { ne: Ne::new(5.0, 5.0), t_s: 1.0, kind, text: text.clone() }],
         };
         let kml = String::from_utf8(export::kml::render(&map).unwrap()).unwrap();

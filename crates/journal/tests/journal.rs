@@ -56,6 +56,7 @@ fn write_hunt(dir: &std::path::Path, n: u64) -> Journal {
                 command: step.command,
                 belief: BeliefStats::of(hunt.belief()),
                 mode: None,
+                filter: Default::default(),
             })))
             .unwrap();
         if tick % 5 == 4 {
@@ -119,9 +120,11 @@ fn bad_journals_are_errors_naming_the_line() {
     assert!(error(&join(&lines[1..])).contains("expected the journal's header"));
     assert!(matches!(Journal::parse("x".as_ref(), ""), Err(ReadError::Empty { .. })));
     // A newer major schema: refused before its fields are read; a newer minor is read.
-    let newer = lines[0].replace("\"schema\":\"1.1\"", "\"schema\":\"2.0\"");
+    let this = format!("\"schema\":\"{}\"", foxhunt_journal::SCHEMA);
+    assert!(lines[0].contains(&this), "{}", lines[0]);
+    let newer = lines[0].replace(&this, "\"schema\":\"2.0\"");
     assert!(error(&join(&[&newer, lines[1]])).contains("newer than this foxhunt"));
-    let minor = lines[0].replace("\"schema\":\"1.1\"", "\"schema\":\"1.7\"");
+    let minor = lines[0].replace(&this, &format!("\"schema\":\"1.{}\"", foxhunt_journal::SCHEMA.minor + 5));
     // A newer minor's added fields are ignored.
     let added = lines[1].replacen("{\"record\":\"tick\",", "{\"record\":\"tick\",\"added_in_1_7\":3,", 1);
     assert!(Journal::parse("x".as_ref(), &join(&[&minor, &added])).is_ok());

@@ -165,6 +165,20 @@ pub struct Scenario {
     pub dc_spike_db: f64,
     /// Shared by both channels (emission schedule); each channel's noise is seeded from it too.
     pub seed: u64,
+    /// A second transmitter on the frequency, if any.
+    pub second: Option<SecondTx>,
+}
+
+/// A second transmitter on the first's frequency (two handhelds on one channel): always on, its
+/// carrier `offset_hz` from the first's. Within one FFT bin of it their powers add (the carriers'
+/// phases drift apart from segment to segment); further apart each is its own peak. Its gains are the
+/// patterns' in every world: the world's per-window draws are the first's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecondTx {
+    pub pos: Ne,
+    /// As the first's `snr_db`.
+    pub snr_db: f64,
+    pub offset_hz: f64,
 }
 
 impl Scenario {
@@ -331,6 +345,8 @@ pub struct SimSource {
     rng: SmallRng,
     samples_done: u64,
     carrier: Complex64,
+    /// The second transmitter's carrier (`Scenario::second`).
+    carrier2: Complex64,
     /// End of the stream, if finite.
     total_samples: Option<u64>,
     world: World,
@@ -362,6 +378,8 @@ impl SimSource {
             rng,
             samples_done: 0,
             carrier: Complex64::new(1.0, 0.0),
+            // A quarter turn from the first: their sum at the start is the powers' sum, not a peak.
+            carrier2: Complex64::new(0.0, 1.0),
             total_samples: None,
             world: World::Patterns,
             window_s: 1.0,
@@ -484,6 +502,7 @@ impl SimSource {
             rear_pattern,
             dc_spike_db,
             seed,
+            second: None,
         });
         let pose: Arc<dyn PoseSource> = Arc::new(Turning { pose, rate_deg_s });
         let mut source = Self::new(scenario, pose, channel, gain_db, sample_rate_hz, center_freq_hz);
@@ -535,12 +554,27 @@ impl SimSource {
             return 0.0;
         }
         let pose = self.pose.pose_at(t_s);
-        let distance_m = pose.pos.distance_m(self.scenario.tx_pos).max(1.0);
         let gain_db = self.gain_db(&pose, window);
+        self.amplitude_at(&pose, self.scenario.tx_pos, self.scenario.snr_db + gain_db) * factor.sqrt()
+    }
+
+    /// The second transmitter's carrier amplitude for the block starting at `t_s` (0 without one).
+    fn second_amplitude(&self, t_s: f64) -> f64 {
+        let Some(second) = self.scenario.second else {
+            return 0.0;
+        };
+        let pose = self.pose.pose_at(t_s);
+        let gain_db = self.scenario.pattern(self.channel).gain_db(pose.relative_bearing_deg(second.pos));
+        self.amplitude_at(&pose, second.pos, second.snr_db + gain_db)
+    }
+
+    /// The amplitude of a carrier from `tx` seen at `pose`, `snr_db` above the noise (the antenna
+    /// gain in it) at the reference distance, falling as free space does.
+    fn amplitude_at(&self, pose: &Pose, tx: Ne, snr_db: f64) -> f64 {
+        let distance_m = pose.pos.distance_m(tx).max(1.0);
         let path_db = -20.0 * (distance_m / REFERENCE_DISTANCE_M).log10();
         let noise_in_ref = NOISE_POWER * SNR_REFERENCE_BW_HZ / self.sample_rate_hz;
-        let power = noise_in_ref * 10f64.powf((self.scenario.snr_db + gain_db + path_db) / 10.0) * factor;
-        power.sqrt()
+        (noise_in_ref * 10f64.powf((snr_db + path_db) / 10.0)).sqrt()
     }
 }
 
@@ -554,6 +588,9 @@ impl IqSource for SimSource {
         // Out of the sampled band the tuner's filter removes the carrier.
         let visible = offset_hz.abs() < 0.45 * self.sample_rate_hz;
         let step = Complex64::from_polar(1.0, 2.0 * PI * offset_hz / self.sample_rate_hz);
+        let second_hz = offset_hz + self.scenario.second.map_or(0.0, |s| s.offset_hz);
+        let visible2 = self.scenario.second.is_some() && second_hz.abs() < 0.45 * self.sample_rate_hz;
+        let step2 = Complex64::from_polar(1.0, 2.0 * PI * second_hz / self.sample_rate_hz);
         let sigma = (NOISE_POWER / 2.0).sqrt() as f32;
         let gain = 10f32.powf(self.gain_db as f32 / 20.0);
         let noise_in_ref = NOISE_POWER * SNR_REFERENCE_BW_HZ / self.sample_rate_hz;
@@ -573,17 +610,20 @@ impl IqSource for SimSource {
             let t_s = self.samples_done as f64 / self.sample_rate_hz;
             let window = self.samples_done / window_len;
             let amplitude = if visible { self.carrier_amplitude(t_s, window) } else { 0.0 };
+            let amplitude2 = if visible2 { self.second_amplitude(t_s) } else { 0.0 };
             for sample in block.iter_mut() {
                 let noise = Complex32::new(
                     self.rng.sample::<f32, _>(StandardNormal),
                     self.rng.sample::<f32, _>(StandardNormal),
                 );
-                let carrier = self.carrier * amplitude;
+                let carrier = self.carrier * amplitude + self.carrier2 * amplitude2;
                 *sample = (noise * sigma + dc + Complex32::new(carrier.re as f32, carrier.im as f32)) * gain;
                 self.carrier *= step;
+                self.carrier2 *= step2;
             }
-            // Keep the rotator on the unit circle against rounding drift.
+            // Keep the rotators on the unit circle against rounding drift.
             self.carrier /= self.carrier.norm();
+            self.carrier2 /= self.carrier2.norm();
             self.samples_done += block.len() as u64;
         }
         Ok(n)
@@ -658,6 +698,7 @@ mod tests {
             rear_pattern: GainPattern::cardioid(180.0),
             dc_spike_db: 0.0,
             seed: 7,
+            second: None,
         };
         assert_eq!(scenario.emission_factor(0.26), 1.0);
         assert_eq!(scenario.emission_factor(1.26), 1.0);
@@ -707,6 +748,7 @@ mod tests {
             rear_pattern: GainPattern::cardioid(180.0),
             dc_spike_db: 10.0,
             seed: 11,
+            second: None,
         });
         let (front, rear) = scenario.pair(pose.clone(), RATE, 432.7e6 + 50e3, 0.0);
         let (mut front, mut rear) =

@@ -53,6 +53,7 @@ fn scenario_with(
         rear_pattern: rear,
         dc_spike_db: 10.0,
         seed,
+        second: None,
     })
 }
 

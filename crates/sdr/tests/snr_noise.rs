@@ -43,6 +43,7 @@ fn spread(snr_db: f64, windows: usize, seed: u64) -> Spread {
         rear_pattern: rear,
         dc_spike_db: 10.0,
         seed,
+        second: None,
     });
     let still: Arc<dyn PoseSource> = Arc::new(|_t: f64| Pose::default());
     let (mut f, mut r) = scenario.pair(still, RATE_HZ, CENTER_HZ, 0.0);

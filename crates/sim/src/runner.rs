@@ -12,7 +12,7 @@
 //! The loop is `Hunt::step`, the same as the demo's, flight's and replay's; this adapter only draws
 //! the observations from the simulated world, moves a kinematic vehicle and counts time.
 
-use foxhunt_core::{Belief, Command, Ne, Observation, Pose, Step, Verdict};
+use foxhunt_core::{Belief, Command, Hunt, Ne, Observation, Pose, Step, Verdict};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -147,27 +147,27 @@ pub fn draw_second(scenario: &Scenario, first: Ne, rng: &mut impl Rng) -> Ne {
 }
 
 /// Sees every step of a hunt: the observation, the pose it was taken at, what the step decided and
-/// the belief after it (for traces, journals and live views). It only looks: the hunt is the same
+/// the hunt after it, its belief first (for traces, journals and live views). It only looks: the hunt is the same
 /// with or without one.
 pub trait Observer {
-    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, belief: &Belief);
+    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, hunt: &Hunt);
 }
 
 impl Observer for () {
-    fn on_step(&mut self, _: f64, _: &Pose, _: &Observation, _: &Step, _: &Belief) {}
+    fn on_step(&mut self, _: f64, _: &Pose, _: &Observation, _: &Step, _: &Hunt) {}
 }
 
 impl<O: Observer> Observer for &mut O {
-    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, belief: &Belief) {
-        (**self).on_step(time_s, pose, obs, step, belief);
+    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, hunt: &Hunt) {
+        (**self).on_step(time_s, pose, obs, step, hunt);
     }
 }
 
 /// Two observers, each told of every step in turn.
 impl<A: Observer, B: Observer> Observer for (A, B) {
-    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, belief: &Belief) {
-        self.0.on_step(time_s, pose, obs, step, belief);
-        self.1.on_step(time_s, pose, obs, step, belief);
+    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, hunt: &Hunt) {
+        self.0.on_step(time_s, pose, obs, step, hunt);
+        self.1.on_step(time_s, pose, obs, step, hunt);
     }
 }
 
@@ -303,7 +303,7 @@ pub fn run_trial(
         // A refused update (a contradiction under a zero mistake rate) leaves the belief as it was;
         // the observation still cost its time.
         let step = hunt.step(time_s, &told, Some(&obs), &mut streams.policy);
-        observer.on_step(time_s, &told, &obs, &step, hunt.belief());
+        observer.on_step(time_s, &told, &obs, &step, &hunt);
         if let Some(v) = step.verdict {
             return outcome(end(ended(&hunt), v, observations, hunt.claimed_cell().is_some()), radius_m);
         }

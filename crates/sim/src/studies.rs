@@ -1,6 +1,6 @@
 //! The paper's studies: the comparison table, the two sweeps and the single-run trace.
 
-use foxhunt_core::{Belief, ConfigError, Ne, Observation, Planner, Pose, SensorKind, Step};
+use foxhunt_core::{ConfigError, Hunt, Ne, Observation, Planner, Pose, SensorKind, Step};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Scenario, SimConfig};
@@ -119,8 +119,8 @@ struct Recorder<'a> {
 }
 
 impl Observer for Recorder<'_> {
-    fn on_step(&mut self, time_s: f64, _pose: &Pose, _obs: &Observation, _step: &Step, belief: &Belief) {
-        self.points.push(TracePoint { modality: self.modality, time_s, max_norm: belief.max_norm() });
+    fn on_step(&mut self, time_s: f64, _pose: &Pose, _obs: &Observation, _step: &Step, hunt: &Hunt) {
+        self.points.push(TracePoint { modality: self.modality, time_s, max_norm: hunt.belief().max_norm() });
     }
 }
 

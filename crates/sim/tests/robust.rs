@@ -200,9 +200,12 @@ fn a_link_model_weighs_silences_and_finds_a_weak_transmitter_sooner() {
         c.hunt.max_time_s = 120.0;
     };
     let deaf = product(world);
+    // The transmitter is always on and the hunt is told so: this test is of the range and the
+    // silences; the duty hypotheses (four times the filter's work) have their own below.
     let linked = product(|c| {
         world(c);
         c.hunt.assumed_range_m = Some(20.0);
+        c.hunt.assumed_duty_hypotheses = Vec::new();
     });
     let r = run(5, 80, vec![case("deaf", deaf), case("linked", linked)]);
     let (before, after, z) = rate_gain(&r[0], &r[1], |t| t.success);
@@ -220,6 +223,8 @@ fn range_hypotheses_keep_a_wrong_range_honest() {
     let world = |c: &mut SimConfig| {
         c.truth.ref_snr_db = Some(-2.0);
         c.hunt.assumed_range_m = Some(20.0);
+        // Always on, and told so (the duty's own test is below).
+        c.hunt.assumed_duty_hypotheses = Vec::new();
     };
     let sure = product(|c| {
         world(c);
@@ -231,6 +236,30 @@ fn range_hypotheses_keep_a_wrong_range_honest() {
     let (before, after, z) = coverage_gain(&r[0], &r[1]);
     eprintln!("coverage {before} -> {after}, {z:.1} se");
     assert!(z > 3.0 && after >= 0.9 && before < 0.6, "coverage {before} -> {after}, {z:.1} se");
+}
+
+#[test]
+fn duty_hypotheses_keep_an_unknown_duty_honest() {
+    // A collar on the air 30% of the time, in bursts, heard half the time at 40 m. Told it is always
+    // on, the filter reads every tick off the air as "not within hearing": its 95% region covers the
+    // collar in 0.16 of hunts (100 trials, seed 1; 49 end "outside"). Weighing the duties 1, 0.5,
+    // 0.25, 0.1 (the product), 0.96, as fast as knowing the duty (89.18 against 94.67 s).
+    let world = |c: &mut SimConfig| {
+        c.truth.ref_snr_db = Some(-2.0);
+        c.truth.duty = 0.3;
+        c.hunt.assumed_range_m = Some(39.8);
+        c.hunt.max_time_s = 150.0;
+    };
+    let told_on = product(|c| {
+        world(c);
+        c.hunt.assumed_duty_hypotheses = Vec::new();
+    });
+    let weighed = product(world);
+    assert_eq!(weighed.hunt.assumed_duty_hypotheses, [1.0, 0.5, 0.25, 0.1]);
+    let r = run(1, 30, vec![case("told-on", told_on), case("weighed", weighed)]);
+    let (before, after, z) = coverage_gain(&r[0], &r[1]);
+    eprintln!("coverage {before} -> {after}, {z:.1} se");
+    assert!(z > 3.0 && after >= 0.85 && before < 0.5, "coverage {before} -> {after}, {z:.1} se");
 }
 
 #[test]

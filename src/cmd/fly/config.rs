@@ -163,10 +163,21 @@ pub struct VirtualTx {
     /// How the world departs from the antenna model (`mistake_rate=`, `sd_db=`): a known world, so
     /// that `foxhunt analyze` can be checked against it.
     pub world: World,
+    /// A second transmitter on the frequency (`tx2=LAT,LON`, `tx2_snr_db=` [the first's],
+    /// `tx2_offset_hz=` [50: within one FFT bin, where their powers add]), always on.
+    pub second: Option<SecondVirtualTx>,
+}
+
+/// The second virtual transmitter of `VirtualTx`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecondVirtualTx {
+    pub tx: LatLon,
+    pub snr_db: f64,
+    pub offset_hz: f64,
 }
 
 /// The options of a `sim:` radio string, for its error messages.
-const VIRTUAL_OPTIONS: &str = "tx, snr_db, pulse_ms, period_s, seed, mistake_rate, cone_width_deg, sd_db";
+const VIRTUAL_OPTIONS: &str = "tx, snr_db, pulse_ms, period_s, seed, mistake_rate, cone_width_deg, sd_db, tx2, tx2_snr_db, tx2_offset_hz";
 
 impl VirtualTx {
     pub fn parse(text: &str) -> anyhow::Result<Self> {
@@ -178,6 +189,7 @@ impl VirtualTx {
         };
         let (mut tx, mut snr_db, mut pulse_ms, mut period_s, mut seed) = (None, 30.0, None, 1.0, 1);
         let (mut mistake_rate, mut cone_width_deg, mut sd_db) = (None, None, None);
+        let (mut tx2, mut tx2_snr_db, mut tx2_offset_hz) = (None, None, None);
         for item in options.split('&').filter(|s| !s.is_empty()) {
             let (key, value) = item
                 .split_once('=')
@@ -198,6 +210,9 @@ impl VirtualTx {
                 "mistake_rate" => mistake_rate = Some(number()?),
                 "cone_width_deg" => cone_width_deg = Some(number()?),
                 "sd_db" => sd_db = Some(number()?),
+                "tx2" => tx2 = Some(LatLon::parse("--radio tx2", value)?),
+                "tx2_snr_db" => tx2_snr_db = Some(number()?),
+                "tx2_offset_hz" => tx2_offset_hz = Some(number()?),
                 other => bail!("--radio: unknown option {other:?} (expected {VIRTUAL_OPTIONS})"),
             }
         }
@@ -218,7 +233,23 @@ impl VirtualTx {
             _ => bail!("--radio: cone_width_deg is the cone world's, and needs mistake_rate"),
         };
         world.validate().map_err(|e| anyhow::anyhow!("--radio: {e}"))?;
-        Ok(Self { tx, snr_db, pulse_ms, period_s, seed, world })
+        let second = match tx2 {
+            Some(tx) => {
+                let offset_hz = tx2_offset_hz.unwrap_or(50.0);
+                // Beyond ±100 kHz it is out of the virtual radio's band (240 kHz wide, tuned 50 kHz off).
+                if offset_hz.abs() > 100e3 {
+                    bail!("--radio tx2_offset_hz: expected an offset within ±100 kHz, got {offset_hz} Hz");
+                }
+                Some(SecondVirtualTx { tx, snr_db: tx2_snr_db.unwrap_or(snr_db), offset_hz })
+            }
+            None if tx2_snr_db.is_some() || tx2_offset_hz.is_some() => {
+                bail!(
+                    "--radio: tx2_snr_db and tx2_offset_hz are the second transmitter's, and need tx2=LAT,LON"
+                )
+            }
+            None => None,
+        };
+        Ok(Self { tx, snr_db, pulse_ms, period_s, seed, world, second })
     }
 
     /// The world's mistake rate, in the cone world (for the journal's truth).
@@ -344,6 +375,15 @@ mod tests {
         let v = VirtualTx::parse("sim:tx=37.4280,-122.1690&snr_db=25&pulse_ms=20").unwrap();
         assert_eq!(v.tx, LatLon { lat_deg: 37.428, lon_deg: -122.169 });
         assert_eq!((v.snr_db, v.pulse_ms, v.period_s), (25.0, Some(20.0), 1.0));
+        assert_eq!(v.second, None);
+        let two = VirtualTx::parse("sim:tx=1,2&snr_db=25&tx2=1.0005,2.0005").unwrap();
+        let second = two.second.unwrap();
+        assert_eq!(
+            (second.tx, second.snr_db, second.offset_hz),
+            (LatLon { lat_deg: 1.0005, lon_deg: 2.0005 }, 25.0, 50.0)
+        );
+        let two = VirtualTx::parse("sim:tx=1,2&tx2=1.0005,2&tx2_snr_db=19&tx2_offset_hz=-3000").unwrap();
+        assert_eq!(two.second.map(|s| (s.snr_db, s.offset_hz)), Some((19.0, -3000.0)));
         for bad in [
             "sim:",
             "sim:snr_db=3",
@@ -358,6 +398,10 @@ mod tests {
             "sim:tx=1,2&mistake_rate=0.1&cone_width_deg=0",
             "sim:tx=1,2&sd_db=-1",
             "sim:tx=1,2&sd_db=2&window_s=1",
+            "sim:tx=1,2&tx2_snr_db=20",
+            "sim:tx=1,2&tx2_offset_hz=100",
+            "sim:tx=1,2&tx2=1,2.001&tx2_offset_hz=200000",
+            "sim:tx=1,2&tx2=95,2",
         ] {
             assert!(VirtualTx::parse(bad).is_err(), "{bad}");
         }

@@ -15,7 +15,9 @@ use foxhunt_core::{
     Belief, Command, Geofence, Grid, Hunt, HuntConfig, Ne, Observation, Pose, UpdateError, Verdict,
 };
 use foxhunt_dsp::{BandSpec, PairConfig};
-use foxhunt_journal::{BeliefStats, Header, Journal, JournalWriter, Origin, Source, Truth, export};
+use foxhunt_journal::{
+    BeliefStats, FilterState, Header, Journal, JournalWriter, Origin, Source, Truth, export,
+};
 use foxhunt_sdr::{
     CaptureConfig, CaptureEvent, DualCapture, IqSource, NoObservation, Observer, ObserverConfig, RadioRecord,
 };
@@ -90,6 +92,8 @@ pub struct Outcome {
     pub noise: Option<String>,
     /// What the second-source check found, in words, when it found a second transmitter.
     pub second: Option<String>,
+    /// Where the hunt located transmitters (`Hunt::located`): none, the one, or two.
+    pub located: Vec<Ne>,
 }
 
 impl Flight {
@@ -274,10 +278,14 @@ impl Flight {
                 command: step.command,
                 belief: BeliefStats::of(hunt.belief()),
                 mode,
+                filter: FilterState::of(&hunt),
             };
             let n = log.tick(journalled, &record, hunt.belief())?;
             log.vehicle_events(link.drain_events())?;
-            if let (Some(at), false) = (hunt.peeled_at(), announced_second) {
+            if let (Some(first), false) = (hunt.peeled_at().and(hunt.first_belief()), announced_second) {
+                // Where the first's belief peaks, as the closing line, the journal's end and the map
+                // put it.
+                let at = first.grid().centre(first.argmax());
                 // The first transmitter is located and the readings do not fit it alone: the hunt
                 // goes on for a second (the terminal, the journal and the live map are told).
                 announced_second = true;
@@ -319,7 +327,9 @@ impl Flight {
                 .filter(|&r| r > 0.0)
                 .map(|r| (r, belief.mass_within_m(best, r))),
         };
-        log.end(time_s, end.name(), &belief)?;
+        // With two transmitters the end record holds the second's belief beside the first's.
+        let second = hunt.peeled_at().map(|_| (hunt.belief(), hunt.located().len() > 1));
+        log.end(time_s, end.name(), &belief, second)?;
         // The map comes from the journal itself, as `foxhunt export --geojson` would write it.
         let journal = Journal::read(&run_dir)?;
         let map = run_dir.join("estimate.geojson");
@@ -330,7 +340,21 @@ impl Flight {
         let claimed_cell = hunt.claimed_cell().is_some();
         let area = hunt.area().clone();
         let second = super::report::second_note(&hunt, &frame);
-        Ok(Outcome { end, time_s, belief, area, estimate, claimed_cell, ticks, run_dir, dash, noise, second })
+        let located = hunt.located();
+        Ok(Outcome {
+            end,
+            time_s,
+            belief,
+            area,
+            estimate,
+            claimed_cell,
+            ticks,
+            run_dir,
+            dash,
+            noise,
+            second,
+            located,
+        })
     }
 }
 
@@ -349,9 +373,9 @@ impl Flight {
     /// What the live map shows for the whole flight: the grids, where they sit, the cones, and the
     /// virtual transmitter's position when there is one (a rehearsal or the demo).
     fn dash_setup(&self, hunt: &Hunt, frame: LocalFrame) -> anyhow::Result<foxhunt_dash::Setup> {
-        let truth = match self.fly.radio_spec()? {
-            RadioSpec::Virtual(tx) => Some(frame.to_ne(tx.tx)),
-            RadioSpec::Dongles { .. } => None,
+        let (truth, second_truth) = match self.fly.radio_spec()? {
+            RadioSpec::Virtual(tx) => (Some(frame.to_ne(tx.tx)), tx.second.map(|s| frame.to_ne(s.tx))),
+            RadioSpec::Dongles { .. } => (None, None),
         };
         let h = &self.hunt;
         let what = match self.source {
@@ -365,6 +389,7 @@ impl Flight {
             frame: Some(frame),
             cone_width_deg: h.cone_width_deg,
             truth,
+            second_truth,
         })
     }
 
@@ -375,6 +400,7 @@ impl Flight {
                 tx_ne: frame.to_ne(tx.tx),
                 mistake_rate: tx.mistake_rate(),
                 soft_sd_db: tx.soft_sd_db(),
+                second_tx_ne: tx.second.map(|s| frame.to_ne(s.tx)),
             }),
             RadioSpec::Dongles { .. } => None,
         };

@@ -114,6 +114,7 @@ impl<'a, W: Write> FlightLog<'a, W> {
                 &tick,
                 belief,
                 &stats,
+                &tick.filter,
                 tick.verdict,
                 tick.command,
             ));
@@ -126,10 +127,27 @@ impl<'a, W: Write> FlightLog<'a, W> {
         Ok(n)
     }
 
-    /// The end: the final snapshot and the end record.
-    pub fn end(&mut self, t_s: f64, end: &str, belief: &Belief) -> anyhow::Result<()> {
+    /// The end: the final snapshot and the end record; `belief` is the first transmitter's, and
+    /// `second` the second's belief when the hunt looked for one, with whether it located it.
+    pub fn end(
+        &mut self,
+        t_s: f64,
+        end: &str,
+        belief: &Belief,
+        second: Option<(&Belief, bool)>,
+    ) -> anyhow::Result<()> {
         let stats = BeliefStats::of(belief);
         let ll = self.frame.to_lat_lon(stats.estimate);
+        let second = second.map(|(b, located)| {
+            let stats = BeliefStats::of(b);
+            let ll = self.frame.to_lat_lon(stats.estimate);
+            foxhunt_journal::SecondEnd {
+                located,
+                belief: stats,
+                lat_deg: Some(ll.lat_deg),
+                lon_deg: Some(ll.lon_deg),
+            }
+        });
         let last = self.ticks.saturating_sub(1);
         self.journal.write(Record::Snapshot(Snapshot::of(last, t_s, belief)))?;
         if let Some(dash) = &self.dash {
@@ -141,6 +159,7 @@ impl<'a, W: Write> FlightLog<'a, W> {
             belief: stats,
             lat_deg: Some(ll.lat_deg),
             lon_deg: Some(ll.lon_deg),
+            second,
         }))?;
         Ok(())
     }

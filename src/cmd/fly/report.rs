@@ -26,6 +26,10 @@ pub fn noise_note(n: &NoiseEstimate, sensor: SensorKind) -> String {
         Some(range_m) => format!("{what}, heard half the time at about {range_m:.0} m"),
         None => what,
     };
+    let what = match n.duty {
+        Some(duty) => format!("{what}, on the air {:.0}% of the time", 100.0 * duty),
+        None => what,
+    };
     format!("the filter's noise estimate over {} hypotheses: {what}", n.hypotheses)
 }
 
@@ -38,8 +42,10 @@ pub fn second_note(hunt: &Hunt, frame: &LocalFrame) -> Option<String> {
         "the readings do not fit one transmitter (a second lowers their squared residuals by {:.1} over {} readings)",
         check.statistic, check.readings
     );
-    Some(match hunt.located().get(1) {
-        Some(&at) => format!(
+    // Where the second's belief peaks, as the journal's end record and estimate.geojson put it.
+    let peak = hunt.belief().grid().centre(hunt.belief().argmax());
+    Some(match hunt.located().get(1).map(|_| peak) {
+        Some(at) => format!(
             "{why}: a second transmitter on the frequency located at {}, {:.1} m N, {:.1} m E",
             frame.to_lat_lon(at),
             at.north_m,

@@ -2,13 +2,14 @@
 //! the antenna model, fed the aircraft's telemetry pose, released in real time. It stands in for the
 //! dongles in the demo and in rehearsals with a real aircraft. Its world may depart from the model in
 //! a known way (`mistake_rate=`: the paper's cone world; `sd_db=`: fading of the difference), drawn
-//! per measurement window, so that `foxhunt analyze` can be checked on its journals.
+//! per measurement window, so that `foxhunt analyze` can be checked on its journals. A second
+//! transmitter on the frequency (`tx2=`) rehearses a hunt for two.
 
 use std::sync::{Arc, Mutex};
 
 use foxhunt_core::antenna::AntennaModel;
 use foxhunt_core::{LocalFrame, Pose};
-use foxhunt_sdr::sim::{Emission, GainPattern, Scenario};
+use foxhunt_sdr::sim::{Emission, GainPattern, Scenario, SecondTx};
 use foxhunt_sdr::{IqSource, Paced};
 use foxhunt_vehicle::Poses;
 
@@ -47,6 +48,11 @@ pub fn open(
         rear_pattern: half(-1.0)?,
         dc_spike_db: 10.0,
         seed: tx.seed,
+        second: tx.second.map(|s| SecondTx {
+            pos: frame.to_ne(s.tx),
+            snr_db: s.snr_db,
+            offset_hz: s.offset_hz,
+        }),
     });
     // Between fixes the pose is interpolated; while telemetry is stale the last one stands.
     let last = Mutex::new(Pose::default());

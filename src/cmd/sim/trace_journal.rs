@@ -6,9 +6,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use foxhunt_core::{Belief, Observation, Pose, SensorKind, Step};
+use foxhunt_core::{Hunt, Observation, Pose, SensorKind, Step};
 use foxhunt_journal::{
-    BeliefStats, End, Header, JOURNAL_FILE, JournalWriter, Record, Snapshot, Source, Tick, Truth, WriteError,
+    BeliefStats, End, FilterState, Header, JOURNAL_FILE, JournalWriter, Record, SecondEnd, Snapshot, Source,
+    Tick, Truth, WriteError,
 };
 use foxhunt_sim::runner::Observer;
 use foxhunt_sim::studies::TraceRun;
@@ -42,6 +43,7 @@ impl TraceJournal {
                 tx_ne: run.target,
                 mistake_rate: world.mistake_rate.filter(|_| fov && !world.antenna_world),
                 soft_sd_db: world.soft_sd_db.filter(|_| fov && world.antenna_world),
+                second_tx_ne: None,
             }),
             ..new_header(Source::Sim, hunt, seed)?
         };
@@ -55,9 +57,13 @@ impl TraceJournal {
         pose: &Pose,
         obs: &Observation,
         step: &Step,
-        belief: &Belief,
+        hunt: &Hunt,
     ) -> Result<(), WriteError> {
         let tick = self.ticks;
+        let filter = FilterState::of(hunt);
+        // Once the hunt has gone on to a second transmitter, its belief is the second's and the
+        // verdict the first's: the end record holds the first's belief and the second's beside it.
+        let belief = hunt.belief();
         self.writer.write(Record::Tick(Box::new(Tick {
             tick,
             t_s: time_s,
@@ -71,6 +77,7 @@ impl TraceJournal {
             command: step.command,
             belief: BeliefStats::of(belief),
             mode: None,
+            filter,
         })))?;
         self.ticks += 1;
         let end = step.verdict;
@@ -78,12 +85,19 @@ impl TraceJournal {
             self.writer.write(Record::Snapshot(Snapshot::of(tick, time_s, belief)))?;
         }
         if let Some(verdict) = end {
-            self.writer.write(Record::End(End {
-                t_s: time_s,
-                end: verdict.name().into(),
+            let second = filter.first.map(|_| SecondEnd {
+                located: hunt.located().len() > 1,
                 belief: BeliefStats::of(belief),
                 lat_deg: None,
                 lon_deg: None,
+            });
+            self.writer.write(Record::End(End {
+                t_s: time_s,
+                end: verdict.name().into(),
+                belief: filter.first.unwrap_or_else(|| BeliefStats::of(belief)),
+                lat_deg: None,
+                lon_deg: None,
+                second,
             }))?;
         }
         Ok(())
@@ -99,9 +113,9 @@ impl TraceJournal {
 }
 
 impl Observer for TraceJournal {
-    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, belief: &Belief) {
+    fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, hunt: &Hunt) {
         if self.error.is_none()
-            && let Err(e) = self.write(time_s, pose, obs, step, belief)
+            && let Err(e) = self.write(time_s, pose, obs, step, hunt)
         {
             self.error = Some(e);
         }

@@ -21,13 +21,13 @@ fn feature(properties: Value, geometry: Value) -> Value {
 }
 
 /// The map as a FeatureCollection. Features carry `name` and `kind` (`estimate`, `credible95`,
-/// `area`, `track`, `event`); the estimate's `details` hold the verdict and the figures behind it. A
+/// `area`, `track`, `event`; with two transmitters an estimate and a circle each); the estimate's
+/// `details` hold the verdict and the figures behind it. A
 /// track of fewer than two positions is left out (a LineString needs two).
 pub fn document(map: &HuntMap) -> Value {
     let mut features = Vec::new();
-    if let Some(e) = &map.estimate {
+    for (name, e) in map.estimates() {
         let at = map.place(e.ne);
-        let name = if e.located { "transmitter estimate" } else { "most probable cell (not a claim)" };
         let details = json!({
             "verdict": e.verdict,
             "located": e.located,

@@ -54,9 +54,8 @@ fn placemarks(w: &mut Xml, map: &HuntMap) -> io::Result<()> {
             Ok(())
         })?;
     }
-    if let Some(e) = &map.estimate {
+    for (name, e) in map.estimates() {
         let at = map.place(e.ne);
-        let name = if e.located { "transmitter estimate" } else { "most probable cell (not a claim)" };
         let radius_m = map.region95_radius_m(e);
         let data = [
             ("verdict", e.verdict.clone()),

@@ -10,6 +10,7 @@ use foxhunt_core::{LatLon, LocalFrame, Ne, Verdict};
 
 use super::{ExportError, Format, frame};
 use crate::reader::Journal;
+use crate::schema::BeliefStats;
 
 /// Points on the 95% circle's polygon.
 const CIRCLE_POINTS: usize = 64;
@@ -32,6 +33,9 @@ pub struct HuntMap {
     /// The vehicle's positions, tick by tick.
     pub track_ne: Vec<Ne>,
     pub estimate: Option<MapEstimate>,
+    /// Two transmitters on one frequency: where the hunt put the second, when it looked for one
+    /// (`estimate` is then the first's).
+    pub second: Option<MapEstimate>,
     pub events: Vec<MapEvent>,
 }
 
@@ -68,24 +72,31 @@ impl HuntMap {
         // `HuntConfig::area`: a square with its south-west corner at the local origin.
         let area = (Ne::default(), Ne::new(header.hunt.area_m, header.hunt.area_m));
         let ticks: Vec<_> = journal.ticks().collect();
-        let estimate = match (journal.end(), ticks.last()) {
-            (Some(end), _) => Some(MapEstimate {
-                ne: end.belief.estimate,
-                radius95_m: end.belief.radius95_m,
-                max_norm: end.belief.max_norm,
-                verdict: end.end.clone(),
-                located: end.end == Verdict::Located.name(),
-                time_s: end.t_s,
-            }),
-            (None, Some(last)) => Some(MapEstimate {
-                ne: last.belief.estimate,
-                radius95_m: last.belief.radius95_m,
-                max_norm: last.belief.max_norm,
-                verdict: last.verdict.map_or(UNFINISHED, |v| v.name()).to_string(),
-                located: last.verdict == Some(Verdict::Located),
-                time_s: last.t_s,
-            }),
-            (None, None) => None,
+        let of = |b: &BeliefStats, verdict: &str, located: bool, time_s: f64| MapEstimate {
+            ne: b.estimate,
+            radius95_m: b.radius95_m,
+            max_norm: b.max_norm,
+            verdict: verdict.to_string(),
+            located,
+            time_s,
+        };
+        let (estimate, second) = match (journal.end(), ticks.last()) {
+            (Some(end), _) => (
+                Some(of(&end.belief, &end.end, end.end == Verdict::Located.name(), end.t_s)),
+                end.second.as_ref().map(|s| of(&s.belief, &end.end, s.located, end.t_s)),
+            ),
+            // Cut short while looking for a second transmitter: the first was located, the second not.
+            (None, Some(last)) => match &last.filter.first {
+                Some(first) => (
+                    Some(of(first, UNFINISHED, true, last.t_s)),
+                    Some(of(&last.belief, UNFINISHED, false, last.t_s)),
+                ),
+                None => {
+                    let verdict = last.verdict.map_or(UNFINISHED, |v| v.name());
+                    (Some(of(&last.belief, verdict, last.verdict == Some(Verdict::Located), last.t_s)), None)
+                }
+            },
+            (None, None) => (None, None),
         };
         // An event is drawn where the vehicle was at the last tick before it (the first tick's pose for
         // one before any tick); with no tick there is nowhere to draw it.
@@ -118,8 +129,37 @@ impl HuntMap {
             sensor: header.hunt.sensor.name().to_string(),
             track_ne: ticks.iter().map(|t| t.pose.pos).collect(),
             estimate,
+            second,
             events,
         })
+    }
+
+    /// The estimates to draw, each with its name: the one transmitter's, or with a second the first's
+    /// and the second's. Only a located one is called an estimate.
+    pub fn estimates(&self) -> Vec<(&'static str, &MapEstimate)> {
+        fn named<'a>(
+            e: &'a MapEstimate,
+            yes: &'static str,
+            no: &'static str,
+        ) -> (&'static str, &'a MapEstimate) {
+            (if e.located { yes } else { no }, e)
+        }
+        match (&self.estimate, &self.second) {
+            (Some(first), Some(second)) => vec![
+                named(
+                    first,
+                    "first transmitter estimate",
+                    "first transmitter: most probable cell (not a claim)",
+                ),
+                named(
+                    second,
+                    "second transmitter estimate",
+                    "second transmitter: most probable cell (not a claim)",
+                ),
+            ],
+            (Some(e), None) => vec![named(e, "transmitter estimate", "most probable cell (not a claim)")],
+            (None, _) => Vec::new(),
+        }
     }
 
     pub fn place(&self, p: Ne) -> LatLon {

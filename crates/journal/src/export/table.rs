@@ -181,6 +181,7 @@ mod tests {
                 radius95_m: 10.0,
             },
             mode: None,
+            filter: Default::default(),
         };
         let mut out = csv::Writer::from_writer(Vec::new());
         out.serialize(Row::of(&tick, None)).unwrap();
