@@ -96,9 +96,10 @@ pub struct Hunt {
     /// The filter's own beliefs, when it tracks position within cells (`subcells`) or an unknown
     /// channel offset (`offset_prior_sd_db`); the reported belief aggregates them.
     fine: Option<FineBelief>,
-    /// Scratch buffers for likelihoods and for the soft sensor's per-cell means, reused so the hot
-    /// loop does not allocate.
+    /// Scratch buffers for likelihoods (the sensor's alone, and with the link model's factor) and for
+    /// the soft sensor's per-cell means, reused so the hot loop does not allocate.
     likelihood: Vec<f64>,
+    sensor_likelihood: Vec<f64>,
     means: Vec<f64>,
     /// The soft reading before this one and its per-cell means, for AR(1) hypotheses; and the
     /// variance the pose's uncertainty adds per cell (`assumed_pose_sd_m`).
@@ -400,6 +401,7 @@ impl Hunt {
             two_step: TwoStep::default(),
             fine,
             likelihood: vec![0.0; n],
+            sensor_likelihood: Vec::new(),
             means,
             previous: None,
             previous_means,
@@ -728,30 +730,45 @@ impl Hunt {
             _ => None,
         };
         let pose_var = (!self.pose_var.is_empty()).then_some(self.pose_var.as_slice());
+        // Hypotheses that differ only in the link model's range and duty (consecutive: the set is
+        // built sensor × link) share the sensor's likelihood, computed once for them.
+        let mut computed_for: Option<NoiseHypothesis> = None;
+        let cells = grid.len();
+        self.sensor_likelihood.resize(cells, 0.0);
         for h in fine.hypotheses.iter_mut() {
-            match soft_reading {
-                Some(reading) => hypotheses::soft_likelihood(
-                    &h.noise,
-                    reading,
-                    match self.peeled {
-                        Some(_) => &self.peel_means[peel_index(&self.peel_powers, h.noise.second_db)],
-                        None => &self.means,
-                    },
-                    previous.as_ref(),
-                    pose_var,
-                    self.outliers,
-                    &mut self.likelihood,
-                ),
-                None => {
-                    let model = h.model.as_ref().unwrap_or(&self.sensor);
-                    model.likelihood(pose, obs, h.belief.grid(), &mut self.likelihood)?;
+            if computed_for != Some(h.noise.sensor_part()) {
+                computed_for = Some(h.noise.sensor_part());
+                match soft_reading {
+                    Some(reading) => hypotheses::soft_likelihood(
+                        &h.noise,
+                        reading,
+                        match self.peeled {
+                            Some(_) => &self.peel_means[peel_index(&self.peel_powers, h.noise.second_db)],
+                            None => &self.means,
+                        },
+                        previous.as_ref(),
+                        pose_var,
+                        self.outliers,
+                        &mut self.sensor_likelihood,
+                    ),
+                    None => {
+                        let model = h.model.as_ref().unwrap_or(&self.sensor);
+                        model.likelihood(pose, obs, h.belief.grid(), &mut self.sensor_likelihood)?;
+                    }
                 }
             }
-            if heard {
-                let factor = &self.heard[link_of(&self.links, &h.noise)];
-                self.likelihood.iter_mut().zip(factor).for_each(|(l, f)| *l *= f);
-            }
-            match h.belief.update(&self.likelihood) {
+            let likelihood = match heard {
+                true => {
+                    let factor = &self.heard[link_of(&self.links, &h.noise)];
+                    self.likelihood.resize(cells, 0.0);
+                    for ((l, s), f) in self.likelihood.iter_mut().zip(&self.sensor_likelihood).zip(factor) {
+                        *l = s * f;
+                    }
+                    &self.likelihood
+                }
+                false => &self.sensor_likelihood,
+            };
+            match h.belief.update(likelihood) {
                 Ok(evidence) => log_evidence.push(evidence.ln()),
                 Err(e) => {
                     last_error = e;
@@ -785,9 +802,22 @@ impl Hunt {
         }
         let grid = self.fine.as_ref().map_or(self.belief.grid(), |f| f.hypotheses[0].belief.grid());
         self.heard.resize(self.links.len(), Vec::new());
-        for ((_, link), factor) in self.links.iter().zip(&mut self.heard) {
+        // P(heard | on) depends on the range alone: computed once per range scale, each duty's
+        // factor made from it.
+        for k in 0..self.links.len() {
+            let (key, link) = &self.links[k];
+            let (done, rest) = self.heard.split_at_mut(k);
+            let factor = &mut rest[0];
             factor.resize(grid.len(), 0.0);
-            link.likelihood(pose.pos, heard, grid, factor);
+            match self.links[..k].iter().position(|(other, _)| other.range_scale == key.range_scale) {
+                Some(j) => factor.copy_from_slice(&done[j]),
+                None => link.p_heard_when_on_per_cell(pose.pos, grid, factor),
+            }
+        }
+        // Now each factor is P(heard | on); the duty makes it the link's likelihood. (Done after the
+        // loop above, which copies the P of an earlier link of the same range.)
+        for ((_, link), factor) in self.links.iter().zip(&mut self.heard) {
+            link.factor_in_place(heard, factor);
         }
         true
     }

@@ -40,6 +40,14 @@ pub struct NoiseHypothesis {
     pub log_prior: f64,
 }
 
+impl NoiseHypothesis {
+    /// The hypothesis without its link model's part (range, duty) or its prior: what the sensor's
+    /// likelihood of a reading depends on.
+    pub fn sensor_part(&self) -> Self {
+        Self { range_scale: 1.0, duty: 1.0, log_prior: 0.0, ..*self }
+    }
+}
+
 /// Width of the uniform part of the robust soft likelihood, dB: the span of differences a reading can
 /// take (the pattern's range with 4σ on each side), over which a wrong reading is spread evenly.
 pub fn outlier_width_db(sensor: &SensorModel) -> f64 {

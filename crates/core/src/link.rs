@@ -121,15 +121,29 @@ impl Link {
     /// P(heard | on, r) for a silence. The duty is a constant factor on a reading, which leaves one
     /// belief where it was, but it is what weighs duty hypotheses against each other.
     pub fn likelihood(&self, at: Ne, heard: bool, grid: &Grid, out: &mut [f64]) {
+        self.p_heard_when_on_per_cell(at, grid, out);
+        self.factor_in_place(heard, out);
+    }
+
+    /// P(heard | on) from `at`, per cell of `grid`: what `likelihood` is made of, and all that
+    /// depends on the range (links that differ only in duty share it).
+    pub fn p_heard_when_on_per_cell(&self, at: Ne, grid: &Grid, out: &mut [f64]) {
         let ne = grid.n_east();
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
             let dn = north_m - at.north_m;
             let cells = &mut out[row * ne..(row + 1) * ne];
             for (o, &east_m) in cells.iter_mut().zip(grid.centres_east_m()) {
                 let de = east_m - at.east_m;
-                let p = self.p_heard_when_on((dn * dn + de * de).sqrt());
-                *o = if heard { self.duty * p.max(HEARD_FLOOR) } else { 1.0 - self.duty * p };
+                *o = self.p_heard_when_on((dn * dn + de * de).sqrt());
             }
+        }
+    }
+
+    /// Turns P(heard | on) per cell (`p_heard_when_on_per_cell`, of a link with this one's range) into
+    /// this link's `likelihood` of hearing (`heard`) or not.
+    pub fn factor_in_place(&self, heard: bool, p_on: &mut [f64]) {
+        for p in p_on {
+            *p = if heard { self.duty * p.max(HEARD_FLOOR) } else { 1.0 - self.duty * *p };
         }
     }
 
