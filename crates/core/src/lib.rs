@@ -19,6 +19,7 @@ pub mod motion;
 pub mod normal;
 pub mod peel;
 pub mod planner;
+pub mod rollout;
 pub mod rotation;
 pub mod sensor;
 pub mod snr;
