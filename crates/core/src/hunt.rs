@@ -18,7 +18,6 @@ use crate::link::Link;
 use crate::motion::Diffusion;
 use crate::peel::{self, Peeled, Reading, SecondCheck};
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
-use crate::rollout::Rollout;
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
 
@@ -94,7 +93,6 @@ pub struct Hunt {
     rfb: Option<RfbPlanner>,
     /// The two-step planner's reusable buffers.
     two_step: TwoStep,
-    rollout: Rollout,
     /// The filter's own beliefs, when it tracks position within cells (`subcells`) or an unknown
     /// channel offset (`offset_prior_sd_db`); the reported belief aggregates them.
     fine: Option<FineBelief>,
@@ -401,7 +399,6 @@ impl Hunt {
             geofence: config.geofence(),
             rfb,
             two_step: TwoStep::default(),
-            rollout: Rollout::default(),
             fine,
             likelihood: vec![0.0; n],
             sensor_likelihood: Vec::new(),
@@ -1093,7 +1090,6 @@ impl Hunt {
             .with_link(link);
         let i = match self.planner {
             Planner::TwoStep => self.two_step.choose(&d),
-            Planner::Rollout => self.rollout.choose(&d),
             other => other.choose(&d, rng),
         };
         actions.actions()[i]

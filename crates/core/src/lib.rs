@@ -19,7 +19,6 @@ pub mod motion;
 pub mod normal;
 pub mod peel;
 pub mod planner;
-pub mod rollout;
 pub mod rotation;
 pub mod sensor;
 pub mod snr;

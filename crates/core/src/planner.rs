@@ -21,20 +21,16 @@ pub enum Planner {
     Greedy,
     /// Exact two-step expected information gain (see `two_step`).
     TwoStep,
-    /// Closed-loop two-step lookahead with the approach bonus at both steps (see `rollout`).
-    Rollout,
     Random,
 }
 
 impl std::str::FromStr for Planner {
     type Err = crate::error::ConfigError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        [Planner::Greedy, Planner::TwoStep, Planner::Rollout, Planner::Random]
+        [Planner::Greedy, Planner::TwoStep, Planner::Random]
             .into_iter()
             .find(|p| p.name() == s)
-            .ok_or_else(|| {
-                crate::error::ConfigError::new("planner", "greedy, two-step, rollout or random", s)
-            })
+            .ok_or_else(|| crate::error::ConfigError::new("planner", "greedy, two-step or random", s))
     }
 }
 
@@ -43,7 +39,6 @@ impl Planner {
         match self {
             Planner::Greedy => "greedy",
             Planner::TwoStep => "two-step",
-            Planner::Rollout => "rollout",
             Planner::Random => "random",
         }
     }
@@ -54,7 +49,6 @@ impl Planner {
             Planner::Random => rng.random_range(0..d.actions.count()),
             // A one-off decision; `Hunt` keeps a `TwoStep` so its buffers are reused across ticks.
             Planner::TwoStep => crate::two_step::TwoStep::default().choose(d),
-            Planner::Rollout => crate::rollout::Rollout::default().choose(d),
             Planner::Greedy => greedy(d),
         }
     }
@@ -157,24 +151,15 @@ impl<'a> Decision<'a> {
 
 /// The greedy choice: the action whose next observation is most informative, plus the approach bonus.
 pub(crate) fn greedy(d: &Decision) -> usize {
-    match greedy_values(d) {
-        Some(values) => argmax(values.iter().copied()),
-        None => toward_most_probable_cell(d.belief, d.pose, d.actions),
-    }
-}
-
-/// Each action's greedy value: its next observation's information (weighed by hearing) plus the
-/// approach bonus; `None` when no action's observation tells anything (`NO_INFORMATION_NATS`).
-pub(crate) fn greedy_values(d: &Decision) -> Option<Vec<f64>> {
     let Decision { belief, pose, sensor, actions, dt_s, .. } = *d;
     let next: Vec<Pose> = actions.actions().iter().map(|a| a.apply(pose, dt_s)).collect();
     let mut gains = sensor.information_at_poses(&next, belief);
     d.weigh_by_hearing(&next, &mut gains);
     if gains.iter().all(|&g| g < NO_INFORMATION_NATS) {
-        return None;
+        return toward_most_probable_cell(belief, pose, actions);
     }
     d.add_approach_bonus(&mut gains);
-    Some(gains)
+    argmax(gains.iter().copied())
 }
 
 /// A bonus for closing on the transmitter, added to each action's information.

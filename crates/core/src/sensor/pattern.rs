@@ -445,31 +445,6 @@ impl SoftSensor {
             out[i] = row[k];
         });
     }
-
-    /// The likelihood of each group of `per_group` consecutive planning bins for every cell, group
-    /// `g`'s at `out[g * cells..(g + 1) * cells]` (an exact coarsening of the outcomes: a group's
-    /// likelihood is the sum of its bins'); returns the number of groups. One pass over the cells.
-    pub fn grouped_outcome_likelihoods(
-        &self,
-        pose: &Pose,
-        grid: &Grid,
-        per_group: usize,
-        out: &mut Vec<f64>,
-    ) -> usize {
-        let per_group = per_group.max(1);
-        let groups = self.bins.div_ceil(per_group);
-        let n = grid.len();
-        out.clear();
-        out.resize(groups * n, 0.0);
-        let mut row = vec![0.0; self.bins];
-        self.pattern.for_each_cell(pose, grid, |i, m| {
-            self.bin_masses(m, &mut row);
-            for (g, bins) in row.chunks(per_group).enumerate() {
-                out[g * n + i] = bins.iter().sum();
-            }
-        });
-        groups
-    }
 }
 
 /// Draws a front-minus-rear difference (offset-corrected) for a transmitter at `target`, with the
