@@ -568,43 +568,6 @@ impl Hunt {
         }
     }
 
-    /// EXPERIMENT: the 5 m square at any sub-cell offset holding the most mass: its centre and mass.
-    pub fn best_window(&self) -> Option<(Ne, f64)> {
-        let fine = self.fine.as_ref()?;
-        let n = fine.n;
-        if n <= 1 {
-            return None;
-        }
-        let g = fine.hypotheses[0].belief.grid();
-        let (rows, cols) = (g.n_north(), g.n_east());
-        let mut mix = vec![0.0; rows * cols];
-        for (h, w) in fine.hypotheses.iter().zip(fine.weights()) {
-            mix.iter_mut().zip(h.belief.mass()).for_each(|(m, b)| *m += w * b);
-        }
-        let w1 = cols + 1;
-        let mut sat = vec![0.0; (rows + 1) * w1];
-        for r0 in 0..rows {
-            for c0 in 0..cols {
-                sat[(r0 + 1) * w1 + c0 + 1] =
-                    mix[r0 * cols + c0] + sat[r0 * w1 + c0 + 1] + sat[(r0 + 1) * w1 + c0] - sat[r0 * w1 + c0];
-            }
-        }
-        let mut best = (0, 0, f64::NEG_INFINITY);
-        for r0 in 0..=rows - n {
-            for c0 in 0..=cols - n {
-                let v = sat[(r0 + n) * w1 + c0 + n] - sat[r0 * w1 + c0 + n] - sat[(r0 + n) * w1 + c0]
-                    + sat[r0 * w1 + c0];
-                if v > best.2 {
-                    best = (r0, c0, v);
-                }
-            }
-        }
-        let c = g.cell_m();
-        let centre =
-            g.origin() + Ne::new((best.0 as f64 + n as f64 / 2.0) * c, (best.1 as f64 + n as f64 / 2.0) * c);
-        Some((centre, best.2))
-    }
-
     /// The verdict the belief supports now, if any (`claim`), once it has held for
     /// `confirm_observations` observations after the one that first made it; `fresh`: this step
     /// folded in an observation (a tick without one confirms nothing).
@@ -661,13 +624,8 @@ impl Hunt {
         let belief = &self.belief;
         let best = belief.argmax();
         let r = self.config.claim_radius_m;
-        let mut claimed =
+        let claimed =
             if r > 0.0 { belief.mass_within_m(belief.grid().centre(best), r) } else { belief.mass()[best] };
-        if std::env::var("FOXHUNT_WINDOW").is_ok()
-            && let Some((_, w)) = self.best_window()
-        {
-            claimed = claimed.max(w);
-        }
         if claimed >= self.config.threshold {
             return Some((if self.in_area[best] { Verdict::Located } else { Verdict::Outside }, best));
         }

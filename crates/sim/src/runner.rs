@@ -186,7 +186,6 @@ struct End<'a> {
     second: Option<Ne>,
     located: Vec<Ne>,
     second_suspected: bool,
-    window: Option<(Ne, f64, f64)>,
 }
 
 /// `radius_m`: the success radius.
@@ -202,7 +201,6 @@ fn outcome(end: End, radius_m: f64) -> TrialOutcome {
         second,
         located,
         second_suspected,
-        window,
     } = end;
     let grid = belief.grid();
     let best = belief.argmax();
@@ -219,10 +217,8 @@ fn outcome(end: End, radius_m: f64) -> TrialOutcome {
         capped: verdict == Verdict::Capped,
         verdict,
         observations,
-        max_norm: window.map_or(belief.max_norm(), |w| w.1),
-        hit: window.map_or(truth == Some(best), |(c, _, side)| {
-            (now.north_m - c.north_m).abs() <= side / 2.0 && (now.east_m - c.east_m).abs() <= side / 2.0
-        }),
+        max_norm: belief.max_norm(),
+        hit: truth == Some(best),
         in_cred95: truth.is_some_and(|t| belief.in_credible_region(t, 0.95)),
         error_m,
         target: start,
@@ -293,7 +289,6 @@ pub fn run_trial(
             second,
             located,
             second_suspected,
-            window: None,
         };
         // The reading is drawn whether or not it is heard, so that worlds that differ only in what is
         // heard share every reading's noise.
@@ -310,11 +305,7 @@ pub fn run_trial(
         let step = hunt.step(time_s, &told, Some(&obs), &mut streams.policy);
         observer.on_step(time_s, &told, &obs, &step, &hunt);
         if let Some(v) = step.verdict {
-            let mut e = end(ended(&hunt), v, observations, hunt.claimed_cell().is_some());
-            if std::env::var("FOXHUNT_WINDOW").is_ok() && v == foxhunt_core::Verdict::Located {
-                e.window = hunt.best_window().map(|(c, m)| (c, m, hunt.belief().grid().cell_m()));
-            }
-            return outcome(e, radius_m);
+            return outcome(end(ended(&hunt), v, observations, hunt.claimed_cell().is_some()), radius_m);
         }
         match step.command {
             Command::Move(action) => {
