@@ -18,7 +18,6 @@ use crate::link::Link;
 use crate::motion::Diffusion;
 use crate::peel::{self, Peeled, Reading, SecondCheck};
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
-use crate::sensor::pattern::PLANNING_NEGLECTED_MASS;
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
 
@@ -73,18 +72,6 @@ pub const OUTSIDE_DECISION_MASS: f64 = 0.95;
 /// A location claimed while the outside ring still holds this much of the belief is contested, and
 /// must hold for `confirm_observations` more observations before it stands.
 pub const CONTESTED_OUTSIDE_MASS: f64 = 0.01;
-
-/// The soft sensor plans on the fine belief once the coarse one holds its mass in at most this many
-/// cells (`closed_in`): 225 cells of 4 × 4 sub-cells are the 3600 cells the coarse view sums over
-/// on the product's whole grid. Seed 1 and 31, 1000 trials: the same results at 60 cells.
-pub const FINE_PLANNING_CELLS: usize = 225;
-
-/// The belief holds all but `PLANNING_NEGLECTED_MASS` in at most `FINE_PLANNING_CELLS` cells (each
-/// cell's share of it, as the planner's support counts).
-fn closed_in(belief: &Belief) -> bool {
-    let floor = PLANNING_NEGLECTED_MASS / belief.mass().len() as f64;
-    belief.mass().iter().filter(|&&m| m >= floor).count() <= FINE_PLANNING_CELLS
-}
 
 /// A hunt in progress.
 #[derive(Debug, Clone)]
@@ -1084,23 +1071,10 @@ impl Hunt {
         // on any grid, and a coarse view of a fine belief misleads it (it keeps cutting between cell
         // centres that the fine belief has already told apart). Sensors with a per-cell bearing lookup
         // plan on the coarse cells, which keeps them fast and works well.
-        let fine_view = link.is_none() && closed_in(&self.belief);
         let plan_on = match (&mut self.fine, &self.sensor) {
             (Some(fine), SensorModel::Fov(_)) if fine.hypotheses.len() == 1 => &fine.hypotheses[0].belief,
             (Some(fine), SensorModel::Fov(_)) => {
                 // Several mistake rates: their mixture on the fine grid.
-                let weights = fine.weights();
-                let mixture = fine.mixture.get_or_insert_with(|| fine.hypotheses[0].belief.clone());
-                mixture.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), 1);
-                &*mixture
-            }
-            // Once the belief has closed in, the soft sensor plans on the fine belief too: the coarse
-            // view puts each cell's mass at its centre, and a belief pinched at a cell corner is
-            // then misread. Seed 31, trial 801: the vehicle shuttled for 1419 s between two poses
-            // 5 m apart astride the corner, each reading telling the centres apart and the fine
-            // belief nothing (on the fine view, 29 s). Below `FINE_PLANNING_CELLS` coarse cells the
-            // fine view costs no more than the coarse one does early in the hunt.
-            (Some(fine), SensorModel::Soft(_)) if fine_view => {
                 let weights = fine.weights();
                 let mixture = fine.mixture.get_or_insert_with(|| fine.hypotheses[0].belief.clone());
                 mixture.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), 1);
