@@ -3,6 +3,8 @@
 # project-local Python venv), then formatting, lints and all tests. Usage: scripts/test.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Each step says when it starts (seconds since this script began), so a slow CI run shows where.
+step() { echo "== $* [${SECONDS} s]"; }
 
 # --- system packages the tests need (peers for protocol tests) -------------------------------------
 # Debian packages whose programs the tests run as real peers.
@@ -23,6 +25,7 @@ done
 need_apt=("${missing_apt[@]+"${missing_apt[@]}"}")
 if [ "${#need_apt[@]}" -gt 0 ]; then
   if [ "$(id -u)" = 0 ]; then
+    step "apt-get install ${need_apt[*]}"
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need_apt[@]}"
   else
@@ -38,28 +41,30 @@ venv=.venv
 # Install when the requirements changed since the last install (a stamp in the venv), so an existing
 # checkout picks up a newly added peer too.
 if ! cmp -s scripts/requirements-test.txt "$venv/requirements-installed.txt"; then
+  step "pip install -r scripts/requirements-test.txt"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r scripts/requirements-test.txt
   cp scripts/requirements-test.txt "$venv/requirements-installed.txt"
 fi
 # The tests find their Python here; under CI=true a test whose peer is missing fails instead of skipping.
 export FOXHUNT_PYTHON="$PWD/$venv/bin/python"
 
-echo "== cargo fmt --check"
+step "cargo fmt --check"
 cargo fmt --all --check
 
-echo "== cargo clippy"
+step "cargo clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-echo "== aarch64 cross-build (the companion computers: Raspberry Pi, ODROID, Jetson)"
+step "aarch64 cross-build (the companion computers: Raspberry Pi, ODROID, Jetson)"
 scripts/cross-aarch64.sh
 
-echo "== doc tests"
-# nextest does not run doc tests; run them first so the test runner's summary is the last line.
+step "doc tests"
+# nextest does not run doc tests; run them first so the test runner's summary ends the output.
 cargo test --workspace --locked --doc
 
-echo "== tests"
+step "tests"
 if command -v cargo-nextest >/dev/null 2>&1; then
   cargo nextest run --workspace --locked --no-fail-fast
 else
   cargo test --workspace --locked --no-fail-fast
 fi
+step "all checks passed"
