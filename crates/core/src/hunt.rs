@@ -18,6 +18,7 @@ use crate::link::Link;
 use crate::motion::Diffusion;
 use crate::peel::{self, Peeled, Reading, SecondCheck};
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
+use crate::sensor::pattern::PLANNING_NEGLECTED_MASS;
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
 
@@ -72,6 +73,12 @@ pub const OUTSIDE_DECISION_MASS: f64 = 0.95;
 /// A location claimed while the outside ring still holds this much of the belief is contested, and
 /// must hold for `confirm_observations` more observations before it stands.
 pub const CONTESTED_OUTSIDE_MASS: f64 = 0.01;
+
+/// The soft sensor plans on the fine belief once the coarse one's support (the cells the planner
+/// counts) fits in a box of at most this many cells (`FineBelief::closed_in_view`): 225 cells of
+/// 4 × 4 sub-cells are 3600 cells, fewer than the coarse view sums over early in a hunt, so planning
+/// never costs more than it did at the start.
+pub const FINE_PLANNING_CELLS: usize = 225;
 
 /// A hunt in progress.
 #[derive(Debug, Clone)]
@@ -203,6 +210,47 @@ impl FineBelief {
             })
             .collect();
         Ok(Some(Self { n, hypotheses, mixture: None }))
+    }
+
+    /// The hypotheses' mixture on the fine grid, within the smallest box of coarse cells that holds
+    /// `coarse`'s support (cells the planner counts), once that box has at most `FINE_PLANNING_CELLS`
+    /// cells: what the soft sensor plans on after the belief has closed in. `None` before, or without
+    /// sub-cells. The mass outside the box (under `PLANNING_NEGLECTED_MASS`) is left out.
+    fn closed_in_view(&self, coarse: &Belief) -> Option<Belief> {
+        let n = self.n;
+        if n <= 1 {
+            return None;
+        }
+        let grid = coarse.grid();
+        let ne = grid.n_east();
+        let floor = PLANNING_NEGLECTED_MASS / coarse.mass().len() as f64;
+        let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
+        for (i, _) in coarse.mass().iter().enumerate().filter(|&(_, &m)| m >= floor) {
+            rows = (rows.0.min(i / ne), rows.1.max(i / ne));
+            cols = (cols.0.min(i % ne), cols.1.max(i % ne));
+        }
+        if rows.0 > rows.1 {
+            return None;
+        }
+        let (n_rows, n_cols) = (rows.1 - rows.0 + 1, cols.1 - cols.0 + 1);
+        if n_rows * n_cols > FINE_PLANNING_CELLS {
+            return None;
+        }
+        let cell_m = grid.cell_m();
+        let corner = grid.origin() + Ne::new(rows.0 as f64 * cell_m, cols.0 as f64 * cell_m);
+        let window =
+            Grid::new(corner, n_rows as f64 * cell_m, n_cols as f64 * cell_m, cell_m / n as f64).ok()?;
+        let (fine_east, width) = (ne * n, n_cols * n);
+        let mut weights = vec![0.0; window.len()];
+        for (h, w) in self.hypotheses.iter().zip(self.weights()) {
+            for (row, out) in weights.chunks_exact_mut(width).enumerate() {
+                let start = (rows.0 * n + row) * fine_east + cols.0 * n;
+                for (o, &m) in out.iter_mut().zip(&h.belief.mass()[start..start + width]) {
+                    *o += w * m;
+                }
+            }
+        }
+        Belief::from_weights(window, weights).ok()
     }
 
     /// Posterior weights of the hypotheses, summing to 1.
@@ -1067,10 +1115,20 @@ impl Hunt {
             return action;
         }
         let link = self.planning_link();
+        // Once the belief has closed in, the soft sensor plans on the fine belief (the box of cells
+        // that holds it, `closed_in_view`): the coarse view puts each cell's mass at its centre, and
+        // a belief pinched at a cell corner is then misread. Seed 31, trial 801: the vehicle shuttled
+        // for 1419 s between two poses 5 m apart astride the corner, each reading telling the two
+        // centres apart and the fine belief nothing (on the fine view, 29 s). With a link model the
+        // coarse view stays: its hearing term sums over the planning belief's cells as it is.
+        let closed_in = match (&self.fine, &self.sensor, link) {
+            (Some(fine), SensorModel::Soft(_), None) => fine.closed_in_view(&self.belief),
+            _ => None,
+        };
         // The paper's FOV sensor plans on the fine belief: its information is two cone-mass sums, cheap
         // on any grid, and a coarse view of a fine belief misleads it (it keeps cutting between cell
         // centres that the fine belief has already told apart). Sensors with a per-cell bearing lookup
-        // plan on the coarse cells, which keeps them fast and works well.
+        // plan on the coarse cells until the belief has closed in, which keeps them fast.
         let plan_on = match (&mut self.fine, &self.sensor) {
             (Some(fine), SensorModel::Fov(_)) if fine.hypotheses.len() == 1 => &fine.hypotheses[0].belief,
             (Some(fine), SensorModel::Fov(_)) => {
@@ -1080,7 +1138,7 @@ impl Hunt {
                 mixture.assign_mixture(fine.hypotheses.iter().map(|h| &h.belief).zip(weights), 1);
                 &*mixture
             }
-            _ => &self.belief,
+            _ => closed_in.as_ref().unwrap_or(&self.belief),
         };
         let link = link.map(|i| &self.links[i].1);
         let fenced = self.geofence.map(|f| f.allowed(&self.actions, pose, dt_s));

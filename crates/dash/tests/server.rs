@@ -369,11 +369,13 @@ enum Seen {
     Closed { viewer: usize, ticks: Vec<u64>, code: Option<CloseCode>, reason: String },
 }
 
-/// Fifty viewers on the 1.2 km grid (57,600 cells, 58 kB a frame), ten of which never read until the
-/// end. Each tick is published only when the forty readers have the last one, so the readers are never
-/// behind; the ten fall behind by the size of their socket buffers plus their queues, are dropped with
-/// 4008, and find the close frame when they finally read. Publishing never waits: it is a `try_send`,
-/// and no tick is lost to the hub.
+/// Fifty viewers on the 1.2 km grid (57,600 cells, 58 kB a frame), ten of which do not read until all
+/// ten have been dropped. Each tick is published only when the forty readers have the last one, so
+/// the readers are never behind; the ten fall behind by the size of their socket buffers plus their
+/// queues, are dropped with 4008, and find the close frame when they read. Publishing never waits: it
+/// is a `try_send`, and no tick is lost to the hub. (The ten read as soon as they are dropped, not
+/// after the last tick: the server gives a dropped viewer `CLOSE_GRACE`, 20 s, to take its close
+/// frame, and on a loaded CI machine the sixty ticks took longer than that.)
 #[test]
 fn fifty_viewers_ten_never_reading_the_ten_are_dropped_and_the_rest_get_every_frame() {
     const READERS: usize = 40;
@@ -445,29 +447,42 @@ fn fifty_viewers_ten_never_reading_the_ten_are_dropped_and_the_rest_get_every_fr
     let beliefs: Vec<Belief> =
         (0..4).map(|k| peaked(&grid, Ne::new(300.0 + 100.0 * k as f64, 800.0), 60.0)).collect();
     let mut next_tick = vec![0u64; READERS];
-    for tick in 0..TICKS {
-        dash.publish_tick(&view(tick, &beliefs[tick as usize % beliefs.len()]));
-        for _ in 0..READERS {
-            match seen.recv_timeout(WAIT).expect("every reader gets every frame") {
-                Seen::Frame { viewer, tick: got } => {
-                    assert_eq!(got, next_tick[viewer], "viewer {viewer}: frames in order, none missed");
-                    next_tick[viewer] += 1;
+    let mut closed = Vec::new();
+    std::thread::scope(|scope| {
+        // Lets the ten read once all ten are dropped, while the ticks go on.
+        let release = scope.spawn(|| {
+            let dropped = dash.wait_for(|s| s.dropped_slow == IDLE as u64, WAIT);
+            for go in go_read {
+                go.send(()).unwrap();
+            }
+            dropped
+        });
+        for tick in 0..TICKS {
+            dash.publish_tick(&view(tick, &beliefs[tick as usize % beliefs.len()]));
+            let mut frames = 0;
+            while frames < READERS {
+                match seen.recv_timeout(WAIT).expect("every reader gets every frame") {
+                    Seen::Frame { viewer, tick: got } => {
+                        assert_eq!(got, next_tick[viewer], "viewer {viewer}: frames in order, none missed");
+                        next_tick[viewer] += 1;
+                        frames += 1;
+                    }
+                    idle @ Seen::Closed { .. } => closed.push(idle),
                 }
-                Seen::Closed { viewer, .. } => panic!("idle viewer {viewer} finished before it was let read"),
             }
         }
-    }
-    let stats =
-        dash.wait_for(|s| s.dropped_slow == IDLE as u64, WAIT).expect("the ten idle viewers are dropped");
+        release.join().unwrap().expect("the ten idle viewers are dropped");
+    });
+    let stats = dash.wait_for(|s| s.dropped_slow == IDLE as u64, WAIT).unwrap();
     assert_eq!(stats.viewers, READERS);
     assert_eq!(stats.ticks_not_shown, 0);
     assert!(stats.last_frame_bytes > 57_600 && stats.last_frame_bytes < 59_000, "{stats:?}");
     checked.wait();
-    for go in go_read {
-        go.send(()).unwrap();
+    while closed.len() < IDLE {
+        closed.push(seen.recv_timeout(WAIT).expect("each idle viewer hears it was dropped"));
     }
-    for _ in 0..IDLE {
-        match seen.recv_timeout(WAIT).expect("each idle viewer hears it was dropped") {
+    for idle in closed {
+        match idle {
             Seen::Closed { viewer, ticks, code, reason } => {
                 assert_eq!(
                     code,

@@ -147,8 +147,8 @@ pub fn draw_second(scenario: &Scenario, first: Ne, rng: &mut impl Rng) -> Ne {
 }
 
 /// Sees every step of a hunt: the observation, the pose it was taken at, what the step decided and
-/// the hunt after it, its belief first (for traces, journals and live views). It only looks: the hunt is the same
-/// with or without one.
+/// the hunt after it (its belief, for traces, journals and live views). It only looks: the hunt is
+/// the same with or without one.
 pub trait Observer {
     fn on_step(&mut self, time_s: f64, pose: &Pose, obs: &Observation, step: &Step, hunt: &Hunt);
 }

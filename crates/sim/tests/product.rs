@@ -2,8 +2,9 @@
 //! a wide margin on the same targets, its approach bonus is part of why, and its confidence is honest.
 //! The 1000-trial figures are in the README (`foxhunt sim compare`).
 
-use foxhunt_core::{Preset, SensorKind};
+use foxhunt_core::{Preset, SensorKind, Verdict};
 use foxhunt_sim::compare::compare;
+use foxhunt_sim::runner::{TrialStreams, draw_target, run_trial};
 use foxhunt_sim::{Case, SimConfig, Study, StudyKind};
 
 fn case(label: &str, config: SimConfig) -> Case {
@@ -56,4 +57,20 @@ fn product_beats_the_paper_and_its_confidence_is_honest() {
     let (paper_hit, paper_claimed) = (paper.summary.hit_rate.unwrap(), paper.summary.mean_max_norm.unwrap());
     assert!(paper_claimed - paper_hit > 2.0 * binomial_se(paper_claimed), "{paper:?}");
     assert_eq!(product.summary.capped + product.summary.outside, 0, "{product:?}");
+}
+
+/// Seed 31, trial 801: the belief closes in on a cell corner with the transmitter beside it. Planning
+/// on the coarse cells' centres, the vehicle shuttled between two poses 5 m apart astride the corner
+/// for 1419 s, every reading telling the two cell centres apart and the fine belief nothing; planning
+/// on the fine belief once it has closed in, the hunt ends at 29 s. (This pins one trajectory; a
+/// change to the product that moves it elsewhere makes the test pass without exercising the corner.)
+#[test]
+fn a_belief_pinched_at_a_cell_corner_does_not_trap_the_planner() {
+    let scenario = SimConfig::preset(Preset::Product).validate().unwrap();
+    let mut streams = TrialStreams::new(31, 801);
+    let target = draw_target(&scenario, &mut streams.target);
+    let out = run_trial(&scenario, target, &mut streams, &mut ());
+    assert_eq!(out.verdict, Verdict::Located);
+    assert!(out.time_s < 100.0, "took {} s", out.time_s);
+    assert!(out.error_m < 5.0, "{} m off", out.error_m);
 }
