@@ -18,7 +18,7 @@ use crate::link::Link;
 use crate::motion::Diffusion;
 use crate::peel::{self, Peeled, Reading, SecondCheck};
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
-use crate::sensor::pattern::PLANNING_NEGLECTED_MASS;
+use crate::sensor::pattern::support_floor;
 use crate::sensor::{Observation, SensorModel};
 use crate::two_step::TwoStep;
 
@@ -215,7 +215,7 @@ impl FineBelief {
     /// The hypotheses' mixture on the fine grid, within the smallest box of coarse cells that holds
     /// `coarse`'s support (cells the planner counts), once that box has at most `FINE_PLANNING_CELLS`
     /// cells: what the soft sensor plans on after the belief has closed in. `None` before, or without
-    /// sub-cells. The mass outside the box (under `PLANNING_NEGLECTED_MASS`) is left out.
+    /// sub-cells. The mass outside the box (cells under `support_floor`) is left out.
     fn closed_in_view(&self, coarse: &Belief) -> Option<Belief> {
         let n = self.n;
         if n <= 1 {
@@ -223,7 +223,7 @@ impl FineBelief {
         }
         let grid = coarse.grid();
         let ne = grid.n_east();
-        let floor = PLANNING_NEGLECTED_MASS / coarse.mass().len() as f64;
+        let floor = support_floor(coarse.mass().len());
         let (mut rows, mut cols) = ((usize::MAX, 0), (usize::MAX, 0));
         for (i, _) in coarse.mass().iter().enumerate().filter(|&(_, &m)| m >= floor) {
             rows = (rows.0.min(i / ne), rows.1.max(i / ne));

@@ -130,7 +130,7 @@ pub fn information_nats(
 ) -> f64 {
     let pattern = soft.pattern();
     let a = channel_powers(r2_m2(pose.pos, at), pattern.mean_db(pose.relative_bearing_deg(at)), exponent);
-    let floor = crate::sensor::pattern::PLANNING_NEGLECTED_MASS / mass.len() as f64;
+    let floor = crate::sensor::pattern::support_floor(mass.len());
     let PlanScratch { means, masses, weight } = scratch;
     means.clear();
     masses.clear();

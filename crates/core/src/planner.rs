@@ -12,7 +12,7 @@ use crate::grid::Grid;
 use crate::link::Link;
 use crate::sensor::SensorModel;
 use crate::sensor::bearing::{BINS, BearingSensor, OutcomeDistribution};
-use crate::sensor::pattern::PLANNING_NEGLECTED_MASS;
+use crate::sensor::pattern::support_floor;
 
 /// Which planner to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -94,7 +94,7 @@ impl<'a> Decision<'a> {
             return;
         };
         let (grid, mass) = (self.belief.grid(), self.belief.mass());
-        let neglect = PLANNING_NEGLECTED_MASS / mass.len() as f64;
+        let neglect = support_floor(mass.len());
         let mut by_place: Vec<(Ne, (f64, f64))> = Vec::new();
         for (pose, g) in poses.iter().zip(gains.iter_mut()) {
             let (p_heard, i_heard) = match by_place.iter().find(|(at, _)| *at == pose.pos) {
@@ -128,7 +128,7 @@ impl<'a> Decision<'a> {
         // on it would hold the vehicle there, where it hears nothing (a 20 m range: 31 of 100 hunts
         // capped at 2000 s with the full bonus, none without it). The hearing term leads instead.
         let in_range = self.link.map_or(1.0, |l| {
-            let neglect = PLANNING_NEGLECTED_MASS / belief.mass().len() as f64;
+            let neglect = support_floor(belief.mass().len());
             l.heard_information(pose.pos, belief.grid(), belief.mass(), neglect).0 / l.duty()
         });
         let weight_nats = approach.weight_nats * in_range;

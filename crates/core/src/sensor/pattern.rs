@@ -150,8 +150,15 @@ impl CalibratedFov {
 /// nats and, once the belief has narrowed, skips most cells.
 pub const PLANNING_NEGLECTED_MASS: f64 = 1e-9;
 
+/// The mass under which a cell of a belief of `cells` cells is left out of a greedy decision: an
+/// equal share of `PLANNING_NEGLECTED_MASS`, never below the bearing planner's per-cell floor (which
+/// the soft planner kept before; it binds only past 10⁶ cells).
+pub fn support_floor(cells: usize) -> f64 {
+    (PLANNING_NEGLECTED_MASS / cells as f64).max(crate::sensor::bearing::PLANNING_MASS_FLOOR)
+}
+
 /// The cells a greedy decision sums over, with their centres: every cell of the belief but those
-/// under `PLANNING_NEGLECTED_MASS` / cells.
+/// under `support_floor`.
 #[derive(Debug, Clone, Default)]
 pub struct Support {
     north_m: Vec<f64>,
@@ -161,9 +168,7 @@ pub struct Support {
 
 impl Support {
     pub fn new(grid: &Grid, mass: &[f64]) -> Self {
-        // Never below the bearing planner's per-cell floor, which the soft planner kept before.
-        let floor =
-            (PLANNING_NEGLECTED_MASS / mass.len() as f64).max(crate::sensor::bearing::PLANNING_MASS_FLOOR);
+        let floor = support_floor(mass.len());
         let mut support = Self::default();
         let ne = grid.n_east();
         for (row, &north_m) in grid.centres_north_m().iter().enumerate() {
