@@ -48,6 +48,11 @@ fi
 # The tests find their Python here; under CI=true a test whose peer is missing fails instead of skipping.
 export FOXHUNT_PYTHON="$PWD/$venv/bin/python"
 
+# A fresh CI clone builds everything once: incremental compilation's caches would only cost time there.
+if [ "${CI:-}" = true ]; then
+  export CARGO_INCREMENTAL=0
+fi
+
 step "cargo fmt --check"
 cargo fmt --all --check
 
