@@ -192,6 +192,11 @@ fn the_live_map_shows_the_journals_estimate_live_and_in_replay() {
     }
     let radius = format!("{:.1}", end.belief.radius95_m);
     assert!(live["radius_text"].as_str().unwrap().contains(&radius), "{} vs {radius}", live["radius_text"]);
+    // The product claims a square at a sub-cell offset: its centre is the estimate shown above (the
+    // end's lat/lon), and the card says how much of the belief it holds.
+    let claim = end.claim.expect("the product claims a square");
+    let says = format!("{:.2} in the {} m square about it", claim.mass, claim.side_m);
+    assert!(live["radius_text"].as_str().unwrap().contains(&says), "{} vs {says}", live["radius_text"]);
 
     // The same journal in replay, over a basemap, the slider moved to tick 5.
     let tiles = dir.path().join("field.mbtiles");

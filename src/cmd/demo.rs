@@ -281,6 +281,7 @@ fn summary_json(
             "lon_deg": e.lat_lon.lon_deg,
             "radius95_m": e.radius95_m,
             "max_norm": e.max_norm,
+            "claim_side_m": e.square_side_m,
         },
         "target": { "north_m": target.north_m, "east_m": target.east_m },
         "second_target": second_target.map(|t| serde_json::json!({ "north_m": t.north_m, "east_m": t.east_m })),

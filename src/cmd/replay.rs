@@ -142,12 +142,12 @@ fn serve(
     }
     // Under the recorded configuration the recorded end; under another, the replay's own verdict.
     let end = match (replayed.verdict(), journal.end()) {
-        (Some(v), _) => Some(v.name().to_string()),
-        (None, Some(e)) if config == &journal.header.hunt => Some(e.end.clone()),
+        (Some(v), _) => Some((v.name().to_string(), replayed.hunt.claimed_square())),
+        (None, Some(e)) if config == &journal.header.hunt => Some((e.end.clone(), e.claim)),
         (None, _) => None,
     };
-    if let Some(end) = end {
-        recording.set_end(last_t_s, &end);
+    if let Some((end, claim)) = end {
+        recording.set_end(last_t_s, &end, claim.as_ref());
     }
     let hunt = &replayed.hunt;
     let setup = foxhunt_dash::Setup {

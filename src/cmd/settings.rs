@@ -114,6 +114,10 @@ pub struct HuntFlags {
     /// Verdict: claim "within this radius of the most probable cell" at the threshold, m [0: one cell].
     #[arg(long)]
     pub claim_radius_m: Option<f64>,
+    /// Verdict: with sub-cells, claim a square of one cell's side at any sub-cell offset, not only a
+    /// grid cell (false: the paper's max-norm) [paper false; product true].
+    #[arg(long)]
+    pub claim_squares: Option<bool>,
     /// Filter: the transmitter moves, a random walk of this deviation per axis over a second, m
     /// [0: it stands still].
     #[arg(long)]
@@ -177,7 +181,7 @@ impl HuntFlags {
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
         set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions, motion_sd_mps);
         set!(claim_radius_m, assumed_path_loss_exponent, assumed_shadow_sd_db, assumed_duty);
-        set!(second_source_look_s);
+        set!(second_source_look_s, claim_squares);
         if self.assumed_range_m.is_some() {
             c.assumed_range_m = self.assumed_range_m;
         }

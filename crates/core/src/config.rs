@@ -168,6 +168,11 @@ pub struct HuntConfig {
     /// hunt concludes when the mass within the radius reaches `threshold` (0: one cell, the paper's
     /// max-norm rule). For a moving transmitter, whose belief a cell cannot hold [0].
     pub claim_radius_m: f64,
+    /// With sub-cells and no claim radius: claim a square of one cell's side at any sub-cell offset
+    /// (`square`), not only one of the grid's cells; `threshold` is then the square's mass. A
+    /// transmitter near a cell's corner no longer has to be pinned to one side of it (false: the
+    /// paper's max-norm, one cell) [paper false; product true].
+    pub claim_squares: bool,
     /// A verdict stands only once the same claim (cell, or outside) has held for this many more
     /// observations, where it is contested (`hunt::CONTESTED_OUTSIDE_MASS`) [paper 0; product 1].
     pub confirm_observations: u32,
@@ -270,6 +275,7 @@ impl Default for HuntConfig {
             rotation_s: 24.0,
             threshold: 0.5,
             claim_radius_m: 0.0,
+            claim_squares: false,
             confirm_observations: 0,
             max_time_s: 2000.0,
             soft_sd_db: 5.0,
@@ -309,6 +315,7 @@ impl HuntConfig {
                 yaw_rates_deg_s: vec![0.0, 10.0, 30.0, 60.0],
                 approach_nats: PRODUCT_APPROACH_NATS,
                 subcells: 4,
+                claim_squares: true,
                 outside_margin_m: 50.0,
                 outside_prior: 0.05,
                 geofence_margin_m: Some(50.0),

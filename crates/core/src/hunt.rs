@@ -20,6 +20,7 @@ use crate::peel::{self, Peeled, Reading, SecondCheck};
 use crate::planner::{Approach, Decision, Planner, RfbPlanner};
 use crate::sensor::pattern::support_floor;
 use crate::sensor::{Observation, SensorModel};
+use crate::square::{self, Square};
 use crate::two_step::TwoStep;
 
 /// What a hunt concluded.
@@ -118,6 +119,9 @@ pub struct Hunt {
     /// The claim the belief last supported (verdict and cell) and for how many observations since
     /// it first did (`confirm_observations`).
     streak: Option<((Verdict, usize), u32)>,
+    /// The square the streak's claim rests on, when the hunt claims squares (`claims_squares`); the
+    /// first transmitter's once the hunt has gone on to a second.
+    square: Option<Square>,
     /// The time the belief has been predicted to (`motion_sd_mps`), and the prediction's scratch.
     predicted_to_s: Option<f64>,
     motion_scratch: Vec<f64>,
@@ -456,6 +460,7 @@ impl Hunt {
             pose_var,
             outliers,
             streak: None,
+            square: None,
             predicted_to_s: None,
             motion_scratch: Vec::new(),
             links: hypothesis_links(config)?,
@@ -620,7 +625,11 @@ impl Hunt {
     /// `confirm_observations` observations after the one that first made it; `fresh`: this step
     /// folded in an observation (a tick without one confirms nothing).
     fn conclude(&mut self, fresh: bool) -> Option<Verdict> {
-        let Some(claim) = self.claim() else {
+        let claim = self.claim();
+        if self.peeled.is_none() {
+            self.square = claim.and_then(|(_, square)| square);
+        }
+        let Some((claim, _)) = claim else {
             self.streak = None;
             return None;
         };
@@ -665,17 +674,34 @@ impl Hunt {
     }
 
     /// The verdict the belief supports now, with the cell that supports it (`usize::MAX` for the
-    /// ring's mass as a whole): located when a cell inside the area reaches the threshold (or the disc
-    /// of `claim_radius_m` about it); outside when a cell of the outside ring does, or the ring holds
+    /// ring's mass as a whole) and the square it claims (`claims_squares`): located when a cell (a
+    /// square: the cell of its centre) inside the area reaches the threshold (or the disc of
+    /// `claim_radius_m` about it); outside when one of the outside ring does, or the ring holds
     /// `OUTSIDE_DECISION_MASS` of the belief and is beyond reach.
-    fn claim(&self) -> Option<(Verdict, usize)> {
+    fn claim(&self) -> Option<((Verdict, usize), Option<Square>)> {
         let belief = &self.belief;
         let best = belief.argmax();
-        let r = self.config.claim_radius_m;
-        let claimed =
-            if r > 0.0 { belief.mass_within_m(belief.grid().centre(best), r) } else { belief.mass()[best] };
-        if claimed >= self.config.threshold {
-            return Some((if self.in_area[best] { Verdict::Located } else { Verdict::Outside }, best));
+        let threshold = self.config.threshold;
+        let verdict = |cell: usize| if self.in_area[cell] { Verdict::Located } else { Verdict::Outside };
+        if self.claims_squares() {
+            if let Some(square) = self.best_square(threshold)
+                && let Some(cell) = belief.grid().cell_of(square.centre)
+            {
+                // A square across the area's edge claims a location: by its centre's cell, a
+                // transmitter just inside the edge was claimed "outside" (seed 7, 1000 hunts: 6).
+                let verdict = if self.overlaps_area(&square) { Verdict::Located } else { Verdict::Outside };
+                return Some(((verdict, cell), Some(square)));
+            }
+        } else {
+            let r = self.config.claim_radius_m;
+            let claimed = if r > 0.0 {
+                belief.mass_within_m(belief.grid().centre(best), r)
+            } else {
+                belief.mass()[best]
+            };
+            if claimed >= threshold {
+                return Some(((verdict(best), best), None));
+            }
         }
         // Beyond reach: the ring holds nearly all of the belief and its most probable cell is on the
         // grid's border, where the belief of a transmitter beyond the ring piles up. A transmitter in
@@ -685,9 +711,53 @@ impl Hunt {
             && self.outside_mass() >= OUTSIDE_DECISION_MASS
             && on_border(belief.grid(), best)
         {
-            return Some((Verdict::Outside, usize::MAX));
+            return Some(((Verdict::Outside, usize::MAX), None));
         }
         None
+    }
+
+    /// Whether some of `square` is in the search area.
+    fn overlaps_area(&self, square: &Square) -> bool {
+        let (area, half_m) = (&self.area, square.side_m / 2.0);
+        let (lo, cell_m) = (area.origin(), area.cell_m());
+        let within =
+            |c: f64, lo: f64, cells: usize| c + half_m > lo && c - half_m < lo + cells as f64 * cell_m;
+        within(square.centre.north_m, lo.north_m, area.n_north())
+            && within(square.centre.east_m, lo.east_m, area.n_east())
+    }
+
+    /// Whether the hunt claims squares at any sub-cell offset (`claim_squares`, `square`): with
+    /// sub-cells, and no claim radius.
+    pub fn claims_squares(&self) -> bool {
+        self.config.claim_squares
+            && self.config.claim_radius_m == 0.0
+            && self.fine.as_ref().is_some_and(|f| f.n > 1)
+    }
+
+    /// `square::best_square` on the fine mixture, among squares that could hold `at_least`.
+    fn best_square(&self, at_least: f64) -> Option<Square> {
+        let fine = self.fine.as_ref().filter(|f| f.n > 1)?;
+        let parts: Vec<(&Belief, f64)> =
+            fine.hypotheses.iter().map(|h| &h.belief).zip(fine.weights()).collect();
+        square::best_square(&self.belief, &parts, fine.n, at_least)
+    }
+
+    /// Where the belief puts the transmitter now, and how sure it is: when the hunt claims squares,
+    /// the square of one cell's side at any sub-cell offset that holds the most of it; else its most
+    /// probable cell. (While looking for a second transmitter, the second's.)
+    pub fn estimate(&self) -> Square {
+        let cell = Square::of_cell(&self.belief, self.belief.argmax());
+        if !self.claims_squares() {
+            return cell;
+        }
+        self.best_square(cell.mass).filter(|s| s.mass >= cell.mass).unwrap_or(cell)
+    }
+
+    /// The square the concluded verdict claims, when the hunt claims squares: `claimed_cell`'s, as a
+    /// square at a sub-cell offset (the first transmitter's, with two).
+    pub fn claimed_square(&self) -> Option<Square> {
+        self.claimed_cell()?;
+        self.square
     }
 
     /// Folds in one observation taken at `pose` at `t_s`. A refused observation leaves the belief
@@ -1030,7 +1100,7 @@ impl Hunt {
         };
         match &self.peeled {
             Some((peeled, _)) => std::iter::once(peeled.at).chain(self.second_at).collect(),
-            None => vec![self.belief.grid().centre(cell)],
+            None => vec![self.square.map_or(self.belief.grid().centre(cell), |s| s.centre)],
         }
     }
 

@@ -22,6 +22,7 @@ pub mod planner;
 pub mod rotation;
 pub mod sensor;
 pub mod snr;
+pub mod square;
 pub mod two_step;
 
 pub use action::{Action, ActionSet};
@@ -36,3 +37,4 @@ pub use hunt::{Command, Hunt, NoiseEstimate, Step, Verdict};
 pub use normal::normal_cdf;
 pub use planner::{Approach, Decision, Planner};
 pub use sensor::{Observation, SensorModel};
+pub use square::Square;

@@ -3,7 +3,9 @@
 //! a log-scale heat in the low six).
 
 use bytes::{BufMut, Bytes, BytesMut};
-use foxhunt_core::{Belief, Command, Grid, LocalFrame, Ne, NoiseEstimate, Observation, Pose, Verdict};
+use foxhunt_core::{
+    Belief, Command, Grid, LocalFrame, Ne, NoiseEstimate, Observation, Pose, Square, Verdict,
+};
 use serde::Serialize;
 
 /// The protocol's version, in `hello`.
@@ -205,11 +207,36 @@ pub struct EndJson {
     kind_tag: &'static str,
     pub t_s: f64,
     pub end: String,
+    /// The square the verdict claimed (`Hunt::claimed_square`), when it claimed one: the page shows
+    /// it as the estimate.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    claim: Option<ClaimJson>,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+struct ClaimJson {
+    north_m: f64,
+    east_m: f64,
+    lat_deg: Option<f64>,
+    lon_deg: Option<f64>,
+    side_m: f64,
+    mass: f64,
 }
 
 impl EndJson {
-    pub fn new(t_s: f64, end: &str) -> Self {
-        Self { kind_tag: "end", t_s, end: end.into() }
+    pub fn new(t_s: f64, end: &str, claim: Option<&Square>, frame: Option<&LocalFrame>) -> Self {
+        let claim = claim.map(|s| {
+            let ll = frame.map(|f| f.to_lat_lon(s.centre));
+            ClaimJson {
+                north_m: s.centre.north_m,
+                east_m: s.centre.east_m,
+                lat_deg: ll.map(|p| p.lat_deg),
+                lon_deg: ll.map(|p| p.lon_deg),
+                side_m: s.side_m,
+                mass: s.mass,
+            }
+        });
+        Self { kind_tag: "end", t_s, end: end.into(), claim }
     }
 }
 

@@ -133,8 +133,9 @@ impl Recording {
         self.events.push(EventJson::new(t_s, kind, text));
     }
 
-    pub fn set_end(&mut self, t_s: f64, end: &str) {
-        self.end = Some(EndJson::new(t_s, end));
+    /// The hunt's end, with the square its verdict claimed (the journal's `claim`), if any.
+    pub fn set_end(&mut self, t_s: f64, end: &str, claim: Option<&foxhunt_core::Square>) {
+        self.end = Some(EndJson::new(t_s, end, claim, self.frame.as_ref()));
     }
 
     pub fn len(&self) -> usize {
@@ -245,9 +246,10 @@ impl Dashboard {
         self.offer(HubMsg::Event(EventJson::new(t_s, kind, text)));
     }
 
-    /// The hunt's end: the page shows the final state as final.
-    pub fn publish_end(&self, t_s: f64, end: &str) {
-        self.offer(HubMsg::End(EndJson::new(t_s, end)));
+    /// The hunt's end, with the square its verdict claimed (`Hunt::claimed_square`), if any: the
+    /// page shows the final state as final, and the claim as the estimate.
+    pub fn publish_end(&self, t_s: f64, end: &str, claim: Option<&foxhunt_core::Square>) {
+        self.offer(HubMsg::End(EndJson::new(t_s, end, claim, self.frame.as_ref())));
     }
 
     fn offer(&self, msg: HubMsg) {

@@ -191,7 +191,7 @@ fn a_late_viewer_gets_the_whole_story_then_the_latest_frame_then_each_new_one() 
     assert_eq!((tick, cells), (2, frame::cell_bytes(beliefs[2].mass())));
     dash.publish_tick(&view(3, &beliefs[3]));
     assert_eq!(read_frame(&mut ws).0, 3);
-    dash.publish_end(3.0, "located");
+    dash.publish_end(3.0, "located", None);
     let end = loop {
         if let Message::Text(t) = ws.read().unwrap() {
             break serde_json::from_str::<serde_json::Value>(&t).unwrap();
@@ -215,7 +215,7 @@ fn replay_answers_seeks_with_that_ticks_frame_and_ignores_bad_ones() {
         recording.push_tick(&view(k as u64, b));
     }
     recording.push_event(1.0, "fence", "1.0 s: setpoint clipped to the fence");
-    recording.set_end(4.0, "located");
+    recording.set_end(4.0, "located", None);
     let dash = Dashboard::replay(&local("127.0.0.1:0"), s, recording).unwrap();
     let mut ws = ws_connect(dash.local_addr(), "").unwrap();
     let hello = read_hello(&mut ws);

@@ -5,14 +5,16 @@
 //! same bits), so a replay from the journal feeds the hunt exactly what it saw.
 
 use foxhunt_core::antenna::AntennaModel;
-use foxhunt_core::{Belief, Command, Grid, Hunt, HuntConfig, Ne, NoiseEstimate, Observation, Pose, Verdict};
+use foxhunt_core::{
+    Belief, Command, Grid, Hunt, HuntConfig, Ne, NoiseEstimate, Observation, Pose, Square, Verdict,
+};
 use serde::{Deserialize, Serialize};
 
 /// The schema this build writes. A reader takes any minor version of its major and refuses a newer
 /// major (whose records it may misread). A minor only adds fields, which an older reader ignores (so
 /// the records do not deny unknown fields); 1.1 added `radio.out_of_band`, 1.2 a tick's `filter` and
-/// the end's `second`.
-pub const SCHEMA: Schema = Schema { major: 1, minor: 2 };
+/// the end's `second`, 1.3 the end's `claim`.
+pub const SCHEMA: Schema = Schema { major: 1, minor: 3 };
 
 /// `major.minor`, written as the string "1.0".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -269,8 +271,14 @@ pub struct End {
     /// `located`, `outside`, `capped`, `interrupted` or `radio-failed`.
     pub end: String,
     pub belief: BeliefStats,
+    /// The estimate's position: `claim`'s centre when there is one, else `belief.estimate`.
     pub lat_deg: Option<f64>,
     pub lon_deg: Option<f64>,
+    /// What the verdict claims (schema 1.3), when the hunt claims squares at sub-cell offsets
+    /// (`Hunt::claimed_square`): a square of one cell's side about a point that need not be a cell's
+    /// centre, and the belief's mass in it. `belief.estimate` stays the most probable cell's centre.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub claim: Option<Square>,
     /// Two transmitters (schema 1.2): when the hunt went on to look for a second, `belief` is the
     /// first's and this the second's.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -93,6 +93,7 @@ fn write(dir: &std::path::Path, header: &Header, ticks: Vec<Tick>, end: Option<N
             belief,
             lat_deg: None,
             lon_deg: None,
+            claim: None,
             second: None,
         }))
         .unwrap();

@@ -125,6 +125,7 @@ fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
             belief,
             lat_deg: None,
             lon_deg: None,
+            claim: None,
             second: None,
         }))
         .unwrap();

@@ -12,7 +12,7 @@
 //! The loop is `Hunt::step`, the same as the demo's, flight's and replay's; this adapter only draws
 //! the observations from the simulated world, moves a kinematic vehicle and counts time.
 
-use foxhunt_core::{Belief, Command, Hunt, Ne, Observation, Pose, Step, Verdict};
+use foxhunt_core::{Belief, Command, Hunt, Ne, Observation, Pose, Square, Step, Verdict};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -186,6 +186,9 @@ struct End<'a> {
     second: Option<Ne>,
     located: Vec<Ne>,
     second_suspected: bool,
+    /// When the hunt claims squares (`Hunt::claims_squares`): the square it claimed, or without a
+    /// claim the one it would (`Hunt::estimate`). The estimate and max-norm are then that square's.
+    square: Option<Square>,
 }
 
 /// `radius_m`: the success radius.
@@ -201,24 +204,26 @@ fn outcome(end: End, radius_m: f64) -> TrialOutcome {
         second,
         located,
         second_suspected,
+        square,
     } = end;
     let grid = belief.grid();
     let best = belief.argmax();
+    let estimate = square.map_or(grid.centre(best), |s| s.centre);
     // With two transmitters, the final belief is scored against the nearer of them.
     let now = match second {
-        Some(b) if b.distance_m(grid.centre(best)) < now.distance_m(grid.centre(best)) => b,
+        Some(b) if b.distance_m(estimate) < now.distance_m(estimate) => b,
         _ => now,
     };
     let truth = grid.cell_of(now);
-    let error_m = grid.centre(best).distance_m(now);
+    let error_m = estimate.distance_m(now);
     let within_radius = error_m <= radius_m;
     TrialOutcome {
         time_s,
         capped: verdict == Verdict::Capped,
         verdict,
         observations,
-        max_norm: belief.max_norm(),
-        hit: truth == Some(best),
+        max_norm: square.map_or(belief.max_norm(), |s| s.mass),
+        hit: square.map_or(truth == Some(best), |s| s.contains(now)),
         in_cred95: truth.is_some_and(|t| belief.in_credible_region(t, 0.95)),
         error_m,
         target: start,
@@ -227,7 +232,7 @@ fn outcome(end: End, radius_m: f64) -> TrialOutcome {
             Some(b) => both_found(&located, [start, b], radius_m),
         },
         within_radius,
-        radius_mass: belief.mass_within_m(grid.centre(best), radius_m),
+        radius_mass: belief.mass_within_m(estimate, radius_m),
         second_target: second,
         located: located.len() as u32,
         second_suspected,
@@ -275,10 +280,13 @@ pub fn run_trial(
         let now = walker.position();
         // Scored on the belief the first location rests on (the second's, once the hunt looks for
         // one, is scored by `success` alone).
-        fn ended(hunt: &foxhunt_core::Hunt) -> (&foxhunt_core::Belief, Vec<Ne>, bool) {
-            (hunt.first_belief().unwrap_or(hunt.belief()), hunt.located(), hunt.peeled_at().is_some())
+        fn ended(hunt: &foxhunt_core::Hunt) -> (&foxhunt_core::Belief, Vec<Ne>, bool, Option<Square>) {
+            // A claimed square, or the current belief's best (the first's is the claimed one).
+            let square =
+                hunt.claims_squares().then(|| hunt.claimed_square().unwrap_or_else(|| hunt.estimate()));
+            (hunt.first_belief().unwrap_or(hunt.belief()), hunt.located(), hunt.peeled_at().is_some(), square)
         }
-        let end = |(belief, located, second_suspected), verdict, observations, claimed_cell| End {
+        let end = |(belief, located, second_suspected, square), verdict, observations, claimed_cell| End {
             belief,
             start: target,
             now,
@@ -289,6 +297,7 @@ pub fn run_trial(
             second,
             located,
             second_suspected,
+            square,
         };
         // The reading is drawn whether or not it is heard, so that worlds that differ only in what is
         // heard share every reading's noise.

@@ -60,9 +60,13 @@ pub struct Estimate {
     pub lat_lon: LatLon,
     /// Radius about the estimate holding 95% of the belief, m.
     pub radius95_m: f64,
+    /// The most probable cell's mass, or the claimed square's (`square_side_m`).
     pub max_norm: f64,
     /// With `claim_radius_m`: that radius, m, and the belief's mass within it (what the claim says).
     pub within: Option<(f64, f64)>,
+    /// When the verdict claimed a square at a sub-cell offset (`Hunt::claimed_square`): its side, m;
+    /// `ne` is its centre and `max_norm` its mass.
+    pub square_side_m: Option<f64>,
 }
 
 /// One measurement period, as the hunt saw it.
@@ -318,18 +322,21 @@ impl Flight {
         // The first transmitter's belief: once the hunt has gone on to a second, `belief` is that one's.
         let belief = hunt.first_belief().unwrap_or(hunt.belief()).clone();
         let best = belief.grid().centre(belief.argmax());
+        let claim = hunt.claimed_square();
+        let at = claim.map_or(best, |c| c.centre);
         let estimate = Estimate {
-            ne: best,
-            lat_lon: frame.to_lat_lon(best),
-            radius95_m: belief.radius_containing_m(best, 0.95),
-            max_norm: belief.max_norm(),
+            ne: at,
+            lat_lon: frame.to_lat_lon(at),
+            radius95_m: belief.radius_containing_m(at, 0.95),
+            max_norm: claim.map_or(belief.max_norm(), |c| c.mass),
             within: Some(hunt.config().claim_radius_m)
                 .filter(|&r| r > 0.0)
                 .map(|r| (r, belief.mass_within_m(best, r))),
+            square_side_m: claim.map(|c| c.side_m),
         };
         // With two transmitters the end record holds the second's belief beside the first's.
         let second = hunt.peeled_at().map(|_| (hunt.belief(), hunt.located().len() > 1));
-        log.end(time_s, end.name(), &belief, second)?;
+        log.end(time_s, end.name(), (&belief, claim), second)?;
         // The map comes from the journal itself, as `foxhunt export --geojson` would write it.
         let journal = Journal::read(&run_dir)?;
         let map = run_dir.join("estimate.geojson");

@@ -6,7 +6,7 @@
 use std::io::Write;
 
 use anyhow::Context;
-use foxhunt_core::{Belief, HuntConfig, LocalFrame};
+use foxhunt_core::{Belief, HuntConfig, LocalFrame, Square};
 use foxhunt_journal::{BeliefStats, Event, Header, JournalWriter, Radio, Record, Snapshot, Source, Tick};
 use foxhunt_sdr::RadioRecord;
 
@@ -127,17 +127,18 @@ impl<'a, W: Write> FlightLog<'a, W> {
         Ok(n)
     }
 
-    /// The end: the final snapshot and the end record; `belief` is the first transmitter's, and
-    /// `second` the second's belief when the hunt looked for one, with whether it located it.
+    /// The end: the final snapshot and the end record; `belief` is the first transmitter's, with the
+    /// square the verdict claims (`Hunt::claimed_square`), and `second` the second's belief when the
+    /// hunt looked for one, with whether it located it.
     pub fn end(
         &mut self,
         t_s: f64,
         end: &str,
-        belief: &Belief,
+        (belief, claim): (&Belief, Option<Square>),
         second: Option<(&Belief, bool)>,
     ) -> anyhow::Result<()> {
         let stats = BeliefStats::of(belief);
-        let ll = self.frame.to_lat_lon(stats.estimate);
+        let ll = self.frame.to_lat_lon(claim.map_or(stats.estimate, |c| c.centre));
         let second = second.map(|(b, located)| {
             let stats = BeliefStats::of(b);
             let ll = self.frame.to_lat_lon(stats.estimate);
@@ -151,7 +152,7 @@ impl<'a, W: Write> FlightLog<'a, W> {
         let last = self.ticks.saturating_sub(1);
         self.journal.write(Record::Snapshot(Snapshot::of(last, t_s, belief)))?;
         if let Some(dash) = &self.dash {
-            dash.publish_end(t_s, end);
+            dash.publish_end(t_s, end, claim.as_ref());
         }
         self.journal.write(Record::End(foxhunt_journal::End {
             t_s,
@@ -159,6 +160,7 @@ impl<'a, W: Write> FlightLog<'a, W> {
             belief: stats,
             lat_deg: Some(ll.lat_deg),
             lon_deg: Some(ll.lon_deg),
+            claim,
             second,
         }))?;
         Ok(())

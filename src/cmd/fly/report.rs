@@ -67,10 +67,12 @@ pub fn summary(outcome: &Outcome) -> String {
 fn verdict_line(outcome: &Outcome) -> String {
     let e = &outcome.estimate;
     let t = outcome.time_s;
-    // What a claim says: the cell's share, or with a claim radius the share within it.
-    let claim = match e.within {
-        Some((r, mass)) => format!("{mass:.2} within {r} m"),
-        None => format!("max-norm {:.2}", e.max_norm),
+    // What a claim says: the cell's share, the claimed square's, or with a claim radius the share
+    // within it.
+    let claim = match (e.within, e.square_side_m) {
+        (Some((r, mass)), _) => format!("{mass:.2} within {r} m"),
+        (None, Some(side_m)) => format!("{:.2} in the {side_m} m square about it", e.max_norm),
+        (None, None) => format!("max-norm {:.2}", e.max_norm),
     };
     match outcome.end {
         End::Verdict(Verdict::Located) => format!(

@@ -97,6 +97,7 @@ impl TraceJournal {
                 belief: filter.first.unwrap_or_else(|| BeliefStats::of(belief)),
                 lat_deg: None,
                 lon_deg: None,
+                claim: hunt.claimed_square(),
                 second,
             }))?;
         }

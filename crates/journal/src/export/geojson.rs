@@ -3,7 +3,7 @@
 //!
 //! Written with serde_json: a few features of fixed shape need no geometry library.
 
-use foxhunt_core::LatLon;
+use foxhunt_core::{LatLon, Ne};
 use serde_json::{Value, json};
 
 use super::map::HuntMap;
@@ -21,7 +21,8 @@ fn feature(properties: Value, geometry: Value) -> Value {
 }
 
 /// The map as a FeatureCollection. Features carry `name` and `kind` (`estimate`, `credible95`,
-/// `area`, `track`, `event`; with two transmitters an estimate and a circle each); the estimate's
+/// `claim` (the square a hunt with sub-cells claimed), `area`, `track`, `event`; with two transmitters
+/// an estimate and a circle each); the estimate's
 /// `details` hold the verdict and the figures behind it. A
 /// track of fewer than two positions is left out (a LineString needs two).
 pub fn document(map: &HuntMap) -> Value {
@@ -35,6 +36,7 @@ pub fn document(map: &HuntMap) -> Value {
             "lon_deg": at.lon_deg,
             "radius95_m": e.radius95_m,
             "max_norm": e.max_norm,
+            "claim_side_m": e.claim_side_m,
             "time_s": e.time_s,
             "sensor": map.sensor,
         });
@@ -46,6 +48,15 @@ pub fn document(map: &HuntMap) -> Value {
             json!({ "name": "95% credible circle", "kind": "credible95", "radius_m": map.region95_radius_m(e) }),
             json!({ "type": "Polygon", "coordinates": [positions(&map.region95_ring(e))] }),
         ));
+        if let Some(side_m) = e.claim_side_m {
+            let h = side_m / 2.0;
+            let corner = |n: f64, east: f64| map.place(Ne::new(e.ne.north_m + n, e.ne.east_m + east));
+            let ring = [corner(-h, -h), corner(-h, h), corner(h, h), corner(h, -h), corner(-h, -h)];
+            features.push(feature(
+                json!({ "name": "claimed square", "kind": "claim", "side_m": side_m, "mass": e.max_norm }),
+                json!({ "type": "Polygon", "coordinates": [positions(&ring)] }),
+            ));
+        }
     }
     let (lo, hi) = map.area;
     features.push(feature(

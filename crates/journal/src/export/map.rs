@@ -6,7 +6,7 @@
 //! belief), as `fly` reports it: one figure a reader can check against the summary line. The credible
 //! cells themselves, in their true shape, are in the MCAP export's belief grid.
 
-use foxhunt_core::{LatLon, LocalFrame, Ne, Verdict};
+use foxhunt_core::{LatLon, LocalFrame, Ne, Square, Verdict};
 
 use super::{ExportError, Format, frame};
 use crate::reader::Journal;
@@ -42,11 +42,16 @@ pub struct HuntMap {
 /// Where the hunt put the transmitter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapEstimate {
-    /// Centre of the most probable cell.
+    /// Centre of the most probable cell, or of the claimed square (`claim_side_m`).
     pub ne: Ne,
-    /// Radius about `ne` holding 95% of the belief, m (not finite: the belief is spread too thin).
+    /// Radius about the most probable cell's centre holding 95% of the belief, m (not finite: the
+    /// belief is spread too thin).
     pub radius95_m: f64,
+    /// The belief's mass in the claim: the most probable cell's, or the claimed square's.
     pub max_norm: f64,
+    /// When the hunt claimed a square at a sub-cell offset (the end's `claim`): its side, m; `ne` is
+    /// then its centre.
+    pub claim_side_m: Option<f64>,
     /// `located`, `outside`, `capped`, `interrupted`, `radio-failed`, or [`UNFINISHED`].
     pub verdict: String,
     /// Only a located hunt claims a position; otherwise this is the most probable cell.
@@ -76,13 +81,22 @@ impl HuntMap {
             ne: b.estimate,
             radius95_m: b.radius95_m,
             max_norm: b.max_norm,
+            claim_side_m: None,
             verdict: verdict.to_string(),
             located,
             time_s,
         };
+        // A claimed square (schema 1.3) is the estimate: its centre, and its mass for the max-norm.
+        let claimed = |e: MapEstimate, claim: Option<&Square>| match claim {
+            Some(c) => MapEstimate { ne: c.centre, max_norm: c.mass, claim_side_m: Some(c.side_m), ..e },
+            None => e,
+        };
         let (estimate, second) = match (journal.end(), ticks.last()) {
             (Some(end), _) => (
-                Some(of(&end.belief, &end.end, end.end == Verdict::Located.name(), end.t_s)),
+                Some(claimed(
+                    of(&end.belief, &end.end, end.end == Verdict::Located.name(), end.t_s),
+                    end.claim.as_ref(),
+                )),
                 end.second.as_ref().map(|s| of(&s.belief, &end.end, s.located, end.t_s)),
             ),
             // Cut short while looking for a second transmitter: the first was located, the second not.
