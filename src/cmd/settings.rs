@@ -115,7 +115,7 @@ pub struct HuntFlags {
     #[arg(long)]
     pub claim_radius_m: Option<f64>,
     /// Verdict: with sub-cells, claim a square of one cell's side at any sub-cell offset, not only a
-    /// grid cell (false: the paper's max-norm) [paper false; product true].
+    /// grid cell (false: the paper's max-norm) [false].
     #[arg(long)]
     pub claim_squares: Option<bool>,
     /// Filter: the transmitter moves, a random walk of this deviation per axis over a second, m

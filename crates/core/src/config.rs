@@ -171,7 +171,8 @@ pub struct HuntConfig {
     /// With sub-cells and no claim radius: claim a square of one cell's side at any sub-cell offset
     /// (`square`), not only one of the grid's cells; `threshold` is then the square's mass. A
     /// transmitter near a cell's corner no longer has to be pinned to one side of it (false: the
-    /// paper's max-norm, one cell) [paper false; product true].
+    /// paper's max-norm, one cell). Off in the product too: 1.15 s sooner and as honest where the
+    /// model holds, but it claims more often when it does not (README, "A claimed square") [false].
     pub claim_squares: bool,
     /// A verdict stands only once the same claim (cell, or outside) has held for this many more
     /// observations, where it is contested (`hunt::CONTESTED_OUTSIDE_MASS`) [paper 0; product 1].
@@ -315,7 +316,6 @@ impl HuntConfig {
                 yaw_rates_deg_s: vec![0.0, 10.0, 30.0, 60.0],
                 approach_nats: PRODUCT_APPROACH_NATS,
                 subcells: 4,
-                claim_squares: true,
                 outside_margin_m: 50.0,
                 outside_prior: 0.05,
                 geofence_margin_m: Some(50.0),

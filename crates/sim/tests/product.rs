@@ -38,22 +38,17 @@ fn product_beats_the_paper_and_its_confidence_is_honest() {
     assert!(paper_diff > 5.0 * paper_se && paper_diff > 6.0, "{paper:?}");
     // Without the approach bonus the same sensor and filter take ~3 s longer (se ~0.4 s here).
     assert!(no_approach_diff > 3.0 * no_approach_se, "{no_approach:?}");
-    // Honest: the reported max-norm is the probability that the claimed square (`claim_squares`)
-    // holds the truth, so the hit rate over n trials is a binomial proportion about it with standard error
+    // Honest: the reported max-norm is the probability that the most probable cell holds the
+    // truth, so the hit rate over n trials is a binomial proportion about it with standard error
     // sqrt(p(1 − p) / n): at p ≈ 0.63 and n = 80, 0.054. The check allows two standard errors
     // (≈ 0.11, the 95% interval); 80 trials cannot support the 0.05 that the 1000-trial run in the
     // README shows (se 0.015 there).
     let n = product.summary.trials as f64;
     let binomial_se = |p: f64| (p * (1.0 - p) / n).sqrt();
     let (hit, claimed) = (product.summary.hit_rate.unwrap(), product.summary.mean_max_norm.unwrap());
-    // Claiming more than it knows is the failure that matters, at two standard errors. The claimed
-    // square is a little underconfident (hit − mass +0.015 to +0.036 at 1000 trials on three seeds;
-    // these 80 trials of seed 7 happen to give +0.113, where its 300 give +0.013): that side gets
-    // three.
     let tolerance = 2.0 * binomial_se(claimed);
     assert!(tolerance < 0.12, "the trial count gives a tolerance of {tolerance}");
-    assert!(claimed - hit < tolerance, "{product:?}: max-norm − hit ≥ {tolerance:.3}");
-    assert!(hit - claimed < 1.5 * tolerance, "{product:?}: hit − max-norm ≥ {:.3}", 1.5 * tolerance);
+    assert!((hit - claimed).abs() < tolerance, "{product:?}: |hit − max-norm| ≥ {tolerance:.3}");
     // The 95% region holds the truth about 95% of the time: its binomial se at 80 trials is 0.024,
     // and 0.88 is three of them below 0.95.
     assert!(product.summary.cred95_coverage.unwrap() >= 0.95 - 3.0 * binomial_se(0.95), "{product:?}");
@@ -71,11 +66,7 @@ fn product_beats_the_paper_and_its_confidence_is_honest() {
 /// change to the product that moves it elsewhere makes the test pass without exercising the corner.)
 #[test]
 fn a_belief_pinched_at_a_cell_corner_does_not_trap_the_planner() {
-    // On cell claims, as when it was found: a claimed square ends this hunt before the corner traps
-    // anything, which would leave the planner's fix untested.
-    let mut config = SimConfig::preset(Preset::Product);
-    config.hunt.claim_squares = false;
-    let scenario = config.validate().unwrap();
+    let scenario = SimConfig::preset(Preset::Product).validate().unwrap();
     let mut streams = TrialStreams::new(31, 801);
     let target = draw_target(&scenario, &mut streams.target);
     let out = run_trial(&scenario, target, &mut streams, &mut ());
@@ -89,10 +80,10 @@ fn a_belief_pinched_at_a_cell_corner_does_not_trap_the_planner() {
 /// rate within 0.04 of the claimed mass. Here 120 trials: the paired se is about 0.2 s.
 #[test]
 fn a_claimed_square_ends_the_hunt_sooner_and_stays_honest() {
-    let squares = SimConfig::preset(Preset::Product);
-    assert!(squares.hunt.claim_squares);
-    let mut cells = squares.clone();
-    cells.hunt.claim_squares = false;
+    let cells = SimConfig::preset(Preset::Product);
+    assert!(!cells.hunt.claim_squares, "off in the product (README: it claims more when the model is wrong)");
+    let mut squares = cells.clone();
+    squares.hunt.claim_squares = true;
     let study = Study {
         kind: StudyKind::Compare,
         seed: 5,

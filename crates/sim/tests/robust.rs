@@ -142,13 +142,10 @@ fn the_pose_blur_keeps_gps_error_honest() {
     // Gusts of a 3 m/s wind and 1.5 m of GPS error on the pose the filter is given: coverage 0.93 at
     // 200 trials (seed 5); telling the filter the pose's deviation (`assumed_pose_sd_m`) brings it to
     // 0.97, a gain of 2.2 standard errors there. With 2 m of GPS error it shows sooner: 0.92 → 0.98 at
-    // 150 trials, 2.8 standard errors (10 hunts gain, 1 loses). On cell claims, where it was
-    // measured: the product's claimed squares end hunts sooner, with coverage 0.93 even blind, and
-    // the blur's gain there is 0.033 at 150 trials, 1.7 se (more trials than a CI test should take).
+    // 150 trials, 2.8 standard errors (10 hunts gain, 1 loses).
     let world = |c: &mut SimConfig| {
         c.truth.wind_mps = 3.0;
         c.truth.pose_sd_m = 2.0;
-        c.hunt.claim_squares = false;
     };
     let blind = product(world);
     let told = product(|c| {
