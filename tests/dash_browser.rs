@@ -192,11 +192,17 @@ fn the_live_map_shows_the_journals_estimate_live_and_in_replay() {
         );
         assert_eq!(state["end"]["end"], "located");
         assert_eq!(state["tick"]["verdict"], "located");
-        // The heat map's peak is at the estimate.
+        // The heat map's peak is at the estimate: its cell is drawn at the top level. A claimed
+        // square astride two cells ends the hunt with both near-equal, so they may tie at the top
+        // level and the page's first peak be the neighbour (CI's run: 167.5 m E against 172.5).
         let estimate = end.belief.estimate;
-        assert_eq!(state["peak"]["north_m"].as_f64(), Some(estimate.north_m), "{state}");
-        assert_eq!(state["peak"]["east_m"].as_f64(), Some(estimate.east_m), "{state}");
-        assert_eq!(state["estimate_cell_level"], 63);
+        assert_eq!(state["estimate_cell_level"], 63, "{state}");
+        let off_m = |key: &str, at: f64| (state["peak"][key].as_f64().unwrap() - at).abs();
+        let cell_m = journal.header.hunt.cell_m;
+        assert!(
+            off_m("north_m", estimate.north_m) <= cell_m && off_m("east_m", estimate.east_m) <= cell_m,
+            "the peak is the estimate's cell or a neighbour: {state}"
+        );
         let last = journal.ticks().last().unwrap();
         assert_eq!(state["tick"]["tick"].as_u64(), Some(last.tick), "the last tick is on the screen");
         assert_eq!(state["tick"]["pose"]["north_m"].as_f64(), Some(last.pose.pos.north_m));
