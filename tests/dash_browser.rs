@@ -159,18 +159,8 @@ fn the_live_map_shows_the_journals_estimate_live_and_in_replay() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let picture = run.join("demo.png");
-    // With a claimed square (`--claim-squares`), which the page shows as the estimate once it ends.
-    let demo = [
-        "demo",
-        "--seed",
-        "3",
-        "--claim-squares",
-        "true",
-        "--dash",
-        "127.0.0.1:0",
-        "--out",
-        picture.to_str().unwrap(),
-    ];
+    // The product claims a square (`claim_squares`), which the page shows as the estimate once it ends.
+    let demo = ["demo", "--seed", "3", "--dash", "127.0.0.1:0", "--out", picture.to_str().unwrap()];
     let mut serving = Serving::start(&demo);
     let shot = dir.path().join("live.png");
     let live = drive(&python, &serving.url, &shot, &["--wait", "located", "--timeout-s", "180"]);
@@ -211,7 +201,7 @@ fn the_live_map_shows_the_journals_estimate_live_and_in_replay() {
     assert!(live["radius_text"].as_str().unwrap().contains(&radius), "{} vs {radius}", live["radius_text"]);
     // The claimed square sits at a sub-cell offset: its centre is the estimate shown above (the
     // end's lat/lon), and the card says how much of the belief it holds.
-    let claim = end.claim.expect("--claim-squares claims a square");
+    let claim = end.claim.expect("the product claims a square");
     let says = format!("{:.2} in the {} m square about it", claim.mass, claim.side_m);
     assert!(live["radius_text"].as_str().unwrap().contains(&says), "{} vs {says}", live["radius_text"]);
 

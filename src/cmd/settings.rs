@@ -68,6 +68,10 @@ pub struct HuntFlags {
     /// product 1].
     #[arg(long)]
     pub confirm_observations: Option<u32>,
+    /// Verdict: no location while the outside ring holds more than this share of the belief
+    /// beyond 3 cells of it (1: never) [paper 1; product 0.02].
+    #[arg(long)]
+    pub outside_veto_mass: Option<f64>,
     /// Hunts still running at this time stop as capped, s [2000].
     #[arg(long)]
     pub max_time_s: Option<f64>,
@@ -115,7 +119,7 @@ pub struct HuntFlags {
     #[arg(long)]
     pub claim_radius_m: Option<f64>,
     /// Verdict: with sub-cells, claim a square of one cell's side at any sub-cell offset, not only a
-    /// grid cell (false: the paper's max-norm) [false].
+    /// grid cell (false: the paper's max-norm) [paper false; product true].
     #[arg(long)]
     pub claim_squares: Option<bool>,
     /// Filter: the transmitter moves, a random walk of this deviation per axis over a second, m
@@ -181,7 +185,7 @@ impl HuntFlags {
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
         set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions, motion_sd_mps);
         set!(claim_radius_m, assumed_path_loss_exponent, assumed_shadow_sd_db, assumed_duty);
-        set!(second_source_look_s, claim_squares);
+        set!(second_source_look_s, claim_squares, outside_veto_mass);
         if self.assumed_range_m.is_some() {
             c.assumed_range_m = self.assumed_range_m;
         }

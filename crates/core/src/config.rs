@@ -171,12 +171,17 @@ pub struct HuntConfig {
     /// With sub-cells and no claim radius: claim a square of one cell's side at any sub-cell offset
     /// (`square`), not only one of the grid's cells; `threshold` is then the square's mass. A
     /// transmitter near a cell's corner no longer has to be pinned to one side of it (false: the
-    /// paper's max-norm, one cell). Off in the product too: 1.15 s sooner and as honest where the
-    /// model holds, but it claims more often when it does not (README, "A claimed square") [false].
+    /// paper's max-norm, one cell) [paper false; product true].
     pub claim_squares: bool,
     /// A verdict stands only once the same claim (cell, or outside) has held for this many more
-    /// observations, where it is contested (`hunt::CONTESTED_OUTSIDE_MASS`) [paper 0; product 1].
+    /// observations, where it is contested (`hunt::CONTESTED_OUTSIDE_MASS`,
+    /// `hunt::CONTESTED_WIDE_NOISE_WEIGHT`) [paper 0; product 1].
     pub confirm_observations: u32,
+    /// No location is claimed while the outside ring holds more than this share of the belief
+    /// farther than `hunt::VETO_RADIUS_CELLS` cells from it: a transmitter beyond the area was
+    /// claimed inside, 30–130 m off, by beliefs that still put 3–37% outside (1: never) [paper 1;
+    /// product 0.02].
+    pub outside_veto_mass: f64,
     /// A hunt not concluded by this time stops with the verdict "capped", s [2000].
     pub max_time_s: f64,
     /// Noise σ of the front-minus-rear difference (`soft`, `fov-calibrated`), dB [5].
@@ -278,6 +283,7 @@ impl Default for HuntConfig {
             claim_radius_m: 0.0,
             claim_squares: false,
             confirm_observations: 0,
+            outside_veto_mass: 1.0,
             max_time_s: 2000.0,
             soft_sd_db: 5.0,
             antenna_model: None,
@@ -329,6 +335,10 @@ impl HuntConfig {
                 // A location claimed while the outside hypothesis still holds 1% must hold for one
                 // more observation.
                 confirm_observations: 1,
+                // Claim the best-placed cell-sized square, but not while the ring far from it
+                // still holds 2% (README, "A claimed square").
+                claim_squares: true,
+                outside_veto_mass: 0.02,
                 second_source_threshold: Some(PRODUCT_SECOND_SOURCE_THRESHOLD),
                 ..Self::default()
             },
@@ -645,6 +655,13 @@ impl HuntConfig {
                 "offset-prior-sd-db",
                 "a deviation >= 0 dB",
                 self.offset_prior_sd_db,
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.outside_veto_mass) {
+            return Err(ConfigError::new(
+                "outside-veto-mass",
+                "a share of the belief from 0 to 1 (1: never vetoes)",
+                self.outside_veto_mass,
             ));
         }
         if !(0.0..=self.area_m).contains(&self.claim_radius_m) {

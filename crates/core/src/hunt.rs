@@ -75,6 +75,17 @@ pub const OUTSIDE_DECISION_MASS: f64 = 0.95;
 /// must hold for `confirm_observations` more observations before it stands.
 pub const CONTESTED_OUTSIDE_MASS: f64 = 0.01;
 
+/// A location claimed while the noise hypotheses wider than the narrowest σ hold this much of the
+/// weight is contested too: a square claimed on a few readings of a noisier sky than the bench's was
+/// claimed too soon (σ 8 dB where the model says 5: cred95 0.909 → 0.898 with squares; 0.904 with
+/// this rule, README).
+pub const CONTESTED_WIDE_NOISE_WEIGHT: f64 = 0.2;
+
+/// The outside ring's mass within this many cells of a claimed location is its neighbourhood, not a
+/// rival to it (`outside_veto_mass`): a transmitter at the area's edge leaves the ring beside it a
+/// share that no reading takes away (vetoed by the ring's whole mass, one hunt of 1000 never ended).
+pub const VETO_RADIUS_CELLS: f64 = 3.0;
+
 /// The soft sensor plans on the fine belief once the coarse one's support (the cells the planner
 /// counts) fits in a box of at most this many cells (`FineBelief::closed_in_view`): 225 cells of
 /// 4 × 4 sub-cells are 3600 cells, fewer than the coarse view sums over early in a hunt, so planning
@@ -625,7 +636,7 @@ impl Hunt {
     /// `confirm_observations` observations after the one that first made it; `fresh`: this step
     /// folded in an observation (a tick without one confirms nothing).
     fn conclude(&mut self, fresh: bool) -> Option<Verdict> {
-        let claim = self.claim();
+        let claim = self.claim().filter(|&(claim, square)| !self.vetoed(claim, square));
         if self.peeled.is_none() {
             self.square = claim.and_then(|(_, square)| square);
         }
@@ -638,15 +649,45 @@ impl Hunt {
             _ => 0,
         };
         // Only a contested claim waits: a location while the outside hypothesis still holds
-        // `CONTESTED_OUTSIDE_MASS`, or an outside verdict. An uncontested location (every nominal
-        // hunt, nearly) stands at once, so the rule costs the hunts it is not for almost nothing.
-        let held = if claim.0 == Verdict::Located && self.outside_mass() < CONTESTED_OUTSIDE_MASS {
+        // `CONTESTED_OUTSIDE_MASS` or a wider noise `CONTESTED_WIDE_NOISE_WEIGHT`, or an outside
+        // verdict. An uncontested location (nine nominal hunts in ten) stands at once, so the rule
+        // costs the hunts it is not for little.
+        let held = if claim.0 == Verdict::Located
+            && self.outside_mass() < CONTESTED_OUTSIDE_MASS
+            && self.wide_noise_weight() < CONTESTED_WIDE_NOISE_WEIGHT
+        {
             held.max(self.config.confirm_observations)
         } else {
             held
         };
         self.streak = Some((claim, held));
         (held >= self.config.confirm_observations).then_some(claim.0)
+    }
+
+    /// Whether `claim` (a location at its cell, or `square`) is vetoed: the outside ring holds more
+    /// than `outside_veto_mass` of the belief beyond `VETO_RADIUS_CELLS` of it. One 3σ reading can
+    /// send the aircraft away from a transmitter outside and a cell beside it explain what follows
+    /// (README, "Honest when the world is not the model"); the ring keeps a few percent until then.
+    fn vetoed(&self, claim: (Verdict, usize), square: Option<Square>) -> bool {
+        if claim.0 != Verdict::Located || self.config.outside_veto_mass >= 1.0 {
+            return false;
+        }
+        let grid = self.belief.grid();
+        let centre = square.map_or_else(|| grid.centre(claim.1), |s| s.centre);
+        let radius_m = VETO_RADIUS_CELLS * grid.cell_m();
+        let far: f64 = (self.belief.mass().iter().zip(&self.in_area).enumerate())
+            .filter(|&(cell, (_, &inside))| !inside && grid.centre(cell).distance_m(centre) > radius_m)
+            .map(|(_, (m, _))| m)
+            .sum();
+        far > self.config.outside_veto_mass
+    }
+
+    /// The posterior weight of the noise hypotheses wider than the narrowest σ (`sd_scale_hypotheses`;
+    /// 0 with one σ).
+    fn wide_noise_weight(&self) -> f64 {
+        let Some(fine) = &self.fine else { return 0.0 };
+        let narrowest = fine.hypotheses.iter().map(|h| h.noise.sd_db).fold(f64::INFINITY, f64::min);
+        fine.weight_of(&fine.weights(), |h| h.sd_db > narrowest)
     }
 
     /// The belief's mass outside the search area (in the ring).

@@ -77,13 +77,16 @@ fn a_belief_pinched_at_a_cell_corner_does_not_trap_the_planner() {
 
 /// A claimed square at any sub-cell offset (`claim_squares`) against the grid's own cells: measured
 /// at 1000 paired trials (README), 1.15 ± 0.07 s sooner at seed 1 and 1.40 ± 0.12 s at seed 7, hit
-/// rate within 0.04 of the claimed mass. Here 120 trials: the paired se is about 0.2 s.
+/// rate within 0.04 of the claimed mass. Here 120 trials, counted as a sign test (the hunts each
+/// ends sooner), which one long hunt cannot swamp as it can the mean: in the product, whose contested
+/// claims wait, one hunt of seed 5 that the cells end 60 s later takes the paired se from 0.2 s to 0.5 (squares
+/// sooner in 53 hunts, later in 1).
 #[test]
 fn a_claimed_square_ends_the_hunt_sooner_and_stays_honest() {
-    let cells = SimConfig::preset(Preset::Product);
-    assert!(!cells.hunt.claim_squares, "off in the product (README: it claims more when the model is wrong)");
-    let mut squares = cells.clone();
-    squares.hunt.claim_squares = true;
+    let squares = SimConfig::preset(Preset::Product);
+    assert!(squares.hunt.claim_squares, "on in the product");
+    let mut cells = squares.clone();
+    cells.hunt.claim_squares = false;
     let study = Study {
         kind: StudyKind::Compare,
         seed: 5,
@@ -94,7 +97,23 @@ fn a_claimed_square_ends_the_hunt_sooner_and_stays_honest() {
     let v = compare(&result);
     let (squares, cells) = (&v[0], &v[1]);
     let (diff, se) = (cells.diff_s.unwrap(), cells.diff_stderr_s.unwrap());
-    assert!(diff > 3.0 * se && diff > 0.5, "cells take {diff:.2} ± {se:.2} s longer: {cells:?}");
+    assert!(diff > 0.5, "cells take {diff:.2} ± {se:.2} s longer: {cells:?}");
+    // Under "no difference" each hunt that differs is as likely to end sooner as later.
+    let time = |r: &foxhunt_sim::study::TrialRecord| r.outcome.time_s;
+    let (mut sooner, mut later, mut widest_s) = (0.0, 0.0, 0.0_f64);
+    for (s, c) in result.records[0].iter().zip(&result.records[1]) {
+        widest_s = widest_s.max((time(c) - time(s)).abs());
+        match time(s).partial_cmp(&time(c)) {
+            Some(std::cmp::Ordering::Less) => sooner += 1.0,
+            Some(std::cmp::Ordering::Greater) => later += 1.0,
+            _ => {}
+        }
+    }
+    let z = (sooner - later) / f64::sqrt(sooner + later);
+    eprintln!(
+        "squares sooner in {sooner} hunts, later in {later}: z {z:.1}; {diff:.2} ± {se:.2} s, widest {widest_s} s"
+    );
+    assert!(z > 3.0, "squares end sooner in {sooner} hunts, later in {later}: z {z:.1}");
     let n = squares.summary.trials as f64;
     let (hit, claimed) = (squares.summary.hit_rate.unwrap(), squares.summary.mean_max_norm.unwrap());
     let tolerance = 2.0 * (claimed * (1.0 - claimed) / n).sqrt();

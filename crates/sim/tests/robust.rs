@@ -9,7 +9,7 @@
 //! shows in fewer (each says which).
 
 use foxhunt_core::{Preset, SensorKind, Verdict};
-use foxhunt_sim::runner::TrialOutcome;
+use foxhunt_sim::runner::{TrialOutcome, TrialStreams, draw_target, run_trial};
 use foxhunt_sim::{Case, SimConfig, Study, StudyKind};
 
 fn case(label: &str, config: SimConfig) -> Case {
@@ -114,11 +114,18 @@ fn a_contested_claim_must_hold_one_more_observation() {
         c.truth.target_outside_m = Some(100.0);
         c.truth.target_outside_min_m = 20.0;
     };
-    let at_once = product(|c| {
+    // The outside veto (`outside_veto_mass`, the next test) refuses most of the same claims; off in
+    // both, so this measures the rule alone, on the grid's own cells as when it was measured.
+    let without_veto = |c: &mut SimConfig| {
         world(c);
+        c.hunt.outside_veto_mass = 1.0;
+        c.hunt.claim_squares = false;
+    };
+    let at_once = product(|c| {
+        without_veto(c);
         c.hunt.confirm_observations = 0;
     });
-    let confirmed = product(world);
+    let confirmed = product(without_veto);
     assert_eq!(confirmed.hunt.confirm_observations, 1);
     let r = run(3, 150, vec![case("at-once", at_once), case("confirmed", confirmed)]);
     let not_found = |o: &[TrialOutcome]| {
@@ -137,15 +144,61 @@ fn a_contested_claim_must_hold_one_more_observation() {
     );
 }
 
+/// Seed 3, trial 3, a transmitter 20–100 m outside the area: without the veto the hunt claims a
+/// square 99 m from it at 27 s, while the ring far from that square still holds 20% of the belief;
+/// with it, the hunt goes on and ends "not found". (This pins one trajectory, both ways, so a change
+/// that moves it elsewhere fails here rather than passing without exercising the veto. Over 500
+/// trials of seed 3: 485 → 497 "not found", README.)
+#[test]
+fn the_outside_veto_refuses_a_claim_the_far_ring_contests() {
+    let world = |veto: f64| {
+        product(|c| {
+            c.truth.target_outside_m = Some(100.0);
+            c.truth.target_outside_min_m = 20.0;
+            c.hunt.outside_veto_mass = veto;
+        })
+    };
+    let vetoed = world(0.02);
+    assert_eq!(SimConfig::preset(Preset::Product).hunt.outside_veto_mass, 0.02);
+    let outcome = |c: &SimConfig| {
+        let scenario = c.clone().validate().unwrap();
+        let mut streams = TrialStreams::new(3, 3);
+        let target = draw_target(&scenario, &mut streams.target);
+        run_trial(&scenario, target, &mut streams, &mut ())
+    };
+    let (without, with) = (outcome(&world(1.0)), outcome(&vetoed));
+    assert!(without.verdict == Verdict::Located && without.error_m > 50.0, "without the veto: {without:?}");
+    assert_eq!(with.verdict, Verdict::Outside, "with the veto: {with:?}");
+}
+
+/// Seed 1, trial 225: the transmitter stands 0.07 m inside the area's northern edge, and the ring
+/// beside it keeps a share of the belief no reading takes away. Vetoed by the ring's whole mass, the
+/// hunt never ended (capped at 2000 s); the ring within `VETO_RADIUS_CELLS` of the claim is its
+/// neighbourhood, not a rival, and the hunt ends located.
+#[test]
+fn the_outside_veto_lets_a_transmitter_at_the_edge_be_located() {
+    let scenario = SimConfig::preset(Preset::Product).validate().unwrap();
+    let mut streams = TrialStreams::new(1, 225);
+    let target = draw_target(&scenario, &mut streams.target);
+    assert!(target.north_m > 199.5, "{target:?}: not the trial at the edge");
+    let out = run_trial(&scenario, target, &mut streams, &mut ());
+    assert_eq!(out.verdict, Verdict::Located, "{out:?}");
+    assert!(out.time_s < 100.0 && out.error_m < 5.0, "{out:?}");
+}
+
 #[test]
 fn the_pose_blur_keeps_gps_error_honest() {
     // Gusts of a 3 m/s wind and 1.5 m of GPS error on the pose the filter is given: coverage 0.93 at
     // 200 trials (seed 5); telling the filter the pose's deviation (`assumed_pose_sd_m`) brings it to
     // 0.97, a gain of 2.2 standard errors there. With 2 m of GPS error it shows sooner: 0.92 → 0.98 at
-    // 150 trials, 2.8 standard errors (10 hunts gain, 1 loses).
+    // 150 trials, 2.8 standard errors (10 hunts gain, 1 loses); 0.91 → 0.98, 3.0, with the outside
+    // veto and the wide-σ contest. That is on the grid's own cells, and measured on them here: claiming
+    // squares ends these hunts sooner, and the gain at 150 trials falls to 0.93 → 0.97, 1.9 se (2.0
+    // with 3 m of GPS error), too few trials to tell.
     let world = |c: &mut SimConfig| {
         c.truth.wind_mps = 3.0;
         c.truth.pose_sd_m = 2.0;
+        c.hunt.claim_squares = false;
     };
     let blind = product(world);
     let told = product(|c| {
