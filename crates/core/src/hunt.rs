@@ -675,11 +675,8 @@ impl Hunt {
         let grid = self.belief.grid();
         let centre = square.map_or_else(|| grid.centre(claim.1), |s| s.centre);
         let radius_m = VETO_RADIUS_CELLS * grid.cell_m();
-        let far: f64 = (self.belief.mass().iter().zip(&self.in_area).enumerate())
-            .filter(|&(cell, (_, &inside))| !inside && grid.centre(cell).distance_m(centre) > radius_m)
-            .map(|(_, (m, _))| m)
-            .sum();
-        far > self.config.outside_veto_mass
+        self.ring_mass_where(|cell| grid.centre(cell).distance_m(centre) > radius_m)
+            > self.config.outside_veto_mass
     }
 
     /// The posterior weight of the noise hypotheses wider than the narrowest σ (`sd_scale_hypotheses`;
@@ -692,7 +689,15 @@ impl Hunt {
 
     /// The belief's mass outside the search area (in the ring).
     fn outside_mass(&self) -> f64 {
-        self.belief.mass().iter().zip(&self.in_area).filter(|&(_, &inside)| !inside).map(|(m, _)| m).sum()
+        self.ring_mass_where(|_| true)
+    }
+
+    /// The belief's mass in the ring's cells that `keep` picks.
+    fn ring_mass_where(&self, keep: impl Fn(usize) -> bool) -> f64 {
+        (self.belief.mass().iter().zip(&self.in_area).enumerate())
+            .filter(|&(cell, (_, &inside))| !inside && keep(cell))
+            .map(|(_, (m, _))| m)
+            .sum()
     }
 
     /// The verdict the hunt has reached, if any (after confirmation, as `step` returned it).
