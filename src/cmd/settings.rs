@@ -72,6 +72,10 @@ pub struct HuntFlags {
     /// beyond 3 cells of it (1: never) [paper 1; product 0.02].
     #[arg(long)]
     pub outside_veto_mass: Option<f64>,
+    /// Verdict: a location waits one more observation while the wider σ holds this weight (1:
+    /// never) [paper 1; product 0.2].
+    #[arg(long)]
+    pub contested_wide_noise_weight: Option<f64>,
     /// Hunts still running at this time stop as capped, s [2000].
     #[arg(long)]
     pub max_time_s: Option<f64>,
@@ -185,7 +189,7 @@ impl HuntFlags {
         set!(soft_sd_db, subcells, outside_margin_m, outside_prior, approach_nats, offset_prior_sd_db);
         set!(outlier_fraction, assumed_pose_sd_m, confirm_observations, directions, motion_sd_mps);
         set!(claim_radius_m, assumed_path_loss_exponent, assumed_shadow_sd_db, assumed_duty);
-        set!(second_source_look_s, claim_squares, outside_veto_mass);
+        set!(second_source_look_s, claim_squares, outside_veto_mass, contested_wide_noise_weight);
         if self.assumed_range_m.is_some() {
             c.assumed_range_m = self.assumed_range_m;
         }

@@ -175,13 +175,18 @@ pub struct HuntConfig {
     pub claim_squares: bool,
     /// A verdict stands only once the same claim (cell, or outside) has held for this many more
     /// observations, where it is contested (`hunt::CONTESTED_OUTSIDE_MASS`,
-    /// `hunt::CONTESTED_WIDE_NOISE_WEIGHT`) [paper 0; product 1].
+    /// `contested_wide_noise_weight`) [paper 0; product 1].
     pub confirm_observations: u32,
     /// No location is claimed while the outside ring holds more than this share of the belief
     /// farther than `hunt::VETO_RADIUS_CELLS` cells from it: a transmitter beyond the area was
     /// claimed inside, 30–130 m off, by beliefs that still put 3–37% outside (1: never) [paper 1;
     /// product 0.02].
     pub outside_veto_mass: f64,
+    /// A location claimed while the noise hypotheses wider than the narrowest σ hold this much of the
+    /// weight is contested too (`confirm_observations`): a square claimed on a few readings of a
+    /// noisier sky than the bench's was claimed too soon (σ 8 dB where the model says 5: cred95 0.898;
+    /// 0.904 with the rule, README) (1: never) [paper 1; product 0.2].
+    pub contested_wide_noise_weight: f64,
     /// A hunt not concluded by this time stops with the verdict "capped", s [2000].
     pub max_time_s: f64,
     /// Noise σ of the front-minus-rear difference (`soft`, `fov-calibrated`), dB [5].
@@ -284,6 +289,7 @@ impl Default for HuntConfig {
             claim_squares: false,
             confirm_observations: 0,
             outside_veto_mass: 1.0,
+            contested_wide_noise_weight: 1.0,
             max_time_s: 2000.0,
             soft_sd_db: 5.0,
             antenna_model: None,
@@ -339,6 +345,7 @@ impl HuntConfig {
                 // still holds 2% (README, "A claimed square").
                 claim_squares: true,
                 outside_veto_mass: 0.02,
+                contested_wide_noise_weight: 0.2,
                 second_source_threshold: Some(PRODUCT_SECOND_SOURCE_THRESHOLD),
                 ..Self::default()
             },
@@ -662,6 +669,13 @@ impl HuntConfig {
                 "outside-veto-mass",
                 "a share of the belief from 0 to 1 (1: never vetoes)",
                 self.outside_veto_mass,
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.contested_wide_noise_weight) {
+            return Err(ConfigError::new(
+                "contested-wide-noise-weight",
+                "a posterior weight from 0 to 1 (1: never contests)",
+                self.contested_wide_noise_weight,
             ));
         }
         if !(0.0..=self.area_m).contains(&self.claim_radius_m) {

@@ -75,12 +75,6 @@ pub const OUTSIDE_DECISION_MASS: f64 = 0.95;
 /// must hold for `confirm_observations` more observations before it stands.
 pub const CONTESTED_OUTSIDE_MASS: f64 = 0.01;
 
-/// A location claimed while the noise hypotheses wider than the narrowest σ hold this much of the
-/// weight is contested too: a square claimed on a few readings of a noisier sky than the bench's was
-/// claimed too soon (σ 8 dB where the model says 5: cred95 0.909 → 0.898 with squares; 0.904 with
-/// this rule, README).
-pub const CONTESTED_WIDE_NOISE_WEIGHT: f64 = 0.2;
-
 /// The outside ring's mass within this many cells of a claimed location is its neighbourhood, not a
 /// rival to it (`outside_veto_mass`): a transmitter at the area's edge leaves the ring beside it a
 /// share that no reading takes away (vetoed by the ring's whole mass, one hunt of 1000 never ended).
@@ -649,12 +643,13 @@ impl Hunt {
             _ => 0,
         };
         // Only a contested claim waits: a location while the outside hypothesis still holds
-        // `CONTESTED_OUTSIDE_MASS` or a wider noise `CONTESTED_WIDE_NOISE_WEIGHT`, or an outside
+        // `CONTESTED_OUTSIDE_MASS` or a wider noise `contested_wide_noise_weight`, or an outside
         // verdict. An uncontested location (nine nominal hunts in ten) stands at once, so the rule
         // costs the hunts it is not for little.
         let held = if claim.0 == Verdict::Located
             && self.outside_mass() < CONTESTED_OUTSIDE_MASS
-            && self.wide_noise_weight() < CONTESTED_WIDE_NOISE_WEIGHT
+            && (self.config.contested_wide_noise_weight >= 1.0
+                || self.wide_noise_weight() < self.config.contested_wide_noise_weight)
         {
             held.max(self.config.confirm_observations)
         } else {
