@@ -7,7 +7,7 @@ mod support;
 use std::path::{Path, PathBuf};
 use std::process::Command as Process;
 
-use foxhunt_core::{Command, Hunt, HuntConfig, LatLon, LocalFrame, Ne, Preset};
+use foxhunt_core::{Command, Hunt, HuntConfig, LatLon, LocalFrame, Ne, Preset, Square};
 use foxhunt_journal::export::{self, ExportError, Format, foxglove, table};
 use foxhunt_journal::{
     BeliefStats, End, Event, Header, Journal, JournalWriter, Origin, Radio, Record, SCHEMA, Snapshot, Source,
@@ -47,6 +47,16 @@ fn header(hunt: HuntConfig, origin: Option<Origin>) -> Header {
 /// A journal of a simulated soft hunt of `n` ticks written through the writer as `fly` does (as
 /// tests/journal.rs's `write_hunt`, with radio records, events, a last snapshot and the end).
 fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
+    write_hunt_claiming(dir, n, origin, |_| None)
+}
+
+/// `write_hunt`, its end claiming the square `claim` makes of the final belief (a located hunt).
+fn write_hunt_claiming(
+    dir: &Path,
+    n: u64,
+    origin: Option<Origin>,
+    claim: impl Fn(&foxhunt_core::Belief) -> Option<Square>,
+) -> Journal {
     let config = HuntConfig::preset(Preset::Product);
     let mut writer = JournalWriter::create(dir, &header(config.clone(), origin)).unwrap();
     let mut hunt = Hunt::new(&config).unwrap();
@@ -118,14 +128,15 @@ fn write_hunt(dir: &Path, n: u64, origin: Option<Origin>) -> Journal {
         .unwrap();
     writer.write(Record::Snapshot(Snapshot::of(n - 1, t_s, hunt.belief()))).unwrap();
     let belief = BeliefStats::of(hunt.belief());
+    let claim = claim(hunt.belief());
     writer
         .write(Record::End(End {
             t_s,
-            end: "capped".into(),
+            end: if claim.is_some() { "located" } else { "capped" }.into(),
             belief,
             lat_deg: None,
             lon_deg: None,
-            claim: None,
+            claim,
             second: None,
         }))
         .unwrap();
@@ -344,6 +355,82 @@ fn geojson_has_the_track_estimate_region_and_area_in_lon_lat_order() {
     let p = LatLon::new("t", ring[5][1].as_f64().unwrap(), ring[5][0].as_f64().unwrap()).unwrap();
     let distance_m = frame.to_ne(p).distance_m(end.belief.estimate);
     assert!((distance_m - end.belief.radius95_m).abs() < 0.01, "{distance_m} vs {}", end.belief.radius95_m);
+}
+
+/// The distance from `at` of a ring's `k`th point, `[lon, lat]`.
+fn ring_distance_m(frame: &LocalFrame, ring: &[Value], k: usize, at: Ne) -> f64 {
+    let p = LatLon::new("t", ring[k][1].as_f64().unwrap(), ring[k][0].as_f64().unwrap()).unwrap();
+    frame.to_ne(p).distance_m(at)
+}
+
+#[test]
+fn a_claimed_square_is_drawn_with_the_95_circle_about_its_own_centre() {
+    let Some(python) = support::python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    // A square 2.3 m north and 1.7 m west of the most probable cell's centre.
+    let offset = Ne::new(2.3, -1.7);
+    let square = |b: &foxhunt_core::Belief| {
+        let centre = b.grid().centre(b.argmax()) + offset;
+        Some(Square { centre, side_m: b.grid().cell_m(), mass: 0.42 })
+    };
+    let mut journal = write_hunt_claiming(dir.path(), TICKS, Some(ORIGIN), square);
+    let end = journal.end().unwrap().clone();
+    let claim = end.claim.unwrap();
+    let final_belief = journal.snapshots().last().unwrap();
+    let final_belief =
+        foxhunt_core::Belief::from_weights(final_belief.grid.clone(), final_belief.masses()).unwrap();
+    let about_square_m = final_belief.radius_containing_m(claim.centre, 0.95);
+    assert!(
+        (about_square_m - end.belief.radius95_m).abs() > 0.1,
+        "the test needs the two radii to differ: {about_square_m} vs {}",
+        end.belief.radius95_m
+    );
+    let frame = LocalFrame::new(LatLon::new("t", ORIGIN.lat_deg, ORIGIN.lon_deg).unwrap(), ORIGIN.centre_ne);
+    // GeoJSON: the estimate at the square's centre, the circle about it with the radius about it, the
+    // square itself.
+    let path = dir.path().join("hunt.geojson");
+    export_one(&journal, Format::GeoJson, &path);
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let features = doc["features"].as_array().unwrap();
+    let kinds: Vec<&str> = features.iter().map(|f| f["properties"]["kind"].as_str().unwrap()).collect();
+    let feature = |kind: &str| &features[kinds.iter().position(|&k| k == kind).unwrap()];
+    let circle = feature("credible95");
+    assert_eq!(circle["properties"]["radius_m"].as_f64().unwrap(), about_square_m);
+    let ring = circle["geometry"]["coordinates"][0].as_array().unwrap();
+    assert!((ring_distance_m(&frame, ring, 5, claim.centre) - about_square_m).abs() < 0.01);
+    let square_ring = feature("claim")["geometry"]["coordinates"][0].as_array().unwrap();
+    assert_eq!(square_ring.len(), 5);
+    let half_diagonal_m = claim.side_m / std::f64::consts::SQRT_2;
+    assert!((ring_distance_m(&frame, square_ring, 0, claim.centre) - half_diagonal_m).abs() < 0.01);
+    // KML: the same circle and the square, read back by an independent parser.
+    let path = dir.path().join("hunt.kml");
+    export_one(&journal, Format::Kml, &path);
+    let kml = run_python(&python, "read_kml.py", &path);
+    assert_eq!(placemark(&kml, "transmitter estimate")["geometry"], "Point");
+    let square = placemark(&kml, "claimed square");
+    assert_eq!(square["geometry"], "Polygon");
+    assert_eq!(square["description"], "5.0 m on a side, holding 0.42 of the belief");
+    let tuples = |p: &Value| -> Vec<Value> {
+        p["tuples"][0].as_array().unwrap().iter().map(|t| serde_json::json!([t[0], t[1]])).collect()
+    };
+    let square_ring = tuples(square);
+    assert_eq!(square_ring.len(), 5);
+    assert!((ring_distance_m(&frame, &square_ring, 2, claim.centre) - half_diagonal_m).abs() < 0.01);
+    let circle = tuples(placemark(&kml, "95% credible circle"));
+    assert!((ring_distance_m(&frame, &circle, 9, claim.centre) - about_square_m).abs() < 0.01);
+    // Without the final snapshot, the cell's radius widened by the centres' distance: a circle that
+    // holds at least as much.
+    journal.records.retain(|r| !matches!(r, Record::Snapshot(s) if s.t_s == end.t_s));
+    let doc = foxhunt_journal::export::render(&journal, Format::GeoJson).unwrap();
+    let doc: Value = serde_json::from_slice(&doc).unwrap();
+    let radius_m =
+        doc["features"].as_array().unwrap().iter().find(|f| f["properties"]["kind"] == "credible95").unwrap()
+            ["properties"]["radius_m"]
+            .as_f64()
+            .unwrap();
+    let widened_m = end.belief.radius95_m + offset.norm_m();
+    assert!((radius_m - widened_m).abs() < 1e-9, "{radius_m} vs {widened_m}");
+    assert!(radius_m >= about_square_m);
 }
 
 #[test]

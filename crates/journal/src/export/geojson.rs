@@ -3,7 +3,7 @@
 //!
 //! Written with serde_json: a few features of fixed shape need no geometry library.
 
-use foxhunt_core::{LatLon, Ne};
+use foxhunt_core::LatLon;
 use serde_json::{Value, json};
 
 use super::map::HuntMap;
@@ -48,10 +48,7 @@ pub fn document(map: &HuntMap) -> Value {
             json!({ "name": "95% credible circle", "kind": "credible95", "radius_m": map.region95_radius_m(e) }),
             json!({ "type": "Polygon", "coordinates": [positions(&map.region95_ring(e))] }),
         ));
-        if let Some(side_m) = e.claim_side_m {
-            let h = side_m / 2.0;
-            let corner = |n: f64, east: f64| map.place(Ne::new(e.ne.north_m + n, e.ne.east_m + east));
-            let ring = [corner(-h, -h), corner(-h, h), corner(h, h), corner(h, -h), corner(-h, -h)];
+        if let (Some(side_m), Some(ring)) = (e.claim_side_m, map.claim_ring(e)) {
             features.push(feature(
                 json!({ "name": "claimed square", "kind": "claim", "side_m": side_m, "mass": e.max_norm }),
                 json!({ "type": "Polygon", "coordinates": [positions(&ring)] }),

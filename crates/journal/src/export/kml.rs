@@ -1,7 +1,7 @@
-//! KML 2.2 of a hunt's map, for Google Earth: the track, the estimate, its 95% circle, the search
-//! area and the events. Written with quick-xml, which escapes every text and attribute, so a name or
-//! an event's text holding `<`, `&` or `>` stays valid XML; characters XML cannot hold at all are
-//! replaced (`xml_chars`).
+//! KML 2.2 of a hunt's map, for Google Earth: the track, the estimate, its 95% circle, the square it
+//! claimed (when it claimed one), the search area and the events. Written with quick-xml, which
+//! escapes every text and attribute, so a name or an event's text holding `<`, `&` or `>` stays valid
+//! XML; characters XML cannot hold at all are replaced (`xml_chars`).
 
 use std::io;
 
@@ -32,6 +32,7 @@ fn document(map: &HuntMap) -> io::Result<Vec<u8>> {
             // Colours are aabbggrr.
             style(w, "track", "ff0080ff", 3, None)?;
             style(w, "credible95", "ff00ffff", 2, Some("4000ffff"))?;
+            style(w, "claim", "ff00ff00", 2, Some("4000ff00"))?;
             style(w, "area", "ffffffff", 1, Some("00ffffff"))?;
             placemarks(w, map)
         })?;
@@ -64,6 +65,7 @@ fn placemarks(w: &mut Xml, map: &HuntMap) -> io::Result<()> {
             ("lon_deg", at.lon_deg.to_string()),
             ("radius95_m", e.radius95_m.to_string()),
             ("max_norm", e.max_norm.to_string()),
+            ("claim_side_m", e.claim_side_m.map_or_else(String::new, |m| m.to_string())),
             ("time_s", e.time_s.to_string()),
             ("sensor", map.sensor.clone()),
         ];
@@ -72,6 +74,10 @@ fn placemarks(w: &mut Xml, map: &HuntMap) -> io::Result<()> {
         placemark(w, "95% credible circle", &format!("radius {radius_m:.1} m"), "credible95", &[], |w| {
             polygon(w, &map.region95_ring(e))
         })?;
+        if let (Some(side_m), Some(ring)) = (e.claim_side_m, map.claim_ring(e)) {
+            let description = format!("{side_m:.1} m on a side, holding {:.2} of the belief", e.max_norm);
+            placemark(w, "claimed square", &description, "claim", &[], |w| polygon(w, &ring))?;
+        }
     }
     placemark(w, "search area", "", "area", &[], |w| polygon(w, &map.area_ring()))?;
     if !map.events.is_empty() {

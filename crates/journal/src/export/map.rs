@@ -6,7 +6,7 @@
 //! belief), as `fly` reports it: one figure a reader can check against the summary line. The credible
 //! cells themselves, in their true shape, are in the MCAP export's belief grid.
 
-use foxhunt_core::{LatLon, LocalFrame, Ne, Square, Verdict};
+use foxhunt_core::{Belief, LatLon, LocalFrame, Ne, Square, Verdict};
 
 use super::{ExportError, Format, frame};
 use crate::reader::Journal;
@@ -44,8 +44,7 @@ pub struct HuntMap {
 pub struct MapEstimate {
     /// Centre of the most probable cell, or of the claimed square (`claim_side_m`).
     pub ne: Ne,
-    /// Radius about the most probable cell's centre holding 95% of the belief, m (not finite: the
-    /// belief is spread too thin).
+    /// Radius about `ne` holding 95% of the belief, m (not finite: the belief is spread too thin).
     pub radius95_m: f64,
     /// The belief's mass in the claim: the most probable cell's, or the claimed square's.
     pub max_norm: f64,
@@ -86,9 +85,25 @@ impl HuntMap {
             located,
             time_s,
         };
-        // A claimed square (schema 1.3) is the estimate: its centre, and its mass for the max-norm.
+        // A claimed square (schema 1.3) is the estimate: its centre, its mass for the max-norm, and
+        // the 95% radius about its centre (as `fly` reports it), from the final snapshot, which the
+        // end record follows with the same belief. Without that snapshot the cell's radius widened
+        // by the distance between the two centres holds at least as much.
+        let final_belief = journal
+            .snapshots()
+            .last()
+            .filter(|s| journal.end().is_some_and(|end| s.t_s == end.t_s))
+            .and_then(|s| Belief::from_weights(s.grid.clone(), s.masses()).ok());
         let claimed = |e: MapEstimate, claim: Option<&Square>| match claim {
-            Some(c) => MapEstimate { ne: c.centre, max_norm: c.mass, claim_side_m: Some(c.side_m), ..e },
+            Some(c) => MapEstimate {
+                ne: c.centre,
+                radius95_m: final_belief.as_ref().map_or(e.radius95_m + e.ne.distance_m(c.centre), |b| {
+                    b.radius_containing_m(c.centre, 0.95)
+                }),
+                max_norm: c.mass,
+                claim_side_m: Some(c.side_m),
+                ..e
+            },
             None => e,
         };
         let (estimate, second) = match (journal.end(), ticks.last()) {
@@ -200,6 +215,13 @@ impl HuntMap {
         let (lo, hi) = self.area;
         let side_m = (hi.north_m - lo.north_m).max(hi.east_m - lo.east_m);
         if e.radius95_m.is_finite() { e.radius95_m } else { side_m }
+    }
+
+    /// The claimed square's outline, closed, anticlockwise, when the hunt claimed one.
+    pub fn claim_ring(&self, e: &MapEstimate) -> Option<Vec<LatLon>> {
+        let h = e.claim_side_m? / 2.0;
+        let corner = |north_m: f64, east_m: f64| self.place(e.ne + Ne::new(north_m, east_m));
+        Some(vec![corner(-h, -h), corner(-h, h), corner(h, h), corner(h, -h), corner(-h, -h)])
     }
 
     /// The 95% circle about the estimate, closed, anticlockwise (headings run clockwise, so the ring
