@@ -98,7 +98,8 @@ pub struct HuntFlags {
     /// product 50].
     #[arg(long)]
     pub geofence_margin_m: Option<f64>,
-    /// Filter: prior deviation of the soft sensor's residual channel offset, marginalised, dB [0].
+    /// Filter: prior deviation of the soft sensor's residual channel offset, marginalised, dB [paper 0;
+    /// product 1].
     #[arg(long)]
     pub offset_prior_sd_db: Option<f64>,
     /// Filter: scales of the noise σ it weighs, equally likely (comma-separated) [product 1,1.6].

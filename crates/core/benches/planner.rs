@@ -88,11 +88,14 @@ fn product_tick(c: &mut Criterion) {
     // iterations.
     let still = HuntConfig { threshold: 1.0, max_time_s: 1e12, ..HuntConfig::preset(Preset::Product) };
     let moving = HuntConfig { motion_sd_mps: 1.5, ..still.clone() };
+    // The product before it weighed a residual channel offset (7 offsets under each σ).
+    let calibrated = HuntConfig { offset_prior_sd_db: 0.0, ..still.clone() };
     // With a link model the product weighs the range × 3 and four duties; told the duty, the range only.
     let linked = HuntConfig { assumed_range_m: Some(80.0), ..still.clone() };
     let linked_duty_known = HuntConfig { assumed_duty_hypotheses: Vec::new(), ..linked.clone() };
     for (name, config) in [
         ("product_tick_soft_56_actions/3600 cells", still),
+        ("product_tick_offset_known_soft_56_actions/3600 cells", calibrated),
         ("product_tick_moving_soft_56_actions/3600 cells", moving),
         ("product_tick_linked_soft_56_actions/3600 cells", linked),
         ("product_tick_linked_duty_known_soft_56_actions/3600 cells", linked_duty_known),

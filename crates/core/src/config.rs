@@ -207,7 +207,7 @@ pub struct HuntConfig {
     /// fly anywhere, as in the paper's simulation) [paper none; product 50].
     pub geofence_margin_m: Option<f64>,
     /// Prior standard deviation of the soft sensor's residual channel offset, dB, marginalised by the
-    /// filter (0: the calibrated offset is exact) [0].
+    /// filter (0: the calibrated offset is exact) [paper 0; product 1].
     pub offset_prior_sd_db: f64,
     /// Scales of the noise σ the filter weighs, equally likely a priori (`hypotheses`; empty: σ is
     /// `soft_sd_db` exactly) [paper none; product 1,1.6].
@@ -334,6 +334,9 @@ impl HuntConfig {
                 // Honest when the sky is noisier than the bench (issue 14): σ or 1.6 σ, 3 : 1.
                 sd_scale_hypotheses: vec![1.0, 1.6],
                 sd_scale_weights: vec![3.0, 1.0],
+                // A dongle's gain drifts after its calibration: a residual channel offset of about
+                // 1 dB, weighed as 7 hypotheses 1 dB apart (README, "The channel offset weighed").
+                offset_prior_sd_db: 1.0,
                 // Weighed only with a link model (`assumed_range_m`): a range given as a guess, and
                 // a duty not known at all (README, "Weak and intermittent transmitters").
                 assumed_range_scales: vec![0.5, 1.0, 2.0],
@@ -880,6 +883,7 @@ mod tests {
             sd_scale_hypotheses: (1..=16).map(|k| 1.0 + 0.02 * k as f64).collect(),
             sd_scale_weights: Vec::new(),
             rho_hypotheses: (0..16).map(|k| 0.05 * k as f64).collect(),
+            offset_prior_sd_db: 0.0,
             ..HuntConfig::preset(Preset::Product)
         };
         let e = lists.validate().unwrap_err();

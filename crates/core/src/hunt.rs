@@ -1045,11 +1045,12 @@ impl Hunt {
         };
         let cell = self.belief.argmax();
         let at = mean_near(&self.belief, cell);
-        // The offset the filter has learnt, and the configured σ: not the posterior σ, which a second
-        // transmitter's misfit itself widens (the 1.6 σ hypothesis takes it up), hiding it from the
-        // check (measured: the two-source statistic's 95th percentile 15.5 with the posterior σ, 27.6
-        // with the configured one; one source's 5.2 and 5.3).
-        let offset_db = self.fine.as_ref().map_or(0.0, |f| f.moments(|h| h.offset_db).0);
+        // The calibration's offset and the configured σ: not the posterior offset or σ, which a second
+        // transmitter's misfit itself moves (the offset and 1.6 σ hypotheses take part of it up),
+        // hiding it from the check. Measured: the two-source statistic's 95th percentile 15.5 with
+        // the posterior σ, 27.6 with the configured one (one source's 5.2 and 5.3); two transmitters
+        // (seed 2, 200 hunts) suspected in 31 with the posterior offset, 46 with the calibration's.
+        let offset_db = 0.0;
         let var_db2 = soft.pattern().sd_db().powi(2);
         let readings = std::mem::take(&mut self.readings);
         let check = peel::check(
@@ -1097,7 +1098,8 @@ impl Hunt {
         })?;
         let n = self.config.subcells.max(1);
         let fine_prior = if n == 1 { prior.clone() } else { finer(&prior, n)? };
-        let hypotheses = hypotheses::peel_hypotheses(&self.config, &self.sensor)
+        let offset_db = self.noise_estimate().map_or(0.0, |e| e.offset_db);
+        let hypotheses = hypotheses::peel_hypotheses(&self.config, &self.sensor, offset_db)
             .into_iter()
             .map(|noise| Hypothesis {
                 noise,

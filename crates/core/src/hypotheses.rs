@@ -83,14 +83,20 @@ pub fn hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothe
 
 /// The hypotheses of a hunt for a second transmitter beside a located one (`peel`): the sensor's own,
 /// each with no second (half the prior) or a second of each of `second_power_hypotheses_db` (the
-/// other half, shared equally).
-pub fn peel_hypotheses(config: &HuntConfig, sensor: &SensorModel) -> Vec<NoiseHypothesis> {
+/// other half, shared equally). The channel offset is not weighed again: it is `offset_db`, what the
+/// hunt for the first learnt (its posterior mean). By then it is known to a fraction of σ, and
+/// weighing it again would make the second hunt's beliefs seven times as many, each free to explain
+/// the first transmitter's share of a reading as an offset.
+pub fn peel_hypotheses(config: &HuntConfig, sensor: &SensorModel, offset_db: f64) -> Vec<NoiseHypothesis> {
     let powers = &config.second_power_hypotheses_db;
     let second = |p: f64| (Some(p), (0.5 / powers.len() as f64).ln());
     let options: Vec<(Option<f64>, f64)> =
         std::iter::once((None, 0.5f64.ln())).chain(powers.iter().map(|&p| second(p))).collect();
+    // The offset hypotheses are symmetric about 0, whose log prior is 0: keep those at 0, moved.
     sensor_hypotheses(config, sensor)
         .into_iter()
+        .filter(|h| h.offset_db == 0.0)
+        .map(|h| NoiseHypothesis { offset_db, ..h })
         .flat_map(|h| {
             options.iter().map(move |&(second_db, lp)| NoiseHypothesis {
                 second_db,
@@ -304,6 +310,7 @@ mod tests {
         let (c, s) = soft_config(|c| {
             c.sd_scale_hypotheses = vec![1.0, 1.6];
             c.sd_scale_weights = vec![3.0, 1.0];
+            c.offset_prior_sd_db = 0.0;
         });
         let h = hypotheses(&c, &s);
         assert!(
@@ -316,6 +323,7 @@ mod tests {
         let unweighed = |c: &mut HuntConfig| {
             c.sd_scale_hypotheses.clear();
             c.sd_scale_weights.clear();
+            c.offset_prior_sd_db = 0.0;
         };
         let (c, s) = soft_config(unweighed);
         let h = hypotheses(&c, &s);
@@ -334,9 +342,12 @@ mod tests {
         let mut c = HuntConfig::preset(crate::Preset::Product);
         c.second_power_hypotheses_db = vec![-6.0, 0.0, 6.0];
         let s = c.build().unwrap().sensor;
-        let set = peel_hypotheses(&c, &s);
-        // Two σ scales, each with none and three powers.
+        let set = peel_hypotheses(&c, &s, 0.4);
+        // Two σ scales, each with none and three powers, at the offset the first hunt learnt (the
+        // product weighs seven offsets while it hunts the first).
+        assert_eq!(hypotheses(&c, &s).len(), 7 * 2);
         assert_eq!(set.len(), 2 * 4);
+        assert!(set.iter().all(|h| h.offset_db == 0.4), "{set:?}");
         let weight = |f: &dyn Fn(&NoiseHypothesis) -> bool| -> f64 {
             set.iter().filter(|h| f(h)).map(|h| h.log_prior.exp()).sum()
         };

@@ -83,8 +83,11 @@ fn a_belief_pinched_at_a_cell_corner_does_not_trap_the_planner() {
 /// sooner in 53 hunts, later in 1).
 #[test]
 fn a_claimed_square_ends_the_hunt_sooner_and_stays_honest() {
-    let squares = SimConfig::preset(Preset::Product);
+    let mut squares = SimConfig::preset(Preset::Product);
     assert!(squares.hunt.claim_squares, "on in the product");
+    // Measured before the channel-offset hypotheses were on, and without them here: they multiply the
+    // filter's work by seven (tests/robust.rs has their own test).
+    squares.hunt.offset_prior_sd_db = 0.0;
     let mut cells = squares.clone();
     cells.hunt.claim_squares = false;
     let study = Study {
