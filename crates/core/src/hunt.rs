@@ -1045,19 +1045,18 @@ impl Hunt {
         };
         let cell = self.belief.argmax();
         let at = mean_near(&self.belief, cell);
-        // The calibration's offset and the configured σ: not the posterior offset or σ, which a second
+        // The calibration's offset (0: readings come with it removed) and the configured σ: not the posterior offset or σ, which a second
         // transmitter's misfit itself moves (the offset and 1.6 σ hypotheses take part of it up),
         // hiding it from the check. Measured: the two-source statistic's 95th percentile 15.5 with
         // the posterior σ, 27.6 with the configured one (one source's 5.2 and 5.3); two transmitters
         // (seed 2, 200 hunts) suspected in 31 with the posterior offset, 46 with the calibration's.
-        let offset_db = 0.0;
         let var_db2 = soft.pattern().sd_db().powi(2);
         let readings = std::mem::take(&mut self.readings);
         let check = peel::check(
             soft.pattern(),
             &readings,
             at,
-            (offset_db, var_db2),
+            (0.0, var_db2),
             self.belief.grid(),
             self.config.assumed_path_loss_exponent,
             &self.config.second_power_hypotheses_db,

@@ -92,7 +92,7 @@ impl HuntMap {
         let final_belief = journal
             .snapshots()
             .last()
-            .filter(|s| journal.end().is_some_and(|end| s.t_s == end.t_s))
+            .filter(|s| journal.end().is_some_and(|end| end.claim.is_some() && s.t_s == end.t_s))
             .and_then(|s| Belief::from_weights(s.grid.clone(), s.masses()).ok());
         let claimed = |e: MapEstimate, claim: Option<&Square>| match claim {
             Some(c) => MapEstimate {
