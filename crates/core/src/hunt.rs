@@ -1045,9 +1045,9 @@ impl Hunt {
         };
         let cell = self.belief.argmax();
         let at = mean_near(&self.belief, cell);
-        // The calibration's offset (0: readings come with it removed) and the configured σ: not the posterior offset or σ, which a second
-        // transmitter's misfit itself moves (the offset and 1.6 σ hypotheses take part of it up),
-        // hiding it from the check. Measured: the two-source statistic's 95th percentile 15.5 with
+        // The calibration's offset (0: readings come with it removed) and the configured σ: not the
+        // posterior offset or σ, which a second transmitter's misfit itself moves (the offset and
+        // 1.6 σ hypotheses take part of it up), hiding it from the check. Measured: the two-source statistic's 95th percentile 15.5 with
         // the posterior σ, 27.6 with the configured one (one source's 5.2 and 5.3); two transmitters
         // (seed 2, 200 hunts) suspected in 31 with the posterior offset, 46 with the calibration's.
         let var_db2 = soft.pattern().sd_db().powi(2);
