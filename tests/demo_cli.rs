@@ -81,17 +81,38 @@ fn paper_demo_runs_the_fov_bit() {
     assert_png(&out);
 }
 
+/// A transmitter 40 m outside the area, 10 m inside the 50 m ring, beyond the fence (20 m): the demo
+/// runs in real time, so the hunt's path depends on the machine's load, and each of three honest ends
+/// happens. Beyond reach (the belief piles on the grid's border): "not found", no claim. Followed from
+/// the fence until a ring square reaches the threshold: "found outside", and the claim holds the
+/// transmitter within its 95% radius (CI's loaded run, 150 s). Still unsure at `--max-time-s`: capped,
+/// no claim. Never "located": the area does not hold it.
 #[test]
-fn a_transmitter_outside_the_area_is_not_found() {
+fn a_transmitter_outside_the_area_is_never_located_inside_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo.png");
-    let (code, stdout, stderr) = demo(&["--target-ne-m", "100,240", "--format", "json"], &out);
-    // Exit code 3: not found, and no location claimed.
-    assert_eq!(code, Some(3), "{stdout}\n{stderr}");
+    let args = ["--target-ne-m", "100,240", "--max-time-s", "100", "--format", "json"];
+    let (code, stdout, stderr) = demo(&args, &out);
     let s = summary(&stdout);
-    assert_eq!(s["verdict"], "outside", "{s}");
     assert_eq!((s["target"]["north_m"].as_f64(), s["target"]["east_m"].as_f64()), (Some(100.0), Some(240.0)));
-    assert!(line(&stderr, "not found after").contains("no location claimed"), "{stderr}");
+    assert!(s["located"].as_array().unwrap().is_empty(), "{s}");
+    match (code, s["verdict"].as_str(), s["claimed"].as_bool()) {
+        // Exit code 3: outside.
+        (Some(3), Some("outside"), Some(false)) => {
+            assert!(line(&stderr, "not found after").contains("no location claimed"), "{stderr}");
+        }
+        (Some(3), Some("outside"), Some(true)) => {
+            line(&stderr, "found outside the search area after");
+            let (error_m, r95_m) =
+                (s["error_m"].as_f64().unwrap(), s["estimate"]["radius95_m"].as_f64().unwrap());
+            assert!(error_m <= r95_m && s["estimate"]["east_m"].as_f64().unwrap() > 200.0, "{s}");
+        }
+        // Exit code 2: capped.
+        (Some(2), Some("capped"), Some(false)) => {
+            assert!(line(&stderr, "not localized within 100 s").contains("not a claim"), "{stderr}");
+        }
+        other => panic!("{other:?}: {s}\n{stderr}"),
+    }
     assert_png(&out);
 }
 

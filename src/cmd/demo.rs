@@ -271,6 +271,8 @@ fn summary_json(
     let e = &outcome.estimate;
     serde_json::json!({
         "verdict": outcome.end.name(),
+        // Whether the verdict claims the estimate (a location, or a cell of the outside ring).
+        "claimed": outcome.claimed_cell,
         "time_s": outcome.time_s,
         "seed": args.seed,
         "preset": preset.name(),
