@@ -113,6 +113,9 @@ pub struct Hunt {
     /// the soft sensor's per-cell means, reused so the hot loop does not allocate.
     likelihood: Vec<f64>,
     sensor_likelihood: Vec<f64>,
+    /// The soft sensor's likelihoods of one reading, per ladder and offset (`Ladder`).
+    soft_likelihoods: Vec<Vec<f64>>,
+    ladders: Vec<Ladder>,
     means: Vec<f64>,
     /// The soft reading before this one and its per-cell means, for AR(1) hypotheses; and the
     /// variance the pose's uncertainty adds per cell (`assumed_pose_sd_m`).
@@ -340,6 +343,38 @@ fn link_of(links: &[(LinkKey, Link)], h: &NoiseHypothesis) -> usize {
     links.iter().position(|(key, _)| *key == LinkKey::of(h)).unwrap_or(0)
 }
 
+/// The soft hypotheses that differ only in their channel offset: their common part (`key`, offset 0)
+/// and offsets (ascending, equally spaced), whose likelihoods `hypotheses::soft_likelihoods` fills
+/// together into `Hunt::soft_likelihoods` from index `first`.
+#[derive(Debug, Clone)]
+struct Ladder {
+    key: NoiseHypothesis,
+    offsets_db: Vec<f64>,
+    first: usize,
+}
+
+/// Sorts each ladder's offsets and splits one that is not equally spaced into ladders of one offset
+/// each (the product's offsets are whole steps, so this is a guard, not a path the product takes).
+fn split_uneven_ladders(ladders: &mut Vec<Ladder>) {
+    for l in ladders.iter_mut() {
+        l.offsets_db.sort_by(f64::total_cmp);
+    }
+    let even = |o: &[f64]| {
+        let step = o.get(1).map_or(0.0, |b| b - o[0]);
+        o.windows(2).all(|w| ((w[1] - w[0]) - step).abs() <= 1e-9 * (1.0 + step.abs()))
+    };
+    if ladders.iter().all(|l| even(&l.offsets_db)) {
+        return;
+    }
+    *ladders = std::mem::take(ladders)
+        .into_iter()
+        .flat_map(|l| match even(&l.offsets_db) {
+            true => vec![l],
+            false => l.offsets_db.iter().map(|&o| Ladder { offsets_db: vec![o], ..l.clone() }).collect(),
+        })
+        .collect();
+}
+
 /// Which of `powers` (a peel's second-transmitter powers) `second_db` is; the hypotheses are built
 /// from the same list, so one always matches.
 fn peel_index(powers: &[Option<f64>], second_db: Option<f64>) -> usize {
@@ -459,6 +494,8 @@ impl Hunt {
             fine,
             likelihood: vec![0.0; n],
             sensor_likelihood: Vec::new(),
+            soft_likelihoods: Vec::new(),
+            ladders: Vec::new(),
             means,
             previous: None,
             previous_means,
@@ -889,43 +926,83 @@ impl Hunt {
             _ => None,
         };
         let pose_var = (!self.pose_var.is_empty()).then_some(self.pose_var.as_slice());
-        // Hypotheses that differ only in the link model's range and duty (consecutive: the set is
-        // built sensor × link) share the sensor's likelihood, computed once for them.
-        let mut computed_for: Option<NoiseHypothesis> = None;
+        // The soft sensor's likelihoods are computed first, one ladder per hypothesis of the sensor
+        // less its offset (`hypotheses::soft_likelihoods`); the hypotheses that differ only in the link
+        // model's range and duty share them. The other sensors' hypotheses differ in their models
+        // (consecutive: the set is built sensor × link) and compute each in turn.
         let cells = grid.len();
-        self.sensor_likelihood.resize(cells, 0.0);
-        for h in fine.hypotheses.iter_mut() {
-            if computed_for != Some(h.noise.sensor_part()) {
-                computed_for = Some(h.noise.sensor_part());
-                match soft_reading {
-                    Some(reading) => hypotheses::soft_likelihood(
-                        &h.noise,
-                        reading,
-                        match self.peeled {
-                            Some(_) => &self.peel_means[peel_index(&self.peel_powers, h.noise.second_db)],
-                            None => &self.means,
-                        },
-                        previous.as_ref(),
-                        pose_var,
-                        self.outliers,
-                        &mut self.sensor_likelihood,
-                    ),
-                    None => {
-                        let model = h.model.as_ref().unwrap_or(&self.sensor);
-                        model.likelihood(pose, obs, h.belief.grid(), &mut self.sensor_likelihood)?;
-                    }
+        if let Some(reading) = soft_reading {
+            self.ladders.clear();
+            for h in &fine.hypotheses {
+                let part = h.noise.sensor_part();
+                let key = NoiseHypothesis { offset_db: 0.0, ..part };
+                match self.ladders.iter_mut().find(|l| l.key == key) {
+                    Some(l) if l.offsets_db.contains(&part.offset_db) => {}
+                    Some(l) => l.offsets_db.push(part.offset_db),
+                    None => self.ladders.push(Ladder { key, offsets_db: vec![part.offset_db], first: 0 }),
                 }
             }
+            split_uneven_ladders(&mut self.ladders);
+            let mut first = 0;
+            for l in &mut self.ladders {
+                l.first = first;
+                first += l.offsets_db.len();
+            }
+            self.soft_likelihoods.resize_with(first, Vec::new);
+            for buffer in &mut self.soft_likelihoods {
+                buffer.resize(cells, 0.0);
+            }
+            for l in &self.ladders {
+                let means = match self.peeled {
+                    Some(_) => &self.peel_means[peel_index(&self.peel_powers, l.key.second_db)],
+                    None => &self.means,
+                };
+                let outs = &mut self.soft_likelihoods[l.first..l.first + l.offsets_db.len()];
+                hypotheses::soft_likelihoods(
+                    &l.key,
+                    &l.offsets_db,
+                    reading,
+                    means,
+                    previous.as_ref(),
+                    pose_var,
+                    self.outliers,
+                    outs,
+                );
+            }
+        }
+        let mut computed_for: Option<NoiseHypothesis> = None;
+        self.sensor_likelihood.resize(cells, 0.0);
+        for h in fine.hypotheses.iter_mut() {
+            let sensor_likelihood = if soft_reading.is_some() {
+                let part = h.noise.sensor_part();
+                let key = NoiseHypothesis { offset_db: 0.0, ..part };
+                let index = self
+                    .ladders
+                    .iter()
+                    .find_map(|l| {
+                        let at = l.offsets_db.iter().position(|&o| o == part.offset_db)?;
+                        (l.key == key).then_some(l.first + at)
+                    })
+                    .expect("every hypothesis has its ladder");
+                &self.soft_likelihoods[index]
+            } else {
+                if computed_for != Some(h.noise.sensor_part()) {
+                    computed_for = Some(h.noise.sensor_part());
+                    let model = h.model.as_ref().unwrap_or(&self.sensor);
+                    model.likelihood(pose, obs, h.belief.grid(), &mut self.sensor_likelihood)?;
+                }
+                &self.sensor_likelihood
+            };
             let likelihood = match heard {
                 true => {
                     let factor = &self.heard[link_of(&self.links, &h.noise)];
                     self.likelihood.resize(cells, 0.0);
-                    for ((l, s), f) in self.likelihood.iter_mut().zip(&self.sensor_likelihood).zip(factor) {
+                    for ((l, s), f) in self.likelihood.iter_mut().zip(sensor_likelihood).zip(factor) {
                         *l = s * f;
                     }
                     &self.likelihood
                 }
-                false => &self.sensor_likelihood,
+                false => sensor_likelihood,
             };
             match h.belief.update(likelihood) {
                 Ok(evidence) => log_evidence.push(evidence.ln()),
@@ -1047,9 +1124,10 @@ impl Hunt {
         let at = mean_near(&self.belief, cell);
         // The calibration's offset (0: readings come with it removed) and the configured σ: not the
         // posterior offset or σ, which a second transmitter's misfit itself moves (the offset and
-        // 1.6 σ hypotheses take part of it up), hiding it from the check. Measured: the two-source statistic's 95th percentile 15.5 with
-        // the posterior σ, 27.6 with the configured one (one source's 5.2 and 5.3); two transmitters
-        // (seed 2, 200 hunts) suspected in 31 with the posterior offset, 46 with the calibration's.
+        // 1.6 σ hypotheses take part of it up), hiding it from the check. Measured: the two-source
+        // statistic's 95th percentile 15.5 with the posterior σ, 27.6 with the configured one (one
+        // source's 5.2 and 5.3); two transmitters (seed 2, 200 hunts) suspected in 31 with the
+        // posterior offset, 46 with the calibration's.
         let var_db2 = soft.pattern().sd_db().powi(2);
         let readings = std::mem::take(&mut self.readings);
         let check = peel::check(

@@ -225,55 +225,126 @@ pub struct PreviousReading<'a> {
     pub periods_ago: f64,
 }
 
-/// The robust soft likelihood of `diff_db` under `h` for every cell, from the cells' means m(b)
-/// (`SoftSensor::mean_db_per_cell`) and, where the pose is uncertain, the variance that uncertainty
-/// adds to each cell's mean (`pose_var_db2`):
+/// The robust soft likelihood of `diff_db` for every cell under `h` at each of `offsets_db` in turn
+/// (`h`'s own offset is not used; one offset, or several equally spaced, ascending), into `outs`
+/// (one per offset), from the cells' means m(b) (`SoftSensor::mean_db_per_cell`) and, where the pose
+/// is uncertain, the variance that uncertainty adds to each cell's mean (`pose_var_db2`):
 ///
 /// L = (1 − ε) · N(u; 0, v) + ε / W,
 ///
 /// where u is the reading's residual r = d − offset − m (or, under AR(1) noise with a previous
 /// reading k periods ago, the innovation r − ρᵏ r_prev, whose variance is σ²(1 − ρ²ᵏ)), v that
 /// variance plus the pose's, ε `outlier_fraction` and W `width_db`.
-pub fn soft_likelihood(
+///
+/// Why a ladder: the offset hypotheses were half the product's filter work, one exp per cell each.
+/// The residual is linear in the offset, u_j = a − j·s, so along equally spaced offsets the
+/// Gaussian's exponent is a quadratic in j and each exp follows from the last by two products:
+/// g_{j+1} = g_j·t_j, t_{j+1} = t_j·w, with t_0 = exp((a − s/2)·s/v) and w = exp(−s²/v). A cell
+/// costs two exps for all its offsets (three with the pose's variance, whose w is the cell's own).
+/// The exponent is concave in j, so once g underflows it only falls; a cell whose first exponent is
+/// under `LADDER_FLOOR` (a reading hundreds of dB off, or a tiny v) takes each exp directly.
+#[allow(clippy::too_many_arguments)]
+pub fn soft_likelihoods(
     h: &NoiseHypothesis,
+    offsets_db: &[f64],
     (diff_db, thermal_var_db2): (f64, f64),
     means_db: &[f64],
     previous: Option<&PreviousReading>,
     pose_var_db2: Option<&[f64]>,
     (outlier_fraction, width_db): (f64, f64),
-    out: &mut [f64],
+    outs: &mut [Vec<f64>],
 ) {
+    debug_assert!(!offsets_db.is_empty() && outs.len() == offsets_db.len());
+    debug_assert!(outs.iter().all(|o| o.len() == means_db.len()));
     let uniform = outlier_fraction / width_db;
     let gauss = (1.0 - outlier_fraction) / (2.0 * std::f64::consts::PI).sqrt();
     // Without a previous reading (or under white noise) the innovation is the residual itself: ρᵏ = 0
     // times the current cells' own residual, so one loop serves both and the cell loop has no branch.
-    let (rho_k, prev_r, prev_means) = match previous {
+    let (rho_k, prev_d, prev_means) = match previous {
         Some(p) if h.rho > 0.0 && p.periods_ago.is_finite() => {
-            (h.rho.powf(p.periods_ago), p.diff_db - h.offset_db, p.means_db)
+            (h.rho.powf(p.periods_ago), p.diff_db, p.means_db)
         }
         _ => (0.0, 0.0, means_db),
     };
     // The reading's thermal noise (`Observation::Soft::noise_sd_db`) is white and adds to the innovation.
     let noise_var = h.sd_db * h.sd_db * (1.0 - rho_k * rho_k) + thermal_var_db2;
-    let r_now = diff_db - h.offset_db;
-    let residual = |i: usize| (r_now - means_db[i]) - rho_k * (prev_r - prev_means[i]);
-    match pose_var_db2 {
-        None => {
+    // The offset enters both readings of the innovation: u = u₀ − offset·(1 − ρᵏ).
+    let shrink = 1.0 - rho_k;
+    let first_db = offsets_db[0] * shrink;
+    let step_db = offsets_db.get(1).map_or(0.0, |o| (o - offsets_db[0]) * shrink);
+    debug_assert!(
+        offsets_db
+            .windows(2)
+            .all(|w| ((w[1] - w[0]) * shrink - step_db).abs() <= 1e-9 * (1.0 + step_db.abs())),
+        "offsets {offsets_db:?} are not equally spaced"
+    );
+    let residual = |i: usize| (diff_db - means_db[i]) - rho_k * (prev_d - prev_means[i]) - first_db;
+    let terms = Terms { gauss, uniform, step_db };
+    // One loop per case, so that the cell loop has no branch on the case.
+    match (pose_var_db2, outs) {
+        (None, [out]) => {
             let (inv_var, norm) = (1.0 / noise_var, gauss / noise_var.sqrt());
             for (i, o) in out.iter_mut().enumerate() {
                 let u = residual(i);
                 *o = norm * (-0.5 * u * u * inv_var).exp() + uniform;
             }
         }
-        Some(pose_var) => {
+        (Some(pose_var), [out]) => {
             for (i, o) in out.iter_mut().enumerate() {
-                let u = residual(i);
-                let v = noise_var + pose_var[i];
+                let (u, v) = (residual(i), noise_var + pose_var[i]);
                 *o = gauss / v.sqrt() * (-0.5 * u * u / v).exp() + uniform;
+            }
+        }
+        (None, outs) => {
+            let w = (-step_db * step_db / noise_var).exp();
+            for i in 0..means_db.len() {
+                terms.ladder(residual(i), noise_var, w, i, outs);
+            }
+        }
+        (Some(pose_var), outs) => {
+            for (i, &pose_var_db2) in pose_var.iter().enumerate() {
+                let v = noise_var + pose_var_db2;
+                terms.ladder(residual(i), v, (-step_db * step_db / v).exp(), i, outs);
             }
         }
     }
 }
+
+/// What every cell of a ladder shares: the Gaussian's and the uniform's weights, and the step.
+struct Terms {
+    gauss: f64,
+    uniform: f64,
+    step_db: f64,
+}
+
+impl Terms {
+    /// Cell `i` of every offset's likelihood, from its residual `a` at the first offset, its variance
+    /// `v` and the ratio of ratios `w` = exp(−s²/v).
+    #[inline]
+    fn ladder(&self, a: f64, v: f64, w: f64, i: usize, outs: &mut [Vec<f64>]) {
+        let Self { gauss, uniform, step_db } = *self;
+        let norm = gauss / v.sqrt();
+        let exponent = -0.5 * a * a / v;
+        if exponent >= LADDER_FLOOR {
+            let mut g = exponent.exp();
+            let mut t = ((a - 0.5 * step_db) * step_db / v).exp();
+            for out in outs.iter_mut() {
+                out[i] = norm * g + uniform;
+                g *= t;
+                t *= w;
+            }
+        } else {
+            for (j, out) in outs.iter_mut().enumerate() {
+                let u = a - j as f64 * step_db;
+                out[i] = norm * (-0.5 * u * u / v).exp() + uniform;
+            }
+        }
+    }
+}
+
+/// The smallest first exponent `soft_likelihoods` runs its recurrence from: above it exp(x) stays a
+/// normal number, and the first ratio t₀ (at most e^700 there) stays finite.
+const LADDER_FLOOR: f64 = -700.0;
 
 #[cfg(test)]
 mod tests {
@@ -357,6 +428,94 @@ mod tests {
         // The σ scales keep their own prior (3 : 1) under each.
         let big = set.iter().filter(|h| h.sd_db > 6.0).map(|h| h.log_prior.exp()).sum::<f64>();
         assert!((big / total - 0.25).abs() < 1e-12);
+    }
+
+    /// `soft_likelihoods` at `h`'s own offset alone.
+    fn soft_likelihood(
+        h: &NoiseHypothesis,
+        reading: (f64, f64),
+        means_db: &[f64],
+        previous: Option<&PreviousReading>,
+        pose_var_db2: Option<&[f64]>,
+        outliers: (f64, f64),
+        out: &mut [f64],
+    ) {
+        let mut outs = [vec![0.0; out.len()]];
+        soft_likelihoods(h, &[h.offset_db], reading, means_db, previous, pose_var_db2, outliers, &mut outs);
+        out.copy_from_slice(&outs[0]);
+    }
+
+    /// The ladder against each offset's likelihood written out directly, over readings near the
+    /// means and hundreds of dB off them, σ from 0.05 dB to 8 dB, white and AR(1) noise, with and
+    /// without the pose's variance: the same to 1e-12 of the peak density.
+    #[test]
+    fn the_offset_ladder_is_each_offsets_likelihood() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let offsets_db = [-3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0];
+        let cells = 400;
+        for trial in 0..300 {
+            let sd_db = [0.05, 0.5, 5.0, 8.0][trial % 4];
+            let rho = if trial % 3 == 0 { 0.7 } else { 0.0 };
+            let h = NoiseHypothesis { sd_db, rho, ..nominal() };
+            let spread_db = [2.0, 30.0, 400.0][(trial / 4) % 3];
+            let means: Vec<f64> = (0..cells).map(|_| rng.random_range(-15.0..15.0)).collect();
+            let prev_means: Vec<f64> = (0..cells).map(|_| rng.random_range(-15.0..15.0)).collect();
+            let pose_var: Vec<f64> = (0..cells).map(|_| rng.random_range(0.0..4.0)).collect();
+            let diff_db = rng.random_range(-spread_db..spread_db);
+            let prev = PreviousReading {
+                diff_db: rng.random_range(-20.0..20.0),
+                means_db: &prev_means,
+                periods_ago: 2.0,
+            };
+            let thermal = rng.random_range(0.0..0.5);
+            let with_pose = trial % 2 == 0;
+            let outliers = if trial % 5 == 0 { (0.0, 1.0) } else { (0.02, 60.0) };
+            let mut outs = vec![vec![0.0; cells]; offsets_db.len()];
+            let pose = with_pose.then_some(pose_var.as_slice());
+            soft_likelihoods(
+                &h,
+                &offsets_db,
+                (diff_db, thermal),
+                &means,
+                Some(&prev),
+                pose,
+                outliers,
+                &mut outs,
+            );
+            let rho_k = if rho > 0.0 { rho * rho } else { 0.0 };
+            for (j, &offset_db) in offsets_db.iter().enumerate() {
+                for i in 0..cells {
+                    let u =
+                        (diff_db - offset_db - means[i]) - rho_k * (prev.diff_db - offset_db - prev_means[i]);
+                    let v = sd_db * sd_db * (1.0 - rho_k * rho_k)
+                        + thermal
+                        + if with_pose { pose_var[i] } else { 0.0 };
+                    let gauss = (1.0 - outliers.0) * (-0.5 * u * u / v).exp()
+                        / (2.0 * std::f64::consts::PI * v).sqrt();
+                    let direct = gauss + outliers.0 / outliers.1;
+                    let peak = 1.0 / (2.0 * std::f64::consts::PI * v).sqrt();
+                    let got = outs[j][i];
+                    assert!(
+                        got.is_finite() && (got - direct).abs() <= 1e-12 * peak,
+                        "{trial} {j} {i}: {got} {direct}"
+                    );
+                }
+            }
+        }
+    }
+
+    fn nominal() -> NoiseHypothesis {
+        NoiseHypothesis {
+            offset_db: 0.0,
+            sd_db: 5.0,
+            rho: 0.0,
+            mistake_rate: 0.1,
+            range_scale: 1.0,
+            duty: 1.0,
+            second_db: None,
+            log_prior: 0.0,
+        }
     }
 
     #[test]
