@@ -31,8 +31,8 @@ use crate::cmd::settings::{self, HuntFlags};
 pub enum Format {
     /// The hunt as it goes, and the closing lines.
     Text,
-    /// One JSON object at the end (verdict, time, estimate, error, files); the hunt's lines go to
-    /// stderr.
+    /// One JSON object at the end (verdict, whether it claims the estimate, time, estimate, error, files);
+    /// the hunt's lines go to stderr.
     Json,
 }
 
