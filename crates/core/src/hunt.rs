@@ -116,6 +116,8 @@ pub struct Hunt {
     /// The soft sensor's likelihoods of one reading, per ladder and offset (`Ladder`).
     soft_likelihoods: Vec<Vec<f64>>,
     ladders: Vec<Ladder>,
+    /// Each hypothesis's index into `soft_likelihoods` (`build_ladders`).
+    ladder_slots: Vec<usize>,
     means: Vec<f64>,
     /// The soft reading before this one and its per-cell means, for AR(1) hypotheses; and the
     /// variance the pose's uncertainty adds per cell (`assumed_pose_sd_m`).
@@ -353,26 +355,49 @@ struct Ladder {
     first: usize,
 }
 
-/// Sorts each ladder's offsets and splits one that is not equally spaced into ladders of one offset
-/// each (the product's offsets are whole steps, so this is a guard, not a path the product takes).
-fn split_uneven_ladders(ladders: &mut Vec<Ladder>) {
+/// Groups `hypotheses` into ladders (into `ladders`, reused) and gives each hypothesis the index of its
+/// likelihood (into `slots`); returns how many likelihoods the ladders fill. Hypotheses that differ
+/// only in the link model's range and duty share one. A ladder whose offsets are not equally spaced
+/// is split into ladders of one offset each (the product's offsets are whole steps, and a peel's is
+/// one, so this is a guard, not a path the product takes).
+fn build_ladders(hypotheses: &[Hypothesis], ladders: &mut Vec<Ladder>, slots: &mut Vec<usize>) -> usize {
+    ladders.clear();
+    for h in hypotheses {
+        let part = h.noise.sensor_part();
+        let key = NoiseHypothesis { offset_db: 0.0, ..part };
+        match ladders.iter_mut().find(|l| l.key == key) {
+            Some(l) if l.offsets_db.contains(&part.offset_db) => {}
+            Some(l) => l.offsets_db.push(part.offset_db),
+            None => ladders.push(Ladder { key, offsets_db: vec![part.offset_db], first: 0 }),
+        }
+    }
     for l in ladders.iter_mut() {
         l.offsets_db.sort_by(f64::total_cmp);
     }
-    let even = |o: &[f64]| {
-        let step = o.get(1).map_or(0.0, |b| b - o[0]);
-        o.windows(2).all(|w| ((w[1] - w[0]) - step).abs() <= 1e-9 * (1.0 + step.abs()))
-    };
-    if ladders.iter().all(|l| even(&l.offsets_db)) {
-        return;
+    if !ladders.iter().all(|l| hypotheses::equally_spaced(&l.offsets_db)) {
+        *ladders = std::mem::take(ladders)
+            .into_iter()
+            .flat_map(|l| match hypotheses::equally_spaced(&l.offsets_db) {
+                true => vec![l],
+                false => l.offsets_db.iter().map(|&o| Ladder { offsets_db: vec![o], ..l.clone() }).collect(),
+            })
+            .collect();
     }
-    *ladders = std::mem::take(ladders)
-        .into_iter()
-        .flat_map(|l| match even(&l.offsets_db) {
-            true => vec![l],
-            false => l.offsets_db.iter().map(|&o| Ladder { offsets_db: vec![o], ..l.clone() }).collect(),
-        })
-        .collect();
+    let mut first = 0;
+    for l in ladders.iter_mut() {
+        l.first = first;
+        first += l.offsets_db.len();
+    }
+    slots.clear();
+    slots.extend(hypotheses.iter().map(|h| {
+        let part = h.noise.sensor_part();
+        let key = NoiseHypothesis { offset_db: 0.0, ..part };
+        (ladders.iter())
+            .filter(|l| l.key == key)
+            .find_map(|l| Some(l.first + l.offsets_db.iter().position(|&o| o == part.offset_db)?))
+            .unwrap_or(0)
+    }));
+    first
 }
 
 /// Which of `powers` (a peel's second-transmitter powers) `second_db` is; the hypotheses are built
@@ -496,6 +521,7 @@ impl Hunt {
             sensor_likelihood: Vec::new(),
             soft_likelihoods: Vec::new(),
             ladders: Vec::new(),
+            ladder_slots: Vec::new(),
             means,
             previous: None,
             previous_means,
@@ -926,29 +952,13 @@ impl Hunt {
             _ => None,
         };
         let pose_var = (!self.pose_var.is_empty()).then_some(self.pose_var.as_slice());
-        // The soft sensor's likelihoods are computed first, one ladder per hypothesis of the sensor
-        // less its offset (`hypotheses::soft_likelihoods`); the hypotheses that differ only in the link
-        // model's range and duty share them. The other sensors' hypotheses differ in their models
-        // (consecutive: the set is built sensor × link) and compute each in turn.
+        // The soft sensor's likelihoods come first, one ladder per hypothesis less its offset
+        // (`build_ladders`). The other sensors' hypotheses differ in their models (consecutive: the
+        // set is built sensor × link) and compute each in turn, once per model.
         let cells = grid.len();
         if let Some(reading) = soft_reading {
-            self.ladders.clear();
-            for h in &fine.hypotheses {
-                let part = h.noise.sensor_part();
-                let key = NoiseHypothesis { offset_db: 0.0, ..part };
-                match self.ladders.iter_mut().find(|l| l.key == key) {
-                    Some(l) if l.offsets_db.contains(&part.offset_db) => {}
-                    Some(l) => l.offsets_db.push(part.offset_db),
-                    None => self.ladders.push(Ladder { key, offsets_db: vec![part.offset_db], first: 0 }),
-                }
-            }
-            split_uneven_ladders(&mut self.ladders);
-            let mut first = 0;
-            for l in &mut self.ladders {
-                l.first = first;
-                first += l.offsets_db.len();
-            }
-            self.soft_likelihoods.resize_with(first, Vec::new);
+            let count = build_ladders(&fine.hypotheses, &mut self.ladders, &mut self.ladder_slots);
+            self.soft_likelihoods.resize_with(count, Vec::new);
             for buffer in &mut self.soft_likelihoods {
                 buffer.resize(cells, 0.0);
             }
@@ -972,19 +982,9 @@ impl Hunt {
         }
         let mut computed_for: Option<NoiseHypothesis> = None;
         self.sensor_likelihood.resize(cells, 0.0);
-        for h in fine.hypotheses.iter_mut() {
+        for (k, h) in fine.hypotheses.iter_mut().enumerate() {
             let sensor_likelihood = if soft_reading.is_some() {
-                let part = h.noise.sensor_part();
-                let key = NoiseHypothesis { offset_db: 0.0, ..part };
-                let index = self
-                    .ladders
-                    .iter()
-                    .find_map(|l| {
-                        let at = l.offsets_db.iter().position(|&o| o == part.offset_db)?;
-                        (l.key == key).then_some(l.first + at)
-                    })
-                    .expect("every hypothesis has its ladder");
-                &self.soft_likelihoods[index]
+                &self.soft_likelihoods[self.ladder_slots[k]]
             } else {
                 if computed_for != Some(h.noise.sensor_part()) {
                     computed_for = Some(h.noise.sensor_part());
@@ -1134,7 +1134,7 @@ impl Hunt {
             soft.pattern(),
             &readings,
             at,
-            (0.0, var_db2),
+            var_db2,
             self.belief.grid(),
             self.config.assumed_path_loss_exponent,
             &self.config.second_power_hypotheses_db,

@@ -272,12 +272,7 @@ pub fn soft_likelihoods(
     let shrink = 1.0 - rho_k;
     let first_db = offsets_db[0] * shrink;
     let step_db = offsets_db.get(1).map_or(0.0, |o| (o - offsets_db[0]) * shrink);
-    debug_assert!(
-        offsets_db
-            .windows(2)
-            .all(|w| ((w[1] - w[0]) * shrink - step_db).abs() <= 1e-9 * (1.0 + step_db.abs())),
-        "offsets {offsets_db:?} are not equally spaced"
-    );
+    debug_assert!(equally_spaced(offsets_db), "offsets {offsets_db:?} are not equally spaced");
     let residual = |i: usize| (diff_db - means_db[i]) - rho_k * (prev_d - prev_means[i]) - first_db;
     let terms = Terms { gauss, uniform, step_db };
     // One loop per case, so that the cell loop has no branch on the case.
@@ -340,6 +335,12 @@ impl Terms {
             }
         }
     }
+}
+
+/// Whether `offsets_db` (ascending) are equally spaced, as `soft_likelihoods` needs (to 1e-9).
+pub fn equally_spaced(offsets_db: &[f64]) -> bool {
+    let step_db = offsets_db.get(1).map_or(0.0, |b| b - offsets_db[0]);
+    offsets_db.windows(2).all(|w| ((w[1] - w[0]) - step_db).abs() <= 1e-9 * (1.0 + step_db.abs()))
 }
 
 /// The smallest first exponent `soft_likelihoods` runs its recurrence from: above it exp(x) stays a

@@ -169,15 +169,15 @@ pub struct SecondCheck {
     pub readings: usize,
 }
 
-/// The check against one transmitter at `at`: `readings` with the residual channel offset
-/// `offset_db` and the model variance `var_db2` (σ², each reading's thermal variance added), a second
+/// The check against one transmitter at `at`: `readings` (their calibrated offset removed, as they
+/// come) under the model variance `var_db2` (σ², each reading's thermal variance added), a second
 /// transmitter on the cells of `grid` at least `SEPARATION_M` from `at`, at each power ratio of
 /// `powers_db`. `None` when there is nothing to weigh (no readings, no ratios, or no cell far enough).
 pub fn check(
     pattern: &Pattern,
     readings: &[Reading],
     at: Ne,
-    (offset_db, var_db2): (f64, f64),
+    var_db2: f64,
     grid: &Grid,
     exponent: f64,
     powers_db: &[f64],
@@ -193,7 +193,7 @@ pub fn check(
     let mut ssr_one = 0.0;
     for r in readings {
         let inv_var = 1.0 / (var_db2 + r.thermal_var_db2);
-        let y = r.diff_db - offset_db;
+        let y = r.diff_db;
         let m_a = pattern.mean_db(r.pose.relative_bearing_deg(at));
         let (fa, ra) = channel_powers(r2_m2(r.pose.pos, at), m_a, exponent);
         ssr_one += (y - m_a).powi(2) * inv_var;
@@ -301,12 +301,12 @@ mod tests {
             })
             .collect();
         let powers = [-6.0, 0.0, 6.0];
-        let c1 = check(&p, &one, a, (0.0, 25.0), &grid, 2.0, &powers).unwrap();
-        let c2 = check(&p, &two, a, (0.0, 25.0), &grid, 2.0, &powers).unwrap();
+        let c1 = check(&p, &one, a, 25.0, &grid, 2.0, &powers).unwrap();
+        let c2 = check(&p, &two, a, 25.0, &grid, 2.0, &powers).unwrap();
         assert!(c1.statistic < 20.0, "one transmitter: {c1:?}");
         assert!(c2.statistic > 40.0, "two: {c2:?}");
         assert!(c2.best_at.distance_m(b) < 40.0, "{c2:?}");
         assert_eq!(c2.readings, 40);
-        assert!(check(&p, &[], a, (0.0, 25.0), &grid, 2.0, &powers).is_none());
+        assert!(check(&p, &[], a, 25.0, &grid, 2.0, &powers).is_none());
     }
 }
